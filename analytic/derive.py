@@ -1,6 +1,6 @@
 """The platform's equation of motion derived symbolically from first principles (sympy).
 
-Paper: Rohani et al. (2013), §2-4; geometry and notation: CONVENTIONS §1. Nothing here
+Paper: Rohani et al. (2013), §2-4; geometry and notation: docs/conventions.md §1. Nothing here
 is copied from :mod:`platform_sim.analytic`; the test ``tests/test_derivation.py``
 compares the two.
 
@@ -129,7 +129,7 @@ def derive() -> Derivation:
     q = sp.Matrix([th, al, S])
     qd = sp.Matrix([thd, ald, Sd])
 
-    # --- Geometry (CONVENTIONS §1, paper eq. 2) ---------------------------------------
+    # --- Geometry (docs/conventions.md §1, paper eq. 2) ---------------------------------------
     A = sp.Matrix([0, a])
     B = A + b * sp.Matrix([sp.cos(th), sp.sin(th)])
     D_pt = sp.Matrix([e, d])
@@ -363,9 +363,9 @@ def _package():
         import platform_sim  # noqa: F401
     except ModuleNotFoundError:
         sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
-    from platform_sim import PAPER, analytic
+    from platform_sim import PAPER, analytic, reference
 
-    return PAPER, analytic
+    return PAPER, analytic, reference
 
 
 def sample(n: int = 2000, seed: int = 20130214, theta_max_deg: float = 25.0):
@@ -385,10 +385,10 @@ def compare_with_package(num: Numeric, model, theta, dtheta, F) -> dict[str, flo
     Returns:
         {quantity: max |derived − package| / max |package|}.
     """
-    _, analytic = _package()
+    _, analytic, _ = _package()
     payload = model.payloads[0] if model.payloads else None
-    if len(model.payloads) > 1 or model.extra_torque:
-        raise ValueError("the derivation has at most one payload and no extra torques")
+    if len(model.payloads) > 1:
+        raise ValueError("the derivation has at most one payload")
     vals = param_values(model.effective_params, beta=model.base_tilt, payload=payload)
     sign, c2 = model.eq44_sign, model.c2
     der = num.terms(theta, vals, dtheta=dtheta, F=F, sign=sign, c2=c2)
@@ -411,7 +411,7 @@ def report() -> str:
     """Every number quoted in DERIVATION.md, as text (takes a few seconds)."""
     import sympy as sp
 
-    PAPER, analytic = _package()
+    PAPER, analytic, reference = _package()
     dv = derive()
     num = Numeric(dv)
     s = dv.sym
@@ -479,8 +479,8 @@ def report() -> str:
         f"relative difference {relg.min():.1%}..{relg.max():.1%}")
     out(f"they coincide only where alpha' S' = 0: min |alpha'| over the grid = {np.abs(kg['a1']).min():.4f}, "
         f"min |S'| = {1e3 * np.abs(kg['s1']).min():.3f} mm/rad")
-    ref = {-13: 8.424236e-5, 0: 7.861132e-5, 13: 7.565796e-5}
-    out("CONVENTIONS §4 M: " + ", ".join(f"{k:+d} deg {v:.6e}" for k, v in ref.items())
+    ref = {int(reference.INERTIA_ANGLES_DEG[k]): reference.STATIC[k].value for k in reference.INERTIA_ANGLES_DEG}
+    out("docs/conventions.md §4 M: " + ", ".join(f"{k:+d} deg {v:.6e}" for k, v in ref.items())
         + f"; max relative difference to the derivation's M(+): "
         f"{max(abs(x - ref[k]) / ref[k] for k, x in zip((-13, 0, 13), Mp)):.1e}")
 

@@ -1,4 +1,4 @@
-"""The analytic model against the reference values of CONVENTIONS §4 and physics."""
+"""The analytic model against the reference values of docs/conventions.md §4 and physics."""
 
 from __future__ import annotations
 
@@ -7,21 +7,18 @@ import math
 import numpy as np
 import pytest
 
-from platform_sim import PAPER, analytic, validation
+from platform_sim import PAPER, analytic, reference, validation
 
 
-@pytest.mark.parametrize("quantity", list(validation.REFERENCE_STATIC))
+@pytest.mark.parametrize("quantity", list(reference.STATIC))
 def test_reference_static_values(quantity):
-    fn, expected, tol = validation.REFERENCE_STATIC[quantity]
-    assert abs(fn(PAPER) - expected) <= tol
+    ref = reference.STATIC[quantity]
+    assert abs(validation.static_quantities(PAPER)[quantity] - ref.value) <= ref.tol
 
 
-@pytest.mark.parametrize("label, theta0, force, gravity, t, expected", validation.REFERENCE_RUNS,
-                         ids=[r[0] for r in validation.REFERENCE_RUNS])
-def test_reference_trajectory_values(label, theta0, force, gravity, t, expected):
-    p = PAPER if gravity else PAPER.without_gravity()
-    tr = analytic.simulate(analytic.Model(p), math.radians(theta0), force, t_eval=[t])
-    assert math.degrees(tr.theta[0]) == pytest.approx(expected, abs=1e-5)
+@pytest.mark.parametrize("row", reference.RUNS, ids=[r.label for r in reference.RUNS])
+def test_reference_trajectory_values(row):
+    assert validation.reference_run(row) == pytest.approx(row.theta_deg, abs=reference.RUN_TOL_DEG)
 
 
 def test_energy_is_conserved_without_damping_and_force():
@@ -75,5 +72,5 @@ def test_eq44_sign_changes_inertia_by_about_48_percent():
     th = 0.0
     good = float(analytic.terms(th, analytic.Model(PAPER)).M)
     printed = float(analytic.terms(th, analytic.Model(PAPER, eq44_sign=-1)).M)
-    # CONVENTIONS §3.2: the sign changes the three-body inertia M(0) by about 48 %.
+    # docs/conventions.md §3.2: the sign changes the three-body inertia M(0) by about 48 %.
     assert (printed - good) / good == pytest.approx(0.48, abs=0.005)

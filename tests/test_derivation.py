@@ -2,7 +2,7 @@
 
 The derivation starts from the centres of mass and the loop closure and shares no code
 with platform_sim.analytic; agreement to 1e-10 over ±25° therefore checks the package's
-M, M', ∂U/∂θ, c_eff, S' and θ̈ (and the paper slips of CONVENTIONS §3 they avoid).
+M, M', ∂U/∂θ, c_eff, S' and θ̈ (and the paper slips of docs/conventions.md §3 they avoid).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ sp = pytest.importorskip(
     "sympy", reason="sympy (the 'derive' extra: pip install -e '.[derive]') is needed for the symbolic derivation"
 )
 
-from platform_sim import PAPER, analytic, kinematics  # noqa: E402
+from platform_sim import PAPER, analytic, kinematics, reference  # noqa: E402
 from platform_sim.analytic import Payload  # noqa: E402
 from platform_sim.linearize import linearize  # noqa: E402
 
@@ -111,20 +111,20 @@ def test_kinematics_match_the_package(num, points):
 
 
 def test_conventions_reference_values(num):
-    """CONVENTIONS §4: S(0), α(0), α'(0), S'(0) and M at −13°, 0°, 13° to their 7 digits."""
+    """docs/conventions.md §4: S(0), α(0), α'(0), S'(0) and M at −13°, 0°, 13° to their 7 digits."""
     vals = derive.param_values(PAPER)
     k0 = num.kinematics(0.0, vals)
-    assert float(k0["S"]) * 1e3 == pytest.approx(58.840653, abs=5e-7)
-    assert math.degrees(float(k0["alpha"])) == pytest.approx(70.558356, abs=5e-7)
-    assert float(k0["a1"]) == pytest.approx(-0.576776, abs=5e-7)
-    assert float(k0["s1"]) * 1e3 == pytest.approx(29.022885, abs=5e-7)
-    M = num.terms(np.radians([-13.0, 0.0, 13.0]), vals)["M"]
-    np.testing.assert_allclose(M, [8.424236e-5, 7.861132e-5, 7.565796e-5], rtol=0, atol=5e-12)
+    got = {"S(0)": float(k0["S"]) * 1e3, "alpha(0)": math.degrees(float(k0["alpha"])),
+           "dalpha/dtheta(0)": float(k0["a1"]), "dS/dtheta(0)": float(k0["s1"]) * 1e3}
+    M = num.terms(np.radians(list(reference.INERTIA_ANGLES_DEG.values())), vals)["M"]
+    got.update(zip(reference.INERTIA_ANGLES_DEG, M))
+    for key, value in got.items():
+        assert value == pytest.approx(reference.STATIC[key].value, abs=reference.STATIC[key].tol), key
 
 
 def test_eq44_sign_is_the_only_difference_from_eq50():
     """K from the CoM positions − K of eq. (50) as printed = 2 m_sh c α̇ Ṡ exactly, so that
-    M(+) − M(eq. 44) = 4 m_sh c α' S' (CONVENTIONS §3.2)."""
+    M(+) − M(eq. 44) = 4 m_sh c α' S' (docs/conventions.md §3.2)."""
     dv = derive.derive()
     s = dv.sym
     K_pos = dv.K[1].subs(s["m_l"], 0)

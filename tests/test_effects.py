@@ -1,5 +1,5 @@
-"""The effect catalogue (CONVENTIONS §7): each effect in MuJoCo against the same effect in
-the analytic model, on all eleven standard experiments (CONVENTIONS §5); plus the
+"""The effect catalogue (docs/conventions.md §7): each effect in MuJoCo against the same effect in
+the analytic model, on all eleven standard experiments (docs/conventions.md §5); plus the
 registry, the spec parser and its one-line errors, and the MjSpec edits.
 
 Tolerances (max |θ_MuJoCo − θ_analytic| over every 0.1 ms sample):
@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from platform_sim import analytic, effects, experiments, mjcf
+from platform_sim import analytic, effects, experiments, mjcf, reference
 from platform_sim.errors import InputError
 from platform_sim.params import PAPER
 
@@ -77,7 +77,7 @@ def _compare(spec: str, exp_name: str) -> tuple[float, float]:
     dev = float(np.degrees(np.max(np.abs(experiments.deviation(mj, an)))))
     base = experiments.run_mujoco(exp)
     n = min(len(base.t), len(mj.t))
-    inside = (np.abs(base.theta[:n]) <= analytic.THETA_STOP) & (np.abs(mj.theta[:n]) <= analytic.THETA_STOP)
+    inside = (np.abs(base.theta[:n]) <= reference.THETA_STOP) & (np.abs(mj.theta[:n]) <= reference.THETA_STOP)
     measured = effect.measure(mj.theta[:n])  # sensor effects act on the measurement only
     size = float(np.degrees(np.max(np.abs(measured - base.theta[:n])[inside])))
     return dev, size
@@ -112,13 +112,13 @@ def test_dry_friction_stick_slip(joint, level):
     with the velocity, and the platform comes to rest and sticks, in both models."""
     fx = [effects.parse_effect("payload:mass=0.02,x=0.005,y=0.01"),
           effects.parse_effect(f"coulomb_friction@{joint}:level={level}")]
-    exp = experiments.Experiment("swing", -experiments.THETA_LIMIT, t_end=1.0)
+    exp = experiments.Experiment("swing", -reference.THETA_LIMIT, t_end=1.0)
     mj = experiments.run_mujoco(exp, effects=fx)
     an = experiments.run_analytic(exp, mj.t, effects=fx)
-    v = mj.extra["dtheta"]
+    v = mj.dtheta
     moving = v[np.abs(v) > 1e-3]
     assert np.count_nonzero(np.diff(np.sign(moving))) >= 1  # it reversed
-    assert an.extra["dtheta"][-1] == 0.0 and abs(v[-1]) < 1e-6  # stuck (MuJoCo creeps ~1e-8 rad/s)
+    assert an.dtheta[-1] == 0.0 and abs(v[-1]) < 1e-6  # stuck (MuJoCo creeps ~1e-8 rad/s)
     assert np.degrees(np.max(np.abs(mj.theta - an.theta))) <= NONSMOOTH_TOL_DEG
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from platform_sim import PAPER, Params, kinematics
+from platform_sim import PAPER, Params, kinematics, reference
 from platform_sim.kinematics import LoopClosureError
 
 THETAS = np.radians(np.linspace(-25.0, 25.0, 101))
@@ -57,7 +57,15 @@ def test_loop_that_cannot_close_is_named():
 
 def test_reference_kinematics():
     k = kinematics.evaluate(0.0, PAPER)
-    assert float(k.S) * 1e3 == pytest.approx(58.840653, abs=5e-7)
-    assert math.degrees(float(k.alpha)) == pytest.approx(70.558356, abs=5e-7)
-    assert float(k.dalpha) == pytest.approx(-0.576776, abs=5e-7)
-    assert float(k.dS) * 1e3 == pytest.approx(29.022885, abs=5e-7)
+    got = {"S(0)": float(k.S) * 1e3, "alpha(0)": math.degrees(float(k.alpha)),
+           "dalpha/dtheta(0)": float(k.dalpha), "dS/dtheta(0)": float(k.dS) * 1e3}
+    for key, value in got.items():
+        assert value == pytest.approx(reference.STATIC[key].value, abs=reference.STATIC[key].tol), key
+
+
+def test_rest_length_is_the_shaft_length_at_level():
+    # S0 = S(0) = sqrt(A - B) (eq. 8 at θ = 0): the shaft's CoM then sits at C.
+    A, B, _ = kinematics.abc_terms(PAPER)
+    assert kinematics.rest_length(PAPER) == pytest.approx(math.sqrt(A - B), rel=1e-15)
+    pts = kinematics.points(0.0, PAPER)
+    np.testing.assert_allclose(pts["shaft_com"], pts["C"], atol=1e-17)

@@ -5,7 +5,7 @@ the Lagrange equation (eq. 56) reads
 
     M(θ) θ̈ + ½ M'(θ) θ̇² + ∂U/∂θ + c_eff(θ) θ̇ = S'(θ) F + Q_extra,
 
-where (three-body, CONVENTIONS §1 and §3.2)
+where (three-body, docs/conventions.md §1 and §3.2)
 
     M = J_p + (m_m c² + J_m + J_sh + m_sh (S − S0)²) α'² + m_sh (c α' + σ S')²,
     U = g [m_m (d + c sin α) + m_sh (d + c sin α + (S − S0) cos α)],
@@ -18,7 +18,7 @@ the Rayleigh function of eq. (22) gives
 The one-body model (eq. 26) is the same with the motor body and shaft massless. The state
 is y = (θ, θ̇) [rad, rad/s]. Every function here is a plain function of (t, y, model).
 
-The effects of CONVENTIONS §7 enter through fields of :class:`Model` whose defaults leave
+The effects of docs/conventions.md §7 enter through fields of :class:`Model` whose defaults leave
 the equation above unchanged:
 
 - ``viscous``: extra viscous coefficients per joint, c_eff += coef · (∂rate/∂θ̇)².
@@ -41,24 +41,24 @@ the equation above unchanged:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable, Literal, NamedTuple, Sequence, Union
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from . import kinematics
+from .kinematics import JOINTS
 from .params import PAPER, Params
-
-THETA_STOP = math.radians(25.0)
-"""|θ| at which the standard experiments end (paper §5.3) [rad]."""
+from .reference import THETA_STOP  # noqa: F401  (kept here for callers that import it from analytic)
+from .trace import Trace
 
 ForceLike = Union[float, Callable[[float], float]]
 
 
 @dataclass(frozen=True)
 class Payload:
-    """A point mass fixed to the platform (CONVENTIONS §7 ``payload``).
+    """A point mass fixed to the platform (docs/conventions.md §7 ``payload``).
 
     Attributes:
         mass: [kg].
@@ -72,7 +72,7 @@ class Payload:
 
 @dataclass(frozen=True)
 class EndStop:
-    """Hard stops of the platform (CONVENTIONS §7 ``end_stop``), as MuJoCo limits them.
+    """Hard stops of the platform (docs/conventions.md §7 ``end_stop``), as MuJoCo limits them.
 
     MuJoCo's limit is a soft constraint: while θ is past a stop (distance r < 0, with
     r = upper − θ or θ − lower) and the constraint pushes, its force f ≥ 0 along J = ∓1
@@ -130,10 +130,6 @@ class EndStop:
         return lo + y * (hi - lo)
 
 
-JOINT_NAMES = ("column_pivot", "motor_pivot", "shaft_pin", "shaft_slide")
-"""The joints of CONVENTIONS §7; rates θ̇, α̇, θ̇ − α̇ and Ṡ."""
-
-
 @dataclass(frozen=True)
 class Model:
     """Which analytic model to integrate.
@@ -146,7 +142,6 @@ class Model:
         payloads: point masses on the platform.
         base_tilt: counter-clockwise rotation of the base [rad]; gravity in base axes is
             −g (sin β, cos β).
-        extra_torque: further generalized forces Q(t, θ, θ̇, kin) [N m], added on the right.
         viscous: ((joint, coef), ...): viscous friction added at a joint [N m s/rad, or
             N s/m at shaft_slide].
         coulomb: ((joint, level), ...): dry friction at a joint [N m, or N at shaft_slide].
@@ -162,7 +157,6 @@ class Model:
     eq44_sign: Literal[1, -1] = 1
     payloads: tuple[Payload, ...] = ()
     base_tilt: float = 0.0
-    extra_torque: tuple[Callable, ...] = field(default=(), compare=False)
     viscous: tuple[tuple[str, float], ...] = ()
     coulomb: tuple[tuple[str, float], ...] = ()
     actuator_gain: float = 1.0
@@ -173,8 +167,8 @@ class Model:
     def __post_init__(self) -> None:
         for label, pairs in (("viscous", self.viscous), ("coulomb", self.coulomb)):
             for joint, value in pairs:
-                if joint not in JOINT_NAMES:
-                    raise ValueError(f"{label}: unknown joint {joint!r} (one of {', '.join(JOINT_NAMES)})")
+                if joint not in JOINTS:
+                    raise ValueError(f"{label}: unknown joint {joint!r} (one of {', '.join(JOINTS)})")
                 if not (math.isfinite(value) and value >= 0):
                     raise ValueError(f"{label} at {joint} must be a finite number >= 0, got {value!r}")
         if not (math.isfinite(self.actuator_tau) and self.actuator_tau >= 0):
@@ -222,7 +216,7 @@ class Terms(NamedTuple):
 
 
 def joint_rate_jacobians(kin: kinematics.Kinematics) -> dict[str, np.ndarray]:
-    """∂(rate across each joint)/∂θ̇ (CONVENTIONS §7), keyed by joint name."""
+    """∂(rate across each joint)/∂θ̇ (docs/conventions.md §7), keyed by joint name."""
     one = np.ones_like(kin.dalpha)
     return {
         "column_pivot": one,
@@ -236,7 +230,7 @@ def terms(theta, model: Model) -> Terms:
     """Evaluates M, M', ∂U/∂θ, c_eff and S' at θ [rad] (float or array)."""
     p = model.effective_params
     kin = kinematics.evaluate(theta, p)
-    S0 = p.S0
+    S0 = kinematics.rest_length(p)
     da, dda, dS, ddS = kin.dalpha, kin.ddalpha, kin.dS, kin.ddS
     s = kin.S - S0
     sig = model.eq44_sign
@@ -301,9 +295,6 @@ def rhs(t: float, y: Sequence[float], model: Model, force: ForceLike = 0.0) -> n
         theta, dtheta = float(y[0]), float(y[1])
         T = terms(theta, model)
         Q = float(T.Q_per_F) * _force_fn(force)(t)
-        if model.extra_torque:
-            kin = kinematics.evaluate(theta, model.effective_params)
-            Q += sum(float(f(t, theta, dtheta, kin)) for f in model.extra_torque)
         ddtheta = (Q - 0.5 * float(T.dM) * dtheta**2 - float(T.dU) - float(T.c_eff) * dtheta) / float(T.M)
         return np.array([dtheta, ddtheta])
     return _Dynamics(model, _force_fn(force)).rhs(t, y)
@@ -347,9 +338,8 @@ class _Dynamics:
         applied = m.actuator_gain * u + m.actuator_offset
         Q = float(T.Q_per_F) * applied - 0.5 * float(T.dM) * dtheta**2 - float(T.dU) - float(T.c_eff) * dtheta
         cap = 0.0
-        if m.extra_torque or m.coulomb:
+        if m.coulomb:
             kin = kinematics.evaluate(theta, m.effective_params)
-            Q += sum(float(f(t, theta, dtheta, kin)) for f in m.extra_torque)
             jac = joint_rate_jacobians(kin)
             cap = sum(level * abs(float(jac[joint])) for joint, level in m.coulomb)
         return float(T.M), Q, cap, du
@@ -466,23 +456,6 @@ def _stop_event(t, y, *args):
 _stop_event.terminal = True
 
 
-class Trajectory(NamedTuple):
-    """A simulated run.
-
-    Attributes:
-        t: times [s], shape (n,).
-        theta, dtheta: θ [rad] and θ̇ [rad/s], shape (n,).
-        sol: the dense ``OdeSolution`` (callable on t, returns shape (2, m); (3, m) with
-            the actuator filter state u as third row when the model has a lag; piecewise
-            over the phases of a non-smooth model).
-    """
-
-    t: np.ndarray
-    theta: np.ndarray
-    dtheta: np.ndarray
-    sol: object
-
-
 def simulate(
     model: Model,
     theta0: float,
@@ -493,7 +466,7 @@ def simulate(
     t_eval: np.ndarray | None = None,
     rtol: float = 1e-12,
     atol: float = 1e-14,
-) -> Trajectory:
+) -> Trace:
     """Integrates the analytic model from rest at θ0.
 
     Args:
@@ -511,7 +484,9 @@ def simulate(
     steps across a kink of the right-hand side.
 
     Returns:
-        The :class:`Trajectory`.
+        The run as a :class:`~platform_sim.trace.Trace` with ``dtheta`` and ``sol``, the
+        dense output (rows θ, θ̇ and, with a lag, the actuator state u; piecewise over the
+        phases of a non-smooth model).
     """
     kinematics.check_closes(theta0, model.effective_params)
     if not model.is_smooth:
@@ -526,11 +501,11 @@ def simulate(
     if res.status < 0:
         raise RuntimeError(f"analytic integration failed: {res.message}")
     if t_eval is None:
-        return Trajectory(res.t, res.y[0], res.y[1], res.sol)
+        return Trace(res.t, res.y[0], res.y[1], sol=res.sol)
     t_eval = np.asarray(t_eval, dtype=float)
     t_eval = t_eval[t_eval <= res.t[-1]]
     y = res.sol(t_eval) if t_eval.size else np.empty((2, 0))
-    return Trajectory(t_eval, y[0], y[1], res.sol)
+    return Trace(t_eval, y[0], y[1], sol=res.sol)
 
 
 MAX_PHASES = 10_000
@@ -552,7 +527,7 @@ class _PiecewiseSolution:
         return out[:, 0] if np.ndim(t) == 0 else out
 
 
-def _simulate_phased(model, theta0, force, t_end, t_max, t_eval, rtol, atol) -> Trajectory:
+def _simulate_phased(model, theta0, force, t_end, t_max, t_eval, rtol, atol) -> Trace:
     dyn = _Dynamics(model, _force_fn(force))
     t, t_final = 0.0, (t_end if t_end is not None else t_max)
     y = np.array([theta0, 0.0] + ([0.0] if model.has_lag else []))
@@ -594,8 +569,8 @@ def _simulate_phased(model, theta0, force, t_end, t_max, t_eval, rtol, atol) -> 
     sol = _PiecewiseSolution(starts, sols)
     t_all, y_all = np.concatenate(ts), np.concatenate(ys, axis=1)
     if t_eval is None:
-        return Trajectory(t_all, y_all[0], y_all[1], sol)
+        return Trace(t_all, y_all[0], y_all[1], sol=sol)
     t_eval = np.asarray(t_eval, dtype=float)
     t_eval = t_eval[t_eval <= t_all[-1]]
     y = sol(t_eval) if t_eval.size else np.empty((len(y_all), 0))
-    return Trajectory(t_eval, y[0], y[1], sol)
+    return Trace(t_eval, y[0], y[1], sol=sol)

@@ -1,4 +1,4 @@
-"""The standard experiments of paper §5 (CONVENTIONS §5), run on either model.
+"""The standard experiments of paper §5 (docs/conventions.md §5), run on either model.
 
 An :class:`Experiment` says what is done to the platform (start angle, force, gravity,
 friction, load). :func:`run_mujoco` and :func:`run_analytic` run it on the MuJoCo model
@@ -8,19 +8,15 @@ platform angle on the MuJoCo step grid, so that the two can be compared sample b
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Callable, Iterable, NamedTuple, Sequence
+from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
 from . import analytic, mjcf, simulation
 from .params import PAPER, Params
-
-PUSH_FORCE = 0.2
-"""The constant force of the push/pull experiments [N] (CONVENTIONS §3.5)."""
-THETA_LIMIT = math.radians(13.0)
-"""The mechanism limit, the start angle of the standard runs [rad]."""
+from .reference import PUSH_FORCE, THETA_LIMIT
+from .trace import Trace
 
 
 @dataclass(frozen=True)
@@ -51,19 +47,6 @@ class Experiment:
         return p if self.gravity else p.without_gravity()
 
 
-class Trace(NamedTuple):
-    """θ(t) from one model, on the MuJoCo step grid.
-
-    Attributes:
-        t: times [s], shape (n,).  theta: platform angle [rad], shape (n,).
-        extra: model-specific series (alpha, S, loop_gap, energy for MuJoCo).
-    """
-
-    t: np.ndarray
-    theta: np.ndarray
-    extra: dict
-
-
 def payload_effects(payloads: Iterable[analytic.Payload]) -> list:
     """The catalogue's ``payload`` effects for these point masses."""
     from .effects import make_effect
@@ -81,8 +64,8 @@ def run_mujoco(exp: Experiment, base: Params = PAPER, effects: Sequence = (), mo
     p = exp.params(base)
     model = build_mujoco(exp, base, effects) if model is None else model
     run = simulation.simulate(model, exp.theta0, exp.force, p=p, t_end=exp.t_end)
-    extra = {k: getattr(run, k) for k in ("alpha", "S", "dtheta", "loop_gap", "energy", "force")}
-    return Trace(run.t, run.theta, extra)
+    extra = {k: getattr(run, k) for k in ("alpha", "S", "loop_gap", "energy", "force")}
+    return Trace(run.t, run.theta, run.dtheta, extra)
 
 
 def analytic_model(
@@ -104,12 +87,11 @@ def run_analytic(
 ) -> Trace:
     """Integrates ``exp`` on the analytic model, reported at the times ``t`` [s]."""
     model = analytic_model(exp, base, bodies=bodies, c2=c2, eq44_sign=eq44_sign, effects=effects)
-    tr = analytic.simulate(model, exp.theta0, exp.force, t_end=exp.t_end, t_eval=t)
-    return Trace(tr.t, tr.theta, {"dtheta": tr.dtheta})
+    return analytic.simulate(model, exp.theta0, exp.force, t_end=exp.t_end, t_eval=t)
 
 
 def standard_experiments() -> list[Experiment]:
-    """Every dynamic experiment of CONVENTIONS §5, named ``kind_gravity_friction``.
+    """Every dynamic experiment of docs/conventions.md §5, named ``kind_gravity_friction``.
 
     ``fall`` from −13° (also with the "larger load" of Fig. 4), and ``push`` / ``pull``
     from ∓13° at ±0.2 N, each with gravity off/on and friction off/on (Figs. 5 and 6).
@@ -129,7 +111,4 @@ def standard_experiments() -> list[Experiment]:
 
 def deviation(a: Trace, b: Trace) -> np.ndarray:
     """θ_a − θ_b over their common samples [rad] (both on the same time grid)."""
-    n = min(len(a.t), len(b.t))
-    if n and not np.allclose(a.t[:n], b.t[:n], rtol=0, atol=1e-12):
-        raise ValueError("traces are not on the same time grid")
-    return a.theta[:n] - b.theta[:n]
+    return a.deviation(b)

@@ -12,6 +12,10 @@ import numpy as np
 
 from .params import Params
 
+JOINTS = ("column_pivot", "motor_pivot", "shaft_slide", "shaft_pin")
+"""The loop's joints, where effects can sit (docs/conventions.md §1, §7). The rates across
+them are θ̇, α̇, Ṡ and θ̇ − α̇; ``shaft_pin`` is the loop closure at B."""
+
 
 class LoopClosureError(ValueError):
     """The loop cannot close at the requested platform angle."""
@@ -66,6 +70,12 @@ def shaft_length(theta, p: Params) -> np.ndarray:
     return np.sqrt(shaft_length_squared(theta, p))
 
 
+def rest_length(p: Params) -> float:
+    """The shaft's rest length S0 = S(θ = 0) [m], where its centre of mass sits at C
+    (docs/conventions.md §1; Table 1 omits it)."""
+    return float(shaft_length(0.0, p))
+
+
 def points(theta, p: Params) -> dict[str, np.ndarray]:
     """Positions of A, B, C, D and of the shaft's centre of mass, shape (..., 2) [m]."""
     theta = np.asarray(theta, dtype=float)
@@ -76,7 +86,7 @@ def points(theta, p: Params) -> dict[str, np.ndarray]:
     B = A + p.b * np.stack([np.cos(theta), np.sin(theta)], -1)
     C = D + p.c * np.stack([np.cos(k.alpha), np.sin(k.alpha)], -1)
     u = np.stack([-np.sin(k.alpha), np.cos(k.alpha)], -1)
-    shaft_com = C + (k.S - p.S0)[..., None] * u
+    shaft_com = C + (k.S - rest_length(p))[..., None] * u
     return {"A": A, "B": B, "C": C, "D": D, "shaft_com": shaft_com, "shaft_tip": C + k.S[..., None] * u}
 
 

@@ -106,7 +106,7 @@ def _second_derivative_potential(theta: float, model: analytic.Model, kin: kinem
     p = model.effective_params
     gx, gy = p.g * math.sin(model.base_tilt), p.g * math.cos(model.base_tilt)
     al, da, dda = float(kin.alpha), float(kin.dalpha), float(kin.ddalpha)
-    dS, ddS, s = float(kin.dS), float(kin.ddS), float(kin.S) - p.S0
+    dS, ddS, s = float(kin.dS), float(kin.ddS), float(kin.S) - kinematics.rest_length(p)
     w = np.array([math.cos(al), math.sin(al)])
     u = np.array([-math.sin(al), math.cos(al)])
     ddC = p.c * (dda * u - da**2 * w)
@@ -144,14 +144,11 @@ def check_theta(theta_star, model: analytic.Model = analytic.Model()) -> float:
 
 def _check_supported(theta: float, model: analytic.Model) -> None:
     """Rejects the model features that have no linearization about θ* (one line each)."""
-    if model.extra_torque:
-        raise InputError("linearize does not support a model with extra_torque terms")
-    # The fields below exist once the analytic model has the CONVENTIONS §7 effects.
-    if any(level > 0 for _, level in getattr(model, "coulomb", ())):
+    if any(level > 0 for _, level in model.coulomb):
         raise InputError("linearize does not support dry (coulomb) friction: it has no derivative at rest")
-    if getattr(model, "actuator_tau", 0.0) > 0:
+    if model.has_lag:
         raise InputError("linearize does not support an actuator lag (it adds a third state)")
-    for stop in getattr(model, "end_stops", ()):
+    for stop in model.end_stops:
         if not stop.lower < theta < stop.upper:
             raise InputError(
                 f"theta* = {math.degrees(theta):g} deg is not strictly between the end stops "
@@ -167,7 +164,7 @@ def linearize(theta_star: float, model: analytic.Model = analytic.Model()) -> St
         model: the analytic model: bodies, c2 variant, payloads, base tilt, extra viscous
             friction, actuator gain and offset (applied force = gain · F + offset), end
             stops not touched at θ*; gravity and friction through its params. Dry
-            friction, an actuator lag and ``extra_torque`` are not supported.
+            friction and an actuator lag are not supported.
 
     Returns:
         The :class:`StateSpace` about (θ*, θ̇ = 0, F*(θ*)).
@@ -183,7 +180,7 @@ def linearize(theta_star: float, model: analytic.Model = analytic.Model()) -> St
     kin = kinematics.evaluate(theta, p)
     T = analytic.terms(theta, model)
     M, dU, c_eff, dS = float(T.M), float(T.dU), float(T.c_eff), float(T.Q_per_F)
-    gain, offset = float(getattr(model, "actuator_gain", 1.0)), float(getattr(model, "actuator_offset", 0.0))
+    gain, offset = float(model.actuator_gain), float(model.actuator_offset)
     # S' = 0 is the dead point where F cannot move θ: no force holds the platform there.
     if abs(dS) <= 1e-12 * max(p.a, p.b, p.c, p.d, p.e) or gain == 0:
         raise InputError(

@@ -1,8 +1,9 @@
 """The single source of truth for the mechanism's parameters.
 
 Every number of the MJCF model and of the analytic model comes from :class:`Params`.
-Values are SI. The defaults are Table 1 of Rohani et al. (2013), converted as
-CONVENTIONS.md §2 states; each field's docstring names its source and unit.
+Values are SI. The defaults are Table 1 of Rohani et al. (2013) in SI (docs/conventions.md §2);
+each field's metadata names its source and unit. The shaft's rest length S0, which
+Table 1 omits, follows from the geometry: :func:`platform_sim.kinematics.rest_length`.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ def _p(value: float, unit: str, source: str) -> float:
 class Params:
     """Geometry, mass properties and friction of the planar stabilized platform.
 
-    Points (CONVENTIONS §1): O = (0, 0), A = (0, a) is the column pivot, D = (e, d) the
+    Points (docs/conventions.md §1): O = (0, 0), A = (0, a) is the column pivot, D = (e, d) the
     motor pivot, B = A + b (cos θ, sin θ) the shaft pin, C = D + c (cos α, sin α) the
     motor body's centre of mass.
     """
@@ -42,7 +43,7 @@ class Params:
     c2: float = _p(1.5260e-06 / DEG, "N m s/rad", "Table 1: 1.5260e-6 N m s/deg, shaft_pin")
     c3: float = _p(1.2543e-08 / DEG, "N m s/rad", "Table 1: 1.2543e-8 N m s/deg, column_pivot")
     c4: float = _p(8.9949e-06, "N s/m", "Table 1: 8.9949e-6 N s/m, shaft_slide")
-    g: float = _p(9.81, "m/s^2", "CONVENTIONS §1: gravity along -y")
+    g: float = _p(9.81, "m/s^2", "docs/conventions.md §1: gravity along -y")
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -72,13 +73,6 @@ class Params:
     def one_body(self) -> "Params":
         """The one-body approximation (paper §3): motor body and shaft massless."""
         return self.replace(m_m=0.0, J_m22=0.0, m_sh=0.0, J_sh22=0.0)
-
-    @property
-    def S0(self) -> float:
-        """Shaft rest position S(θ = 0) [m] (CONVENTIONS §1; Table 1 omits it)."""
-        from .kinematics import shaft_length
-
-        return float(shaft_length(0.0, self))
 
     @staticmethod
     def units() -> dict[str, str]:

@@ -1,7 +1,7 @@
 """The cross-validation of paper §5 with MuJoCo in place of SimMechanics.
 
-:func:`run` executes every standard experiment (CONVENTIONS §5) on the MuJoCo model and on
-the analytic three-body model, the kinematic sweep, the reference values of CONVENTIONS
+:func:`run` executes every standard experiment (docs/conventions.md §5) on the MuJoCo model and on
+the analytic three-body model, the kinematic sweep, the reference values of docs/conventions.md
 §4 and the energy checks, and returns a :class:`Report` that ``platform-sim validate``
 writes out. Informational rows measure the paper's own approximations (one-body model,
 eq. (22)'s c2 α̇, eq. (44)'s sign); they never fail.
@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from . import analytic, experiments, kinematics, mjcf
+from . import analytic, experiments, kinematics, mjcf, reference
 from .experiments import Experiment
 from .params import PAPER, Params
 
@@ -26,31 +26,31 @@ KIN_S_TOL = 1e-6
 """Kinematic sweep, max |ΔS| [m]."""
 KIN_ALPHA_TOL_DEG = 1e-4
 """Kinematic sweep, max |Δα| [°]."""
-REFERENCE_TOL_DEG = 1e-5
-"""Analytic model against CONVENTIONS §4 trajectory values [°]."""
 ENERGY_DRIFT_TOL = 1e-8
 """Analytic model, damping and force off: max |E − E0| / max kinetic energy over 0.3 s."""
 ENERGY_T_END = 0.3
 
-# CONVENTIONS §4: three-body, exact c2, gravity on, from rest. Static values must agree
-# to half a unit of their last printed digit (the third number).
-REFERENCE_STATIC = {
-    "S(0) [mm]": (lambda p: float(kinematics.evaluate(0.0, p).S) * 1e3, 58.840653, 5e-7),
-    "alpha(0) [deg]": (lambda p: math.degrees(float(kinematics.evaluate(0.0, p).alpha)), 70.558356, 5e-7),
-    "dalpha/dtheta(0)": (lambda p: float(kinematics.evaluate(0.0, p).dalpha), -0.576776, 5e-7),
-    "dS/dtheta(0) [mm/rad]": (lambda p: float(kinematics.evaluate(0.0, p).dS) * 1e3, 29.022885, 5e-7),
-    "M(-13 deg) [kg m^2]": (lambda p: float(analytic.terms(math.radians(-13), analytic.Model(p)).M), 8.424236e-5, 5e-12),
-    "M(0) [kg m^2]": (lambda p: float(analytic.terms(0.0, analytic.Model(p)).M), 7.861132e-5, 5e-12),
-    "M(+13 deg) [kg m^2]": (lambda p: float(analytic.terms(math.radians(13), analytic.Model(p)).M), 7.565796e-5, 5e-12),
-}
-REFERENCE_RUNS = [
-    # (label, theta0 [deg], force [N], gravity, t [s], theta(t) [deg])
-    ("fall from -13 deg, theta(0.05 s)", -13.0, 0.0, True, 0.05, -10.937497),
-    ("fall from -13 deg, theta(0.1 s)", -13.0, 0.0, True, 0.1, -5.113712),
-    ("push +0.2 N from -13 deg, theta(0.1 s)", -13.0, 0.2, True, 0.1, 8.696694),
-    ("pull -0.2 N from +13 deg, theta(0.1 s)", 13.0, -0.2, True, 0.1, -7.099081),
-    ("push +0.2 N from -13 deg, no gravity, theta(0.1 s)", -13.0, 0.2, False, 0.1, -0.044520),
-]
+
+def static_quantities(p: Params = PAPER) -> dict[str, float]:
+    """The quantities of :data:`reference.STATIC` computed from the closed-form
+    kinematics and the analytic three-body model, in the units printed there."""
+    k0 = kinematics.evaluate(0.0, p)
+    out = {
+        "S(0)": float(k0.S) * 1e3,
+        "alpha(0)": math.degrees(float(k0.alpha)),
+        "dalpha/dtheta(0)": float(k0.dalpha),
+        "dS/dtheta(0)": float(k0.dS) * 1e3,
+    }
+    for key, theta_deg in reference.INERTIA_ANGLES_DEG.items():
+        out[key] = float(analytic.terms(math.radians(theta_deg), analytic.Model(p)).M)
+    return out
+
+
+def reference_run(row: reference.RunValue, p: Params = PAPER) -> float:
+    """θ(t) [°] of a :data:`reference.RUNS` row on the analytic three-body model."""
+    exp = {e.name: e for e in experiments.standard_experiments()}[row.experiment]
+    tr = analytic.simulate(experiments.analytic_model(exp, p), exp.theta0, exp.force, t_eval=[row.t])
+    return math.degrees(float(tr.theta[0]))
 
 
 @dataclass
@@ -171,7 +171,7 @@ class Report:
         )
 
     def metrics(self) -> dict:
-        """The metrics.json document (CONVENTIONS §8), with extra sections."""
+        """The metrics.json document (docs/conventions.md §8), with extra sections."""
         return {
             "pass": self.passed,
             "experiments": [self.kinematics.row()] + [c.row() for c in self.comparisons],
@@ -217,7 +217,7 @@ def kinematic_sweep(p: Params = PAPER, n: int = 53) -> KinematicSweep:
     model = mjcf.build_model(p)
     theta = np.radians(np.linspace(-13.0, 13.0, n))
     kin = kinematics.evaluate(theta, p)
-    guess = (float(kinematics.evaluate(0.0, p).alpha), p.S0)
+    guess = (float(kinematics.evaluate(0.0, p).alpha), kinematics.rest_length(p))
     alpha_mj, S_mj = np.empty(n), np.empty(n)
     for i, th in enumerate(theta):
         alpha_mj[i], S_mj[i] = guess = mujoco_loop_assembly(model, float(th), guess)
@@ -226,21 +226,21 @@ def kinematic_sweep(p: Params = PAPER, n: int = 53) -> KinematicSweep:
 
 
 def reference_checks(p: Params = PAPER) -> list[dict]:
-    """The analytic model against the reference values of CONVENTIONS §4."""
+    """The analytic model against the reference values (docs/conventions.md §4)."""
     rows = []
-    for label, (fn, expected, tol) in REFERENCE_STATIC.items():
-        got = fn(p)
-        err = abs(got - expected)
-        rows.append({"quantity": label, "expected": expected, "got": got, "abs_error": err,
-                     "tolerance": tol, "pass": bool(err <= tol)})
-    for label, th0, force, gravity, t, expected in REFERENCE_RUNS:
-        pp = p if gravity else p.without_gravity()
-        tr = analytic.simulate(analytic.Model(pp), math.radians(th0), force, t_eval=[t])
-        got = math.degrees(float(tr.theta[0]))
-        err = abs(got - expected)
-        rows.append({"quantity": label + " [deg]", "expected": expected, "got": got, "abs_error": err,
-                     "tolerance": REFERENCE_TOL_DEG, "pass": bool(err <= REFERENCE_TOL_DEG)})
+    got = static_quantities(p)
+    for key, ref in reference.STATIC.items():
+        label = key if ref.unit == "-" else f"{key} [{ref.unit}]"
+        rows.append(_reference_row(label, ref.value, got[key], ref.tol))
+    for row in reference.RUNS:
+        rows.append(_reference_row(row.label + " [deg]", row.theta_deg, reference_run(row, p), reference.RUN_TOL_DEG))
     return rows
+
+
+def _reference_row(label: str, expected: float, got: float, tol: float) -> dict:
+    err = abs(got - expected)
+    return {"quantity": label, "expected": expected, "got": got, "abs_error": err, "tolerance": tol,
+            "pass": bool(err <= tol)}
 
 
 def energy_checks(p: Params = PAPER, traces: dict | None = None) -> dict:
@@ -249,7 +249,7 @@ def energy_checks(p: Params = PAPER, traces: dict | None = None) -> dict:
     The drift is max |E(t) − E(0)| divided by the largest kinetic energy of the run (the
     energy exchanged), so that the arbitrary zero of potential energy does not enter.
     """
-    exp = Experiment("energy", -experiments.THETA_LIMIT, 0.0, friction=False, t_end=ENERGY_T_END)
+    exp = Experiment("energy", -reference.THETA_LIMIT, 0.0, friction=False, t_end=ENERGY_T_END)
     mj = experiments.run_mujoco(exp, p)
     model = experiments.analytic_model(exp, p)
     tr = analytic.simulate(model, exp.theta0, 0.0, t_end=ENERGY_T_END, t_eval=mj.t)
@@ -258,7 +258,7 @@ def energy_checks(p: Params = PAPER, traces: dict | None = None) -> dict:
     ke_an = 0.5 * analytic.terms(tr.theta, model).M * tr.dtheta**2
     drift_an = float(np.max(np.abs(e_an - e_an[0])) / np.max(ke_an))
     e_mj = mj.extra["energy"]
-    ke_mj = float(np.max(0.5 * analytic.terms(mj.theta, model).M * mj.extra["dtheta"] ** 2))
+    ke_mj = float(np.max(0.5 * analytic.terms(mj.theta, model).M * mj.dtheta**2))
     drift_mj = float(np.max(np.abs(e_mj - e_mj[0])) / ke_mj)
     if traces is not None:
         traces["energy"] = {"t": mj.t, "analytic": e_an, "mujoco": e_mj}
