@@ -43,10 +43,8 @@ import numpy as np
 
 from . import analytic
 from .errors import InputError
+from .kinematics import JOINTS  # noqa: F401  (the joints an effect can sit at)
 from .params import Params
-
-JOINTS = ("column_pivot", "motor_pivot", "shaft_slide", "shaft_pin")
-"""The joints an effect can sit at; their rates are θ̇, α̇, Ṡ and θ̇ − α̇."""
 
 FRICTION_IMPEDANCE = 0.9999
 """solimpfriction (dmin = dmax) of ``coulomb_friction``: near-hard, so sticking is sticking."""
