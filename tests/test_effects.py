@@ -16,6 +16,7 @@ Tolerances (max |θ_MuJoCo − θ_analytic| over every 0.1 ms sample):
 from __future__ import annotations
 
 import dataclasses
+import json
 import functools
 import math
 
@@ -288,3 +289,72 @@ def test_sensor_bias_is_measurement_only():
     assert biased.nq == base.nq and np.array_equal(biased.opt.gravity, base.opt.gravity)
     assert e.modify_analytic(analytic.Model()) == analytic.Model()
     np.testing.assert_allclose(effects.measure(np.array([0.1, -0.2]), [e, e]), [0.11, -0.19], rtol=0, atol=1e-16)
+
+
+# ---------------------------------------------------------------------------------------
+# `platform-sim effects`: the vocabulary as the registry holds it
+
+
+def _registry_params():
+    """(effect, where-label, ParamInfo) for every parameter the registry knows."""
+    for kind in effects.REGISTRY.values():
+        for info in kind.params:
+            yield kind.name, None, info
+        for joint, infos in kind.joint_params.items():
+            for info in infos:
+                yield kind.name, joint, info
+
+
+def test_effects_json_lists_every_registered_effect_and_parameter(cli):
+    code, out, err = cli("effects", "--json")
+    assert code == 0 and err == ""
+    doc = json.loads(out)
+    listed = {e["name"]: e for e in doc["effects"]}
+    assert list(listed) == list(effects.REGISTRY)
+    n = 0
+    for name, joint, info in _registry_params():
+        entry = listed[name]
+        params = entry["params"] if joint is None else entry["params_at"][joint]
+        (p,) = [p for p in params if p["name"] == info.name]
+        assert (p["unit"], p["lower"], p["upper"], p["lower_open"], p["neutral"], p["typical"]) == (
+            info.unit, info.lower, info.upper, info.open_lower, info.neutral, info.scale)
+        n += 1
+    assert n == sum(len(p) for e in doc["effects"] for p in [e["params"], *e["params_at"].values()])
+    for name, entry in listed.items():
+        assert entry["where"] == list(effects.REGISTRY[name].joints)
+        assert entry["meaning"] == effects.REGISTRY[name].doc
+
+
+def test_effects_text_names_every_parameter_with_its_unit(cli):
+    code, out, _ = cli("effects")
+    assert code == 0
+    for name, joint, info in _registry_params():
+        at = f" at {joint}" if joint else ""
+        unit = info.unit if info.unit != "-" else "1"
+        assert f"    {info.name}{at} [{unit}] in " in out, (name, joint, info.name)
+    for kind in effects.REGISTRY.values():
+        assert f"\n{kind.name} " in out
+
+
+@pytest.mark.parametrize("spec", list(CASES.values()))
+def test_the_listed_bounds_are_the_parser_bounds(spec):
+    """A value just outside a listed bound is refused by the parser, the bound itself is
+    accepted (unless open), so the listing cannot drift from what the parser enforces."""
+    effect = effects.parse_effect(spec)
+    for info in effect.param_infos:
+        where = f"@{effect.where}" if effect.where else ""
+        others = {k: v for k, v in effect.values.items() if k != info.name}
+        for value, ok in ((info.upper, True), (info.upper * 1.01 + 1e-9, False),
+                          (info.lower, not info.open_lower), (info.lower - abs(info.lower) * 0.01 - 1e-9, False)):
+            if effect.name == "end_stop":  # lower < upper is checked jointly
+                others = {"lower": -0.45, "upper": 0.45}
+                others.pop(info.name)
+                if (info.name == "lower" and value >= 0.45) or (info.name == "upper" and value <= -0.45):
+                    continue
+            vals = ",".join(f"{k}={v!r}" for k, v in {**others, info.name: value}.items())
+            text = f"{effect.name}{where}:{vals}"
+            if ok:
+                effects.parse_effect(text)
+            else:
+                with pytest.raises(InputError, match="is not physical"):
+                    effects.parse_effect(text)

@@ -19,6 +19,7 @@ COMMANDS = {
     "diagnose": ("platform_sim.commands.diagnose", "find and fit the effects that explain measured data"),
     "linearize": ("platform_sim.commands.linearize", "state-space model about an equilibrium"),
     "render": ("platform_sim.commands.render", "render the mechanism to PNG or an animation"),
+    "effects": ("platform_sim.commands.effects", "list the effect vocabulary: parameters, units, bounds"),
 }
 
 
