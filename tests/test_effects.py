@@ -2,22 +2,13 @@
 the analytic model, on all eleven standard experiments (docs/conventions.md §5); plus the
 registry, the spec parser and its one-line errors, and the MjSpec edits.
 
-Tolerances (max |θ_MuJoCo − θ_analytic| over every 0.1 ms sample):
-- 1e-4° for the smooth effects (measured: ≤ 8.3e-7°, the baseline's own agreement);
-- 1e-2° for dry friction and the end stop. The analytic side is exact (stick/slip and
-  stop contact as events); what is left is MuJoCo's fixed-step RK4 across the kinks of
-  the law. Measured: ≤ 3.3e-7° for the standard runs (they slide one way throughout),
-  ≤ 4e-3° with velocity reversals and sticking (test_dry_friction_stick_slip) and
-  ≤ 3e-3° with stop impacts. Both shrink when MuJoCo's timestep is cut (in proportion
-  for the friction reversals, faster for the stops), so they are MuJoCo's
-  discretization, not a difference in the law.
+The tolerances and the cases are those of :mod:`platform_sim.effect_crossval` (its
+docstring says why); ``platform-sim effects --check`` prints the measured deviations.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import json
-import functools
 import math
 
 import mujoco
@@ -25,63 +16,16 @@ import numpy as np
 import pytest
 
 from platform_sim import analytic, effects, experiments, mjcf, reference
+from platform_sim import effect_crossval as crossval
 from platform_sim.errors import InputError
 from platform_sim.params import PAPER
 
-SMOOTH_TOL_DEG = 1e-4
-NONSMOOTH_TOL_DEG = 1e-2
 SIZE_FACTOR = 100
 """Each effect must change some trajectory by more than this many tolerances."""
-
-# One representative magnitude per candidate (name, where); realistic for this rig.
-CASES = {
-    ("coulomb_friction", "column_pivot"): "coulomb_friction@column_pivot:level=2e-4",
-    ("coulomb_friction", "motor_pivot"): "coulomb_friction@motor_pivot:level=3e-4",
-    ("coulomb_friction", "shaft_pin"): "coulomb_friction@shaft_pin:level=2e-4",
-    ("coulomb_friction", "shaft_slide"): "coulomb_friction@shaft_slide:level=0.01",
-    ("viscous_friction", "column_pivot"): "viscous_friction@column_pivot:coef=5e-5",
-    ("viscous_friction", "motor_pivot"): "viscous_friction@motor_pivot:coef=1e-4",
-    ("viscous_friction", "shaft_pin"): "viscous_friction@shaft_pin:coef=5e-5",
-    ("viscous_friction", "shaft_slide"): "viscous_friction@shaft_slide:coef=0.1",
-    ("payload", None): "payload:mass=0.03,x=-0.005,y=0.01",
-    ("actuator_gain", None): "actuator_gain:gain=0.9",
-    ("actuator_offset", None): "actuator_offset:force=0.01",
-    ("actuator_lag", None): "actuator_lag:tau=0.005",
-    ("sensor_bias", None): "sensor_bias:offset=0.005",
-    ("base_tilt", None): "base_tilt:angle=0.02",
-    ("end_stop", "column_pivot"): "end_stop@column_pivot:lower=-0.24,upper=0.24",
-}
-NONSMOOTH = {"coulomb_friction", "end_stop"}
+CASES = crossval.CASES
+NONSMOOTH_TOL_DEG = crossval.NONSMOOTH_TOL_DEG
 EXPERIMENTS = tuple(e.name for e in experiments.standard_experiments())
 """All eleven standard runs (fall, with loads, push/pull with gravity and friction off/on)."""
-STOP_T_END = 0.3
-"""Runs with stops end here [s]: held at a stop, they never reach 25°."""
-
-
-def tolerance(name: str) -> float:
-    return NONSMOOTH_TOL_DEG if name in NONSMOOTH else SMOOTH_TOL_DEG
-
-
-def _experiment(name: str, effect) -> experiments.Experiment:
-    exp = {e.name: e for e in experiments.standard_experiments()}[name]
-    return dataclasses.replace(exp, t_end=STOP_T_END) if effect.name == "end_stop" else exp
-
-
-@functools.lru_cache(maxsize=None)
-def _compare(spec: str, exp_name: str) -> tuple[float, float]:
-    """(max |MuJoCo − analytic| with the effect, max |with − without| in MuJoCo) [deg]."""
-    effect = effects.parse_effect(spec)
-    exp = _experiment(exp_name, effect)
-    mj = experiments.run_mujoco(exp, effects=[effect])
-    an = experiments.run_analytic(exp, mj.t, effects=[effect])
-    assert len(an.t) == len(mj.t)
-    dev = float(np.degrees(np.max(np.abs(experiments.deviation(mj, an)))))
-    base = experiments.run_mujoco(exp)
-    n = min(len(base.t), len(mj.t))
-    inside = (np.abs(base.theta[:n]) <= reference.THETA_STOP) & (np.abs(mj.theta[:n]) <= reference.THETA_STOP)
-    measured = effect.measure(mj.theta[:n])  # sensor effects act on the measurement only
-    size = float(np.degrees(np.max(np.abs(measured - base.theta[:n])[inside])))
-    return dev, size
 
 
 def test_cases_cover_the_catalogue():
@@ -95,15 +39,15 @@ def test_cases_cover_the_catalogue():
 @pytest.mark.parametrize("exp_name", EXPERIMENTS)
 @pytest.mark.parametrize("spec", list(CASES.values()))
 def test_mujoco_agrees_with_analytic(spec, exp_name):
-    dev, _ = _compare(spec, exp_name)
-    assert dev <= tolerance(effects.parse_effect(spec).name), f"{spec} on {exp_name}: {dev:.3g} deg"
+    dev = crossval.agreement(spec, exp_name).dev_deg
+    assert dev <= crossval.tolerance(effects.parse_effect(spec).name), f"{spec} on {exp_name}: {dev:.3g} deg"
 
 
 @pytest.mark.parametrize("spec", list(CASES.values()))
 def test_effect_changes_the_trajectory(spec):
     """The agreement cannot pass trivially: the effect moves θ by ≫ the tolerance."""
-    size = max(_compare(spec, e)[1] for e in EXPERIMENTS)
-    assert size > SIZE_FACTOR * tolerance(effects.parse_effect(spec).name), f"{spec}: {size:.3g} deg"
+    size = max(crossval.agreement(spec, e).size_deg for e in EXPERIMENTS)
+    assert size > SIZE_FACTOR * crossval.tolerance(effects.parse_effect(spec).name), f"{spec}: {size:.3g} deg"
 
 
 @pytest.mark.parametrize("joint,level", [

@@ -1,7 +1,9 @@
 """``platform-sim effects``: the effect vocabulary with parameters, units and bounds.
 
-Everything printed comes from :data:`platform_sim.effects.REGISTRY` through
-:mod:`platform_sim.vocabulary`; see docs/effects.md.
+Everything listed comes from :data:`platform_sim.effects.REGISTRY` through
+:mod:`platform_sim.vocabulary`; see docs/effects.md. ``--check`` runs every effect in
+MuJoCo against the analytic model on the standard experiments
+(:mod:`platform_sim.effect_crossval`) and exits 1 if one disagrees beyond its tolerance.
 """
 
 from __future__ import annotations
@@ -10,19 +12,48 @@ import argparse
 import json
 
 from .. import vocabulary
+from ..errors import CheckFailed, InputError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    out = parser.add_mutually_exclusive_group()
-    out.add_argument("--json", action="store_true", help="print one JSON object instead of text")
-    out.add_argument("--markdown", action="store_true", help="print the table of docs/effects.md")
+    form = parser.add_mutually_exclusive_group()
+    form.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    form.add_argument("--markdown", action="store_true", help="print the table of docs/effects.md")
+    parser.add_argument("--check", action="store_true",
+                        help="cross-validate every effect, MuJoCo against analytic, on the standard experiments")
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.check and args.markdown:
+        raise InputError("platform-sim effects: --check prints its own table; use it alone or with --json")
+    if args.check:
+        return _check(args.json)
     if args.json:
         print(json.dumps(vocabulary.describe(), indent=2))
     elif args.markdown:
         print(vocabulary.markdown_table())
     else:
         print(vocabulary.text())
+    return 0
+
+
+def _check(as_json: bool) -> int:
+    from .. import effect_crossval as crossval
+
+    results = crossval.run()
+    summary = crossval.summary(results)
+    if as_json:
+        print(json.dumps({"cases": [{**r._asdict(), "pass": r.passed} for r in results], "summary": summary}, indent=2))
+    else:
+        print("| effect | max abs dev [°] | tolerance [°] | largest effect on θ [°] | result |")
+        print("|---|---|---|---|---|")
+        for r in results:
+            print(f"| {r.spec} | {r.dev_deg:.2g} | {r.tolerance_deg:g} | {r.size_deg:.2g} | {'pass' if r.passed else 'FAIL'} |")
+        print()
+        print(f"smooth effects: max {summary['smooth_max_dev_deg']:.2g} deg; coulomb_friction: max "
+              f"{summary['coulomb_max_dev_deg']:.2g} deg; end_stop: max {summary['end_stop_max_dev_deg']:.2g} deg; "
+              f"effect sizes {summary['min_size_deg']:.2g} to {summary['max_size_deg']:.2g} deg")
+    failed = [r.spec for r in results if not r.passed]
+    if failed:
+        raise CheckFailed(f"{len(failed)} effect(s) disagree beyond tolerance: {', '.join(failed)}")
     return 0
