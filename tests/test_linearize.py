@@ -24,7 +24,7 @@ FD_STEP = 1e-6
 """Central-difference step in θ [rad], θ̇ [rad/s] and F [N]. Truncation error is
 ~h² f'''/6 ≈ 1e-12 relative, rounding ~1e-16/h ≈ 1e-10 relative."""
 FD_RTOL = 1e-7
-"""A, B against finite differences: 1e3 above the measured ≤ 1.3e-10."""
+"""A, B against finite differences: far above the rounding error of FD_STEP (~1e-10)."""
 
 DELTA = math.radians(0.01)
 """The MuJoCo perturbation: 0.01° [rad] (and wn·DELTA in θ̇, M wn² DELTA / S' in F)."""
@@ -33,9 +33,8 @@ T_RESP = 0.02
 RESP_TOL = 3e-4
 """MuJoCo against the linear response, as max over t of |Δθ|/DELTA and |Δθ̇|/(wn DELTA).
 The linear model drops terms of second order in the perturbation: O(DELTA) ≈ 2e-4
-relative to the response, times O(1) coefficients; measured 2e-8..7e-5 (the largest is
-θ̇ after a θ perturbation). MuJoCo itself agrees with the analytic model to ~1e-9 rad
-over these runs (~1e-5 DELTA)."""
+relative to the response, times O(1) coefficients (the largest is θ̇ after a θ
+perturbation). MuJoCo's own disagreement with the analytic model is far smaller."""
 
 
 def _model(friction: bool, **kw) -> analytic.Model:
@@ -176,7 +175,7 @@ def test_inverted_payload_is_unstable_in_both_models():
     """A 50 g mass 50 mm above the pivot makes k = ∂²U/∂θ² − S'' F* < 0: a real pole
     λ = (−c + √(c² − 4 k M)) / (2M) > 0, wn and zeta undefined. MuJoCo with the same
     payload effect, released 0.01° off θ* = 0, follows the growing linear response
-    (+10 % in 50 ms) to RESP_TOL (measured 3e-5)."""
+    (+10 % in 50 ms) to RESP_TOL."""
     payload = effects.make_effect("payload", mass=0.05, x=0.0, y=0.05)
     model = payload.modify_analytic(analytic.Model())
     ss = linearize(0.0, model)

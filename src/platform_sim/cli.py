@@ -33,7 +33,8 @@ def _command_module(name: str):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="platform-sim", description="Simulate, validate and diagnose the linear-motor stabilized platform.")
+    parser = _Parser(prog="platform-sim", description="Simulate, validate and diagnose the linear-motor stabilized platform.",
+                     epilog="Reference (geometry, units, CSV format, effects, exit codes): docs/conventions.md and docs/effects.md in the repository; 'platform-sim effects' lists the effect vocabulary.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name, (module, help_text) in COMMANDS.items():
