@@ -34,3 +34,19 @@ def cli(capsys):
         return code, out.out, out.err
 
     return run
+
+
+@pytest.fixture(scope="session")
+def validate_metrics(tmp_path_factory):
+    """``platform-sim validate``'s metrics.json, from one run shared by the session."""
+    import contextlib
+    import io
+    import json
+
+    from platform_sim.cli import main
+
+    out = tmp_path_factory.mktemp("validate")
+    with contextlib.redirect_stdout(io.StringIO()):
+        code = main(["validate", "--out", str(out)])
+    assert code == 0
+    return json.loads((out / "metrics.json").read_text())
