@@ -14,6 +14,7 @@ from typing import Callable, Iterable, Sequence
 import numpy as np
 
 from . import analytic, mjcf, simulation
+from .effects import make_effect
 from .params import PAPER, Params
 from .reference import PUSH_FORCE, THETA_LIMIT
 from .trace import Trace
@@ -49,8 +50,6 @@ class Experiment:
 
 def payload_effects(payloads: Iterable[analytic.Payload]) -> list:
     """The catalogue's ``payload`` effects for these point masses."""
-    from .effects import make_effect
-
     return [make_effect("payload", None, mass=pl.mass, x=pl.x, y=pl.y) for pl in payloads]
 
 
