@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+from . import markdown
 from .effects import REGISTRY, EffectKind, ParamInfo
 
 SYNTAX = "name[@where]:param=value,..."
@@ -67,21 +68,18 @@ def _param_cells(entry: dict) -> list[tuple[str, dict]]:
 def markdown_table() -> str:
     """The vocabulary as a Markdown table, one row per parameter (and per joint where
     its unit or bounds differ)."""
-    lines = [
-        "| effect | where | parameter | unit | bounds | neutral | typical | meaning |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
+    rows = []
     for e in describe()["effects"]:
         where = ", ".join(f"`{j}`" for j in e["where"]) or "—"
         for k, (label, p) in enumerate(_param_cells(e)):
             first = k == 0
-            meaning = f"{e['meaning']} ({p['meaning']})" if first else p["meaning"]
-            lines.append(
-                f"| {'`' + e['name'] + '`' if first else ''} | {where if first else ''} "
-                f"| `{p['name']}`{label} | {_unit(p)} | {_interval(p)} | {p['neutral']:g} "
-                f"| {p['typical']:g} | {meaning} |"
-            )
-    return "\n".join(lines)
+            rows.append((
+                f"`{e['name']}`" if first else "", where if first else "", f"`{p['name']}`{label}", _unit(p),
+                _interval(p), f"{p['neutral']:g}", f"{p['typical']:g}",
+                f"{e['meaning']} ({p['meaning']})" if first else p["meaning"],
+            ))
+    header = ("effect", "where", "parameter", "unit", "bounds", "neutral", "typical", "meaning")
+    return "\n".join(markdown.table(header, rows))
 
 
 def text() -> str:
