@@ -13,7 +13,7 @@ from platform_sim import Params, cli, data, reference, vocabulary
 
 CONVENTIONS = DOCS / "conventions.md"
 EFFECTS = DOCS / "effects.md"
-MARKDOWN = [README, *sorted(DOCS.glob("*.md"))]
+MARKDOWN = [README, ROOT / "analytic/DERIVATION.md", *sorted(DOCS.glob("*.md"))]
 
 
 def test_effects_table_is_generated_from_the_registry():
