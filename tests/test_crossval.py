@@ -15,7 +15,7 @@ def test_mujoco_matches_analytic_three_body(name):
     exp = EXPERIMENTS[name]
     mj = experiments.run_mujoco(exp)
     an = experiments.run_analytic(exp, mj.t)
-    dev = np.degrees(experiments.deviation(mj, an))
+    dev = np.degrees(mj.deviation(an))
     assert len(dev) > 1000  # the whole run to |θ| = 25°, not a prefix
     assert abs(np.degrees(mj.theta[len(dev) - 1])) == pytest.approx(25.0, abs=0.1)
     assert np.max(np.abs(dev)) < validation.DYNAMIC_TOL_DEG
@@ -43,4 +43,4 @@ def test_paper_approximations_are_visible_against_mujoco(kw, at_least_deg):
     exp = EXPERIMENTS["push_gravity_friction"]
     mj = experiments.run_mujoco(exp)
     approx = experiments.run_analytic(exp, mj.t, **kw)
-    assert np.max(np.abs(np.degrees(experiments.deviation(mj, approx)))) > at_least_deg
+    assert np.max(np.abs(np.degrees(mj.deviation(approx)))) > at_least_deg

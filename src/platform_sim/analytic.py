@@ -106,10 +106,6 @@ class EndStop:
         if not (self.timeconst > 0 and self.dampratio > 0 and 0 < self.dmin <= self.dmax < 1):
             raise ValueError("end stop: need timeconst > 0, dampratio > 0 and 0 < dmin <= dmax < 1")
 
-    @property
-    def solimp(self) -> tuple[float, float, float, float, float]:
-        return (self.dmin, self.dmax, self.width, self.midpoint, self.power)
-
     def impedance(self, r: float) -> float:
         """MuJoCo's solimp sigmoid d(r) at constraint distance r [rad]."""
         lo, hi = (min(max(x, 1e-4), 0.9999) for x in (self.dmin, self.dmax))  # mjMINIMP, mjMAXIMP
@@ -188,10 +184,6 @@ class Model:
     def has_lag(self) -> bool:
         """The actuator filter state u is part of the state (y = (θ, θ̇, u))."""
         return self.actuator_tau > 0
-
-    @property
-    def state_size(self) -> int:
-        return 3 if self.has_lag else 2
 
     @property
     def is_smooth(self) -> bool:

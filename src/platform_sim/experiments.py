@@ -106,8 +106,3 @@ def standard_experiments() -> list[Experiment]:
                 name = f"{kind}_{'gravity' if gravity else 'nogravity'}_{'friction' if friction else 'nofriction'}"
                 exps.append(Experiment(name, theta0, force, gravity=gravity, friction=friction))
     return exps
-
-
-def deviation(a: Trace, b: Trace) -> np.ndarray:
-    """θ_a − θ_b over their common samples [rad] (both on the same time grid)."""
-    return a.deviation(b)
