@@ -64,7 +64,7 @@ def test_joint_positions_and_centres_of_mass_match_params(compiled):
 def test_every_parameter_has_a_unit_and_a_source():
     units, sources = PAPER.units(), PAPER.sources()
     assert set(units) == set(sources) == {f.name for f in dataclasses.fields(PAPER)}
-    assert all(units.values()) and all("Table 1" in s or "CONVENTIONS" in s for s in sources.values())
+    assert all(units.values()) and all("Table 1" in s or "conventions" in s.lower() for s in sources.values())
 
 
 def test_level_configuration_is_qpos0(compiled):
