@@ -73,7 +73,7 @@ def test_effects_compose():
         "coulomb_friction@shaft_pin:level=1e-4", "viscous_friction@motor_pivot:coef=5e-5",
         "payload:mass=0.01,x=0.005,y=0.005", "actuator_gain:gain=1.1", "actuator_offset:force=-0.01",
         "actuator_lag:tau=0.003", "base_tilt:angle=-0.03")]
-    exp = {e.name: e for e in experiments.standard_experiments()}["push_gravity_friction"]
+    exp = experiments.standard("push_gravity_friction")
     mj = experiments.run_mujoco(exp, effects=fx)
     an = experiments.run_analytic(exp, mj.t, effects=fx)
     assert np.degrees(np.max(np.abs(mj.theta - an.theta))) <= NONSMOOTH_TOL_DEG

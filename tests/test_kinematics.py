@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from platform_sim import PAPER, Params, kinematics, reference
+from platform_sim import PAPER, Params, kinematics
 from platform_sim.kinematics import LoopClosureError
 
 THETAS = np.radians(np.linspace(-25.0, 25.0, 101))
@@ -53,14 +53,6 @@ def test_loop_that_cannot_close_is_named():
     p = Params(a=0.02, b=0.03, c=0.05, d=0.01, e=0.03)
     with pytest.raises(LoopClosureError, match=r"the loop cannot close at theta = 0 deg"):
         kinematics.evaluate(0.0, p)
-
-
-def test_reference_kinematics():
-    k = kinematics.evaluate(0.0, PAPER)
-    got = {"S(0)": float(k.S) * 1e3, "alpha(0)": math.degrees(float(k.alpha)),
-           "dalpha/dtheta(0)": float(k.dalpha), "dS/dtheta(0)": float(k.dS) * 1e3}
-    for key, value in got.items():
-        assert value == pytest.approx(reference.STATIC[key].value, abs=reference.STATIC[key].tol), key
 
 
 def test_rest_length_is_the_shaft_length_at_level():

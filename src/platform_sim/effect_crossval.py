@@ -81,7 +81,7 @@ class Agreement(NamedTuple):
 def agreement(spec: str, exp_name: str) -> Agreement:
     """Runs effect ``spec`` on standard experiment ``exp_name`` in both models (cached)."""
     effect = effects.parse_effect(spec)
-    exp = experiment_for({e.name: e for e in experiments.standard_experiments()}[exp_name], effect)
+    exp = experiment_for(experiments.standard(exp_name), effect)
     mj = experiments.run_mujoco(exp, effects=[effect])
     an = experiments.run_analytic(exp, mj.t, effects=[effect])
     if len(an.t) != len(mj.t):

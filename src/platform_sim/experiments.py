@@ -106,3 +106,15 @@ def standard_experiments() -> list[Experiment]:
                 name = f"{kind}_{'gravity' if gravity else 'nogravity'}_{'friction' if friction else 'nofriction'}"
                 exps.append(Experiment(name, theta0, force, gravity=gravity, friction=friction))
     return exps
+
+
+def standard(name: str) -> Experiment:
+    """The standard experiment called ``name`` (see :func:`standard_experiments`).
+
+    Raises:
+        KeyError: no standard experiment has that name.
+    """
+    for exp in standard_experiments():
+        if exp.name == name:
+            return exp
+    raise KeyError(f"no standard experiment {name!r} (known: {', '.join(e.name for e in standard_experiments())})")

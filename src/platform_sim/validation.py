@@ -48,7 +48,7 @@ def static_quantities(p: Params = PAPER) -> dict[str, float]:
 
 def reference_run(row: reference.RunValue, p: Params = PAPER) -> float:
     """θ(t) [°] of a :data:`reference.RUNS` row on the analytic three-body model."""
-    exp = {e.name: e for e in experiments.standard_experiments()}[row.experiment]
+    exp = experiments.standard(row.experiment)
     tr = analytic.simulate(experiments.analytic_model(exp, p), exp.theta0, exp.force, t_eval=[row.t])
     return math.degrees(float(tr.theta[0]))
 
@@ -295,7 +295,6 @@ def approximations(p: Params, traces: dict) -> list[Comparison]:
     eq. (22) (friction on), and the printed sign of eq. (44).
     """
     rows = []
-    exps = {e.name: e for e in experiments.standard_experiments()}
     cases = [
         ("one_vs_three_body_push", "push_gravity_nofriction", dict(bodies=1), "analytic one-body"),
         ("one_vs_three_body_pull", "pull_gravity_nofriction", dict(bodies=1), "analytic one-body"),
@@ -306,7 +305,7 @@ def approximations(p: Params, traces: dict) -> list[Comparison]:
     ]
     for name, exp_name, kw, label in cases:
         exact = traces[exp_name]["analytic"]
-        approx = experiments.run_analytic(exps[exp_name], exact.t, p, **kw)
+        approx = experiments.run_analytic(experiments.standard(exp_name), exact.t, p, **kw)
         n = min(len(exact.t), len(approx.t))
         rows.append(Comparison(name, f"{label} against exact analytic three-body, {exp_name}",
                                exact.t[:n], approx.theta[:n], exact.theta[:n], None,
