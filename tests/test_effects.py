@@ -280,6 +280,12 @@ def test_effects_text_names_every_parameter_with_its_unit(cli):
         assert f"\n{kind.name} " in out
 
 
+@pytest.mark.parametrize("argv", [("--json", "--markdown"), ("--check", "--markdown")])
+def test_effects_refuses_conflicting_outputs(cli, argv):
+    code, out, err = cli("effects", *argv)
+    assert code == 2 and out == "" and err.startswith("error: platform-sim effects: ") and err.count("\n") == 1
+
+
 @pytest.mark.parametrize("spec", list(CASES.values()))
 def test_the_listed_bounds_are_the_parser_bounds(spec):
     """A value just outside a listed bound is refused by the parser, the bound itself is
