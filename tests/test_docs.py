@@ -9,7 +9,7 @@ import re
 import pytest
 
 from docs_text import DOCS, README, ROOT, between, numbers, read, section, table_rows
-from platform_sim import Params, cli, data, reference, vocabulary
+from platform_sim import Params, cli, data, kinematics, reference, vocabulary
 
 CONVENTIONS = DOCS / "conventions.md"
 EFFECTS = DOCS / "effects.md"
@@ -89,3 +89,11 @@ def test_relative_links_resolve(path):
         if anchor and dest.suffix == ".md":
             anchors = {_slug(h) for h in re.findall(r"^#+ (.+)$", read(dest), flags=re.M)}
             assert anchor in anchors, f"{path.name}: {target}"
+
+
+def test_geometry_table_names_the_joints_and_their_damping():
+    rows = table_rows(section(read(CONVENTIONS), "## 1. Geometry and signs"))
+    joints = {re.search(r"`(\w+)`", r[2]).group(1): r[3] for r in rows if "`" in r[2]}
+    assert set(joints) == set(kinematics.JOINTS)
+    for joint, coef in joints.items():
+        assert joint in Params.sources()[coef], (joint, coef)  # Params says which joint cN damps
