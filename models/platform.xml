@@ -5,13 +5,16 @@
   about -y, so a positive angle is counter-clockwise seen from -y (x towards z), as in
   the paper. Units are SI.
 
-  Every number here is also in platform_sim.params.Params (the source of truth);
+  Every physical number here comes from platform_sim.params.Params (the source of truth,
+  Table 1 of the paper in SI; models/README.md maps each attribute to its field);
   platform_sim.mjcf.load_spec() rewrites them from Params, and tests/test_mjcf.py checks
-  that this file and Params agree.
+  that this file and Params agree. The comments name the fields, not their values.
 
   The default configuration (qpos0) is the level platform, θ = 0, with the loop closed:
-    α0 = 1.2314756201042425 rad (70.558356°), S0 = S(0) = 0.058840653463400644 m,
-  both from the closed form of eqs. (9)-(11) with Table 1's a, b, c, d, e.
+    α0 = α(0) = 1.2314756201042425 rad and S0 = S(0) = 0.058840653463400644 m, from the
+  closed form of eqs. (5)-(11): S(θ)² = A − B cos θ + C sin θ, with the constants
+  A = e² − c² + (a − d)² + b², B = 2eb, C = 2b(a − d), and α(θ) = atan2(y_B − d, x_B − e)
+  − atan2(S, c), where (x_B, y_B) = (b cos θ, a + b sin θ) is the pin B.
   Joint values are absolute: column_pivot = θ, motor_pivot = α, shaft_slide = S.
 -->
 <mujoco model="platform">
@@ -46,29 +49,29 @@
   <worldbody>
     <body name="base" childclass="platform">
       <geom name="base_plate" type="box" pos="0.04 0 -0.003" size="0.065 0.02 0.003" material="base"/>
-      <!-- Column O -> A, a = 0.05748 m. -->
+      <!-- Column O -> A, of height a. -->
       <geom name="column" type="capsule" fromto="0 0 0 0 0 0.05748" size="0.003" material="column"/>
-      <!-- Motor bracket under D = (e, d) = (0.08164, 0.01003) m. -->
+      <!-- Motor bracket under D = (e, d), half height d/2. -->
       <geom name="motor_bracket" type="box" pos="0.08164 0 0.005015" size="0.004 0.006 0.005015" material="base"/>
 
-      <!-- Platform on the column; its centre of mass is at A (Table 1). -->
+      <!-- Platform on the column at A = (0, a); its centre of mass is at A (Table 1). -->
       <body name="platform" pos="0 0 0.05748">
         <joint name="column_pivot" type="hinge" damping="7.186609624325915e-07"/>
-        <!-- m_p = 92.33 g; J_p22 = 53.87012e-6 kg m² about A. Only the inertia about
-             the hinge axis (y) acts in the plane; the other two are set equal to it. -->
+        <!-- Mass m_p, inertia J_p22 about A. Only the inertia about the hinge axis (y)
+             acts in the plane; the other two are set equal to it. -->
         <inertial pos="0 0 0" mass="0.09233" diaginertia="5.387012e-05 5.387012e-05 5.387012e-05"/>
         <geom name="platform_plate" type="box" pos="0 0 0.004" size="0.045 0.03 0.002" material="platform"/>
         <geom name="platform_lug" type="capsule" fromto="0 0 0 0.03599 0 0" size="0.0025" material="platform"/>
         <geom name="column_pivot_marker" type="cylinder" fromto="0 -0.007 0 0 0.007 0" size="0.002" material="joint_marker"/>
-        <!-- B = A + b (cos θ, sin θ), b = 0.03599 m. -->
+        <!-- B = A + b (cos θ, sin θ). -->
         <site name="platform_pin" pos="0.03599 0 0" size="0.0015"/>
       </body>
 
-      <!-- Motor body, pivoting at D; its frame's x points D -> C, so it is declared
-           turned by α0 about -y, and motor_pivot's ref is α0. -->
+      <!-- Motor body, pivoting at D = (e, d); its frame's x points D -> C, so it is
+           declared turned by α0 about -y, and motor_pivot's ref is α0. -->
       <body name="motor_body" pos="0.08164 0 0.01003" axisangle="0 -1 0 1.2314756201042425">
         <joint name="motor_pivot" type="hinge" ref="1.2314756201042425" damping="8.743335953696362e-05"/>
-        <!-- m_m = 48.1 g at C = D + c (cos α, sin α), c = 0.02955 m; J_m22 = 11.1857e-6 kg m². -->
+        <!-- Mass m_m at C = D + c (cos α, sin α), inertia J_m22 about C. -->
         <inertial pos="0.02955 0 0" mass="0.0481" diaginertia="1.11857e-05 1.11857e-05 1.11857e-05"/>
         <geom name="motor_arm" type="capsule" fromto="0 0 0 0.02955 0 0" size="0.002" material="motor_body"/>
         <!-- The housing lies along the shaft axis u (local z) through C. -->
@@ -80,11 +83,11 @@
              C + (S - S0) u (CONVENTIONS §1). -->
         <body name="shaft" pos="0.02955 0 0.058840653463400644">
           <joint name="shaft_slide" type="slide" axis="0 0 1" ref="0.058840653463400644" damping="8.9949e-06"/>
-          <!-- m_sh = 19.1 g, J_sh22 = 12.94578e-6 kg m². -->
+          <!-- Mass m_sh, inertia J_sh22 about its centre of mass. -->
           <inertial pos="0 0 -0.058840653463400644" mass="0.0191" diaginertia="1.294578e-05 1.294578e-05 1.294578e-05"/>
-          <!-- Visual only: 62.3 mm long, so that its back end stays inside the motor
-               housing (C ± 20 mm along u) over the whole stroke, S = 50.7..73.9 mm for
-               |θ| <= 25°; platform_sim.render recomputes it for other geometries. -->
+          <!-- Visual only: 62.3 mm = (min S + max S) / 2 over |θ| <= 25° (S(θ) above),
+               which centres the stroke in the motor housing (C ± 20 mm along u), so that
+               the rod's back end stays inside it; platform_sim.render recomputes it. -->
           <geom name="shaft_rod" type="capsule" fromto="0 0 0 0 0 -0.0623" size="0.0018" material="shaft"/>
           <geom name="shaft_pin_marker" type="cylinder" fromto="0 -0.007 0 0 0.007 0" size="0.002" material="joint_marker"/>
           <site name="shaft_tip" pos="0 0 0" size="0.0015"/>
@@ -96,7 +99,7 @@
   <tendon>
     <!-- shaft_pin: the platform-shaft revolute at B. The connect below is that pin; its
          rate is θ̇ - α̇ (the shaft turns with the motor body), so its viscous friction
-         c2 = 1.5260e-6 N m s/° = 8.743336e-05 N m s/rad goes on this fixed tendon. -->
+         c2 goes on this fixed tendon. -->
     <fixed name="shaft_pin" damping="8.743335953696362e-05">
       <joint joint="column_pivot" coef="1"/>
       <joint joint="motor_pivot" coef="-1"/>
@@ -127,4 +130,12 @@
     <e_potential name="potential_energy"/>
     <e_kinetic name="kinetic_energy"/>
   </sensor>
+  <keyframe>
+    <!-- The standard starts (paper §5) at rest: fall and push from θ = −13°, pull from
+         +13°; qpos = (θ, α(θ), S(θ)) by the closed form above, so the loop is closed.
+         `python -m mujoco.viewer --mjcf=models/scene.xml` lists them; load_spec()
+         recomputes α and S from Params. -->
+    <key name="start_-13deg" qpos="-0.22689280275926285 1.3751590119600183 0.05333409938790736"/>
+    <key name="start_+13deg" qpos="0.22689280275926285 1.1176391558533783 0.06619021653189236"/>
+  </keyframe>
 </mujoco>

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 
 import mujoco
 import numpy as np
 import pytest
 
 from platform_sim import PAPER, kinematics, mjcf, simulation
+from platform_sim.experiments import THETA_LIMIT, standard_experiments
+from platform_sim.params import DEG
 
 RAW_MODELS = {"mechanism": mjcf.MECHANISM_XML, "scene": mjcf.SCENE_XML}
 
@@ -104,3 +107,81 @@ def test_equality_is_stiff_but_legal(compiled):
     assert compiled.eq_solref[0, 0] >= 2 * compiled.opt.timestep
     assert compiled.eq_solimp[0, 0] >= 0.999
     assert compiled.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+
+
+KEYFRAMES = {"start_-13deg": -THETA_LIMIT, "start_+13deg": THETA_LIMIT}
+"""The keyframes of models/platform.xml and the start angle each holds [rad]."""
+
+
+def test_keyframes_are_the_standard_starts():
+    assert set(KEYFRAMES.values()) == {exp.theta0 for exp in standard_experiments()}
+
+
+@pytest.mark.parametrize("key", list(KEYFRAMES))
+def test_keyframe_starts_at_rest_with_the_loop_closed(compiled, key):
+    d = mujoco.MjData(compiled)
+    mujoco.mj_resetDataKeyframe(compiled, d, compiled.keyframe(key).id)
+    mujoco.mj_forward(compiled, d)
+    assert d.joint("column_pivot").qpos[0] == pytest.approx(KEYFRAMES[key], abs=1e-15)
+    assert np.linalg.norm(d.sensor("loop_gap").data) < 1e-9
+    assert not np.any(d.qvel) and d.time == 0.0
+
+
+@pytest.mark.parametrize("key", list(KEYFRAMES))
+def test_keyframes_follow_other_parameters(key):
+    """load_spec recomputes α and S: with another geometry the loop still closes."""
+    p = PAPER.replace(a=0.06, b=0.04, e=0.08)
+    m = mjcf.build_model(p, scene=True)
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.keyframe(key).id)
+    mujoco.mj_forward(m, d)
+    k = kinematics.evaluate(KEYFRAMES[key], p)
+    assert d.joint("motor_pivot").qpos[0] == pytest.approx(float(k.alpha), abs=1e-15)
+    assert np.linalg.norm(d.sensor("loop_gap").data) < 1e-9
+
+
+def _mantissa(x: float) -> float:
+    return x / 10 ** math.floor(math.log10(x))
+
+
+@pytest.mark.parametrize("which", list(RAW_MODELS))
+def test_comments_do_not_repeat_the_parameters(which):
+    """Numbers Params owns stay out of the XML comments (where they would go stale),
+    in any unit: each comment number is compared by its digits with every field, also
+    per degree (c1..c3)."""
+    comments = " ".join(re.findall(r"<!--(.*?)-->", RAW_MODELS[which].read_text(encoding="utf-8"), flags=re.S))
+    numbers = {float(n) for n in re.findall(r"\d+(?:\.\d+)?(?:e[-+]?\d+)?", comments)} - {0.0}
+    owned = {f.name: getattr(PAPER, f.name) for f in dataclasses.fields(PAPER)}
+    repeated = [
+        (n, name) for n in numbers for name, v in owned.items() for x in (v, v * DEG)
+        if x > 0 and math.isclose(_mantissa(n), _mantissa(x), rel_tol=1e-4)
+    ]
+    assert not repeated
+
+
+MODELS_README = mjcf.MODELS_DIR / "README.md"
+NAMED_OBJECTS = {"body": "nbody", "joint": "njnt", "geom": "ngeom", "site": "nsite", "tendon": "ntendon",
+                 "equality": "neq", "actuator": "nu", "sensor": "nsensor", "key": "nkey",
+                 "camera": "ncam", "light": "nlight", "material": "nmat"}
+"""The kinds of named MJCF elements and the MjModel field that counts each."""
+
+
+def test_models_readme_names_every_element():
+    named = set(re.findall(r"`([^`\s]+)`", MODELS_README.read_text(encoding="utf-8")))
+    m = mjcf.build_model(scene=True)
+    elements = {
+        mujoco.mj_id2name(m, getattr(mujoco.mjtObj, f"mjOBJ_{kind.upper()}"), i)
+        for kind, count in NAMED_OBJECTS.items() for i in range(getattr(m, count))
+    } - {"world"}
+    assert len(elements) >= 30  # the enumeration itself works
+    assert sorted(elements - named) == []
+
+
+def test_models_readme_sources_every_parameter():
+    """The "Where each number comes from" table names every field of Params."""
+    text = MODELS_README.read_text(encoding="utf-8")
+    section = text.split("## Where each number comes from", 1)[1].split("Derived numbers", 1)[0]
+    rows = [row.split("|") for row in section.splitlines() if row.startswith("|")][2:]  # no header
+    values = " ".join(cells[2] for cells in rows)
+    tokens = set(re.findall(r"[A-Za-z_]\w*", values))
+    assert sorted({f.name for f in dataclasses.fields(PAPER)} - tokens) == []

@@ -10,6 +10,7 @@ effects) are built on the spec with ``mujoco.MjSpec``, never by editing XML text
 from __future__ import annotations
 
 import math
+from importlib import resources
 from pathlib import Path
 from typing import Iterable
 
@@ -19,11 +20,31 @@ import numpy as np
 from . import kinematics
 from .params import PAPER, Params
 
-MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
-if not (MODELS_DIR / "platform.xml").exists():  # installed without the source tree
-    MODELS_DIR = Path(__file__).resolve().parent / "models"
+
+def _models_dir() -> Path:
+    """The folder of ``platform.xml`` and ``scene.xml``.
+
+    Installed, they are the package data ``platform_sim.models`` (setup.py maps that
+    package onto the repository's top-level ``models/``). A source tree, editable install
+    or ``PYTHONPATH=src``, reads its own ``models/`` first: run from a tree that is not
+    installed, ``platform_sim.models`` does not exist or resolves to another checkout's
+    editable install.
+    """
+    tree = Path(__file__).resolve().parents[2]
+    if (tree / "pyproject.toml").is_file() and (tree / "models" / "platform.xml").is_file():
+        return tree / "models"
+    folder = resources.files("platform_sim.models")
+    if not isinstance(folder, Path):
+        # MjSpec.from_file reads real files (scene.xml includes platform.xml by a relative
+        # path); pip always installs the package as files, a zipped import is not one.
+        raise RuntimeError(f"the MJCF models must be files on disk, not inside {folder}")
+    return folder
+
+
+MODELS_DIR = _models_dir()
 MECHANISM_XML = MODELS_DIR / "platform.xml"
 SCENE_XML = MODELS_DIR / "scene.xml"
+
 
 def _axisangle_quat(angle: float) -> np.ndarray:
     """Quaternion of a rotation by ``angle`` about -y (the hinge axis of every joint)."""
@@ -33,7 +54,8 @@ def _axisangle_quat(angle: float) -> np.ndarray:
 def apply_params(spec: mujoco.MjSpec, p: Params) -> None:
     """Writes every physical number of ``p`` into the spec, in place.
 
-    The level configuration θ = 0 stays the model's qpos0, with the loop closed.
+    The level configuration θ = 0 stays the model's qpos0, with the loop closed; the
+    keyframes (the standard starts, θ = ±13°) keep their θ and get α and S for ``p``.
     """
     kin = kinematics.evaluate(0.0, p)
     alpha0, S0 = float(kin.alpha), float(kin.S)
@@ -65,6 +87,25 @@ def apply_params(spec: mujoco.MjSpec, p: Params) -> None:
     spec.joint("motor_pivot").ref = alpha0
     spec.joint("shaft_slide").ref = S0
     set_friction(spec, p)
+    _close_keyframes(spec, p)
+
+
+def _close_keyframes(spec: mujoco.MjSpec, p: Params) -> None:
+    """Rewrites each keyframe's α and S from its θ by the closed form, closing its loop.
+
+    A key's qpos is a flat vector in the compiled joint order, and MjSpec has no access
+    to it by joint name: a throwaway compile (about 0.4 ms) reads and writes it by name.
+    """
+    if not spec.keys:
+        return
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    for key in spec.keys:
+        mujoco.mj_resetDataKeyframe(model, data, model.keyframe(key.name).id)
+        kin = kinematics.evaluate(float(data.joint("column_pivot").qpos[0]), p)
+        data.joint("motor_pivot").qpos = float(kin.alpha)
+        data.joint("shaft_slide").qpos = float(kin.S)
+        key.qpos = data.qpos.copy()
 
 
 def set_friction(spec: mujoco.MjSpec, p: Params) -> None:
