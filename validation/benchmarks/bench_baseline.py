@@ -1,10 +1,19 @@
-"""Speed of the baseline (issue 2, item 8): prints figures, asserts nothing.
+"""Speed of the baseline: prints figures, asserts nothing.
 
-1. ``platform-sim validate`` end to end, as a user runs it (a subprocess, imports included).
-2. The runner's steps per second (simulation.simulate, chunked to the |θ| = 25° stop)
-   against a bare ``mujoco.rollout`` of the same model, state and steps, in the same run.
+1. ``platform-sim validate`` end to end, as a user runs it (a subprocess, imports
+   included), repeated.
+2. The runner's steps per second (``simulation.simulate``, chunked to the |θ| = 25° stop)
+   against a bare ``mujoco.rollout`` of the same model, state and steps. One push run
+   lasts about 15 ms, too short to time on a shared machine, so a sample is a batch of
+   runs lasting at least ``--sample-s`` on the bare rollout; runner and bare samples
+   alternate, so that a change of load hits both alike.
 
-Usage: python validation/benchmarks/bench_baseline.py [--repeat N]
+Each time is given as the minimum over the repeats (the machine's speed with the least
+interference) and the median; the ratio runner / bare is that of the minimums. README's
+"Speed" section quotes the printed lines (``LINES``), and tests/test_bench_baseline.py
+checks the quote against them.
+
+Usage: python validation/benchmarks/bench_baseline.py [--repeat N] [--validate-repeat N] [--sample-s S]
 """
 
 from __future__ import annotations
@@ -13,16 +22,38 @@ import argparse
 import math
 import os
 import platform
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from typing import Callable
 
 import mujoco
 import numpy as np
 from mujoco import rollout
 
 from platform_sim import mjcf, simulation
+
+VALIDATE_GOAL_S = 15.0
+"""Goal for ``platform-sim validate`` end to end on the 2-core development machine [s]."""
+RATIO_GOAL = 0.80
+"""Goal for the runner's speed as a share of the bare rollout's."""
+
+LINES = (
+    "machine: {machine}",
+    "date: {date}",
+    "platform-sim validate, end to end: min {validate_min:.2f} s, median {validate_median:.2f} s"
+    " of {validate_repeat} runs (goal <= {validate_goal:g} s)",
+    "push from -13 deg to 25 deg: {nstep} steps of {dt:g} s (RK4); a sample is {batch} runs",
+    "runner (simulation.simulate): min {runner_min:.3f} s, median {runner_median:.3f} s"
+    " of {repeat} samples; {runner_sps:,.0f} steps/s at the min",
+    "bare mujoco.rollout:          min {bare_min:.3f} s, median {bare_median:.3f} s"
+    " of {repeat} samples; {bare_sps:,.0f} steps/s at the min",
+    "ratio runner / bare: {ratio:.3f} of the minimums, {ratio_median:.3f} of the medians"
+    " (goal >= {ratio_goal:.2f})",
+)
+"""The printed lines, in order, as ``str.format`` templates."""
 
 
 def machine() -> str:
@@ -37,44 +68,64 @@ def machine() -> str:
     return f"{cpu}, {os.cpu_count()} cores{load}, Python {platform.python_version()}, MuJoCo {mujoco.__version__}"
 
 
-def best(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
+def timed(fn: Callable[[], object]) -> float:
+    """Wall time of one call [s]."""
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--repeat", type=int, default=7, help="samples of runner and bare each (default: 7)")
+    ap.add_argument("--validate-repeat", type=int, default=3, help="validate runs (default: 3)")
+    ap.add_argument("--sample-s", type=float, default=1.0, help="least time of one bare sample [s] (default: 1)")
     args = ap.parse_args()
-    print(f"machine: {machine()}")
-    print(f"date: {time.strftime('%Y-%m-%d')}")
+    fields = {"machine": machine(), "date": time.strftime("%Y-%m-%d"), "repeat": args.repeat,
+              "validate_repeat": args.validate_repeat, "validate_goal": VALIDATE_GOAL_S,
+              "ratio_goal": RATIO_GOAL}
 
-    with tempfile.TemporaryDirectory() as out:
-        t = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "platform_sim", "validate", "--out", out], check=True,
-                       stdout=subprocess.DEVNULL)
-        wall = time.perf_counter() - t
-    print(f"platform-sim validate, end to end: {wall:.2f} s (goal <= 15 s)")
+    def validate() -> None:
+        with tempfile.TemporaryDirectory() as out:
+            subprocess.run([sys.executable, "-m", "platform_sim", "validate", "--out", out], check=True,
+                           stdout=subprocess.DEVNULL)
+
+    t_validate = [timed(validate) for _ in range(args.validate_repeat)]
 
     model = mjcf.build_model()
     theta0, force = math.radians(-13.0), 0.2
-    run = simulation.simulate(model, theta0, force)
-    nstep = len(run.t)
+    nstep = len(simulation.simulate(model, theta0, force).t)
     state0 = simulation.initial_state(model, theta0)
     data = mujoco.MjData(model)
     ctrl = np.full((1, nstep, model.nu), force)
 
-    t_runner = best(lambda: simulation.simulate(model, theta0, force), args.repeat)
-    t_bare = best(lambda: rollout.rollout(model, data, state0[None], ctrl), args.repeat)
-    runner_sps, bare_sps = nstep / t_runner, nstep / t_bare
-    print(f"push from -13 deg to 25 deg: {nstep} steps of {model.opt.timestep:g} s (RK4)")
-    print(f"runner (simulation.simulate): {runner_sps:,.0f} steps/s")
-    print(f"bare mujoco.rollout:          {bare_sps:,.0f} steps/s")
-    print(f"ratio runner / bare: {runner_sps / bare_sps:.3f} (goal >= 0.80)")
+    def bare() -> None:
+        rollout.rollout(model, data, state0[None], ctrl)
+
+    def runner() -> None:
+        simulation.simulate(model, theta0, force)
+
+    # The batch size makes one bare sample last at least --sample-s (the runner's is longer),
+    # from the fastest of a few timed runs after a warm-up one.
+    bare()
+    batch = max(1, math.ceil(args.sample_s / min(timed(bare) for _ in range(20))))
+    t_runner, t_bare = [], []
+    for _ in range(args.repeat):
+        t_runner.append(timed(lambda: [runner() for _ in range(batch)]))
+        t_bare.append(timed(lambda: [bare() for _ in range(batch)]))
+
+    work = nstep * batch
+    fields.update(
+        validate_min=min(t_validate), validate_median=statistics.median(t_validate),
+        nstep=nstep, dt=model.opt.timestep, batch=batch,
+        runner_min=min(t_runner), runner_median=statistics.median(t_runner),
+        runner_sps=work / min(t_runner),
+        bare_min=min(t_bare), bare_median=statistics.median(t_bare), bare_sps=work / min(t_bare),
+        ratio=min(t_bare) / min(t_runner),
+        ratio_median=statistics.median(t_bare) / statistics.median(t_runner),
+    )
+    for line in LINES:
+        print(line.format(**fields))
 
 
 if __name__ == "__main__":
