@@ -5,8 +5,9 @@ checkout) and installed with ``--no-deps`` into a fresh venv that sees this inte
 packages, so that mujoco, numpy and the rest need no download. Every command runs from
 an unrelated temporary folder without ``PYTHONPATH``, so the source tree cannot be found.
 
-Measured on the 2-core development machine: wheel 4.3 s, venv and install 6.6 s, the
-whole module 42 s (validate and diagnose most of it), so it stays in the default suite.
+Measured on the shared 2-core development machine (load average 3 to 5): wheel 7 s, venv
+and install 2 s, validate 14 s, the default part 26 s; diagnose adds 34 s, so it is
+marked slow (``pytest -m slow tests/test_install.py``).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import importlib.util
 import json
 import os
 import shutil
+import site
 import subprocess
 import sys
 import time
@@ -61,12 +63,22 @@ def wheel(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def venv(wheel, tmp_path_factory) -> Path:
-    """The python of a fresh venv with the wheel installed (no editable link to the tree)."""
+    """The python of a fresh venv with the wheel installed (no editable link to the tree).
+
+    The venv sees this interpreter's packages through a .pth file of plain folders (not
+    ``--system-site-packages``, which would give the base interpreter's when the tests
+    themselves run in a venv); their own .pth files, an editable platform-sim's among
+    them, are not run.
+    """
     root = tmp_path_factory.mktemp("venv")
     t = time.perf_counter()
-    _run([sys.executable, "-m", "venv", "--system-site-packages", root], cwd=root)
+    _run([sys.executable, "-m", "venv", "--without-pip", root], cwd=root)  # this pip installs
     python = root / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
-    _run([python, "-m", "pip", "install", "-q", "--no-deps", "--no-index", wheel], cwd=root)
+    site_dir = _run([python, "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"], cwd=root).stdout
+    outer = [p for p in site.getsitepackages() + [site.getusersitepackages()] if Path(p).is_dir()]
+    (Path(site_dir.strip()) / "outer_packages.pth").write_text("\n".join(outer) + "\n", encoding="utf-8")
+    _run([sys.executable, "-m", "pip", "--python", python, "install", "-q", "--no-deps", "--no-index", wheel],
+         cwd=root)
     print(f"venv made and wheel installed in {time.perf_counter() - t:.1f} s")
     return python
 
@@ -95,17 +107,28 @@ def test_installed_package_loads_its_own_models(venv, tmp_path):
     assert out["nkey"][0] == out["nkey"][1] >= 2
 
 
-def test_installed_cli_validates_and_diagnoses(venv, tmp_path):
-    """``platform-sim validate`` passes, and ``diagnose`` names the demo set's hidden effect."""
-    script = venv.parent / ("platform-sim.exe" if os.name == "nt" else "platform-sim")
-    data = shutil.copytree(ROOT / "validation" / "data", tmp_path / "data")
+@pytest.fixture
+def elsewhere(tmp_path) -> Path:
+    """An empty working folder outside the checkout."""
     work = tmp_path / "elsewhere"
     work.mkdir()
+    return work
 
-    _run([script, "validate", "--out", "val"], cwd=work)
-    assert json.loads((work / "val" / "metrics.json").read_text())["pass"] is True
 
-    _run([script, "diagnose", data, "--out", "diag", "--no-render", "--quiet"], cwd=work)
-    found = json.loads((work / "diag" / "diagnosis.json").read_text())["effects"]
+def _script(venv: Path) -> Path:
+    return venv.parent / ("platform-sim.exe" if os.name == "nt" else "platform-sim")
+
+
+def test_installed_cli_validates(venv, elsewhere):
+    _run([_script(venv), "validate", "--out", "val"], cwd=elsewhere)
+    assert json.loads((elsewhere / "val" / "metrics.json").read_text())["pass"] is True
+
+
+@pytest.mark.slow  # about 30 s of diagnose on a busy 2-core machine
+def test_installed_cli_diagnoses(venv, elsewhere, tmp_path):
+    """``diagnose`` names the demo set's hidden effect (validation/data/manifest.json)."""
+    data = shutil.copytree(ROOT / "validation" / "data", tmp_path / "data")
+    _run([_script(venv), "diagnose", data, "--out", "diag", "--no-render", "--quiet"], cwd=elsewhere)
+    found = json.loads((elsewhere / "diag" / "diagnosis.json").read_text())["effects"]
     hidden = json.loads((data / "manifest.json").read_text())["hidden_effects"]
     assert [f"{e['name']}@{e['where']}" for e in found] == [h.split(":")[0] for h in hidden]
