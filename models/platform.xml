@@ -130,6 +130,7 @@
     <e_potential name="potential_energy"/>
     <e_kinetic name="kinetic_energy"/>
   </sensor>
+
   <keyframe>
     <!-- The standard starts (paper §5) at rest: fall and push from θ = −13°, pull from
          +13°; qpos = (θ, α(θ), S(θ)) by the closed form above, so the loop is closed.

@@ -25,10 +25,10 @@ def _models_dir() -> Path:
     """The folder of ``platform.xml`` and ``scene.xml``.
 
     Installed, they are the package data ``platform_sim.models`` (setup.py maps that
-    package onto the repository's top-level ``models/``). A source tree, editable install
-    or ``PYTHONPATH=src``, reads its own ``models/`` first: run from a tree that is not
-    installed, ``platform_sim.models`` does not exist or resolves to another checkout's
-    editable install.
+    package onto the repository's top-level ``models/``). Code imported from a source
+    tree (an editable install, or ``PYTHONPATH=src``) reads that tree's ``models/``: where
+    this tree is not the one installed, ``platform_sim.models`` is missing or belongs to
+    another checkout.
     """
     tree = Path(__file__).resolve().parents[2]
     if (tree / "pyproject.toml").is_file() and (tree / "models" / "platform.xml").is_file():
