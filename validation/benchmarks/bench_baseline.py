@@ -4,8 +4,8 @@
    included), repeated.
 2. The runner's steps per second (``simulation.simulate``, chunked to the |θ| = 25° stop)
    against a bare ``mujoco.rollout`` of the same model, state and steps. One push run
-   lasts about 15 ms, too short to time on a shared machine, so a sample is a batch of
-   runs lasting at least ``--sample-s`` on the bare rollout; runner and bare samples
+   (tens of milliseconds) is too short to time on a shared machine, so a sample is a
+   batch of runs lasting at least ``--sample-s`` on the bare rollout; runner and bare samples
    alternate, so that a change of load hits both alike.
 
 Each time is given as the minimum over the repeats (the machine's speed with the least
