@@ -24,6 +24,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
+import setuptools
 
 ROOT = Path(__file__).resolve().parents[1]
 BUILD_INPUTS = ("pyproject.toml", "setup.py", "README.md", "src", "models")
@@ -51,9 +52,11 @@ def wheel(tmp_path_factory) -> Path:
         else:
             shutil.copy2(src, tree / name)
     dist = tmp_path_factory.mktemp("dist")
-    # Without build isolation the build needs no index, but this interpreter's setuptools
-    # can then only make wheels if the `wheel` package (or setuptools >= 70.1) is there.
-    isolation = [] if importlib.util.find_spec("wheel") is None else ["--no-build-isolation"]
+    # Without build isolation the build needs no package index, but it then uses this
+    # interpreter's backend, which must meet pyproject.toml's setuptools>=68 and have
+    # `wheel` (as .ci/run checks); otherwise pip fetches the backend.
+    offline = importlib.util.find_spec("wheel") and int(setuptools.__version__.split(".")[0]) >= 68
+    isolation = ["--no-build-isolation"] if offline else []
     t = time.perf_counter()
     _run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", *isolation, "-w", dist, tree], cwd=dist)
     print(f"wheel built in {time.perf_counter() - t:.1f} s")
