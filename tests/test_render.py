@@ -298,16 +298,24 @@ def test_cli_png(cli, tmp_path):
 @needs_gl
 @pytest.mark.parametrize("suffix", [".gif", ".mp4"])
 def test_cli_animation(cli, tmp_path, suffix):
-    """A standard experiment's animation has one frame per 1/(fps·slowdown) s of the run."""
+    """A standard experiment's animation has one frame per 1/(fps·slowdown) s of the run;
+    the progress on stderr counts those frames (``--quiet``: none)."""
     if suffix == ".mp4" and not render.mp4_available():
         pytest.skip("imageio-ffmpeg is not installed: no MP4")
     out = tmp_path / f"push{suffix}"
+    quiet = suffix == ".mp4"
     code, _, err = cli("render", "--experiment", "push_gravity_friction", "--out", out,
-                       "--width", 96, "--height", 72, "--fps", 5, "--no-labels")
-    assert (code, err) == (0, "")
+                       "--width", 96, "--height", 72, "--fps", 5, "--no-labels", *["--quiet"] * quiet)
     exp = {e.name: e for e in experiments.standard_experiments()}["push_gravity_friction"]
     trace = experiments.run_mujoco(exp)
     n = len(render.playback_samples(trace.t, trace.theta, 5, 20)[0])
+    assert code == 0
+    if quiet:
+        assert err == ""
+    else:
+        lines = err.splitlines()
+        assert lines[-2:] == [f"rendered {n}/{n} frames", f"writing {out}"]
+        assert 1 < len(lines) - 1 <= 11 and all(line.startswith("rendered ") for line in lines[:-1])
     if suffix == ".gif":
         from PIL import Image
 
@@ -324,8 +332,8 @@ BAD = [
     (["--theta-deg", "1"], "x.jpg", "a picture must end in .png"),
     (["--experiment", "fall"], "x.png", "an animation must end in .gif or .mp4"),
     (["--experiment", "no_such_run"], "x.gif", "unknown experiment 'no_such_run'"),
-    (["--theta-deg", "1"], "file.txt/x.png", "is not a directory"),
-    (["--theta-deg", "1"], "adir.png", "is a directory"),
+    (["--theta-deg", "1"], "file.txt/x.png", "file.txt' is not a folder"),
+    (["--theta-deg", "1"], "adir.png", "adir.png' is a folder"),
     (["--theta-deg", "1", "--width", "0"], "x.png", "image width must be an integer from 16"),
     (["--experiment", "fall", "--fps", "0"], "x.gif", "--fps must be in (0, 100]"),
     (["--theta-deg", "1", "--effect", "nonsense:mass=1"], "x.png", "unknown effect 'nonsense'"),
@@ -402,14 +410,13 @@ def test_cli_animation_of_a_measurement_csv(cli, tmp_path):
     """A measurement CSV is replayed: one frame per 1/(fps·slowdown) s of its θ(t)."""
     from PIL import Image
 
-    pytest.importorskip("platform_sim.data", reason="platform_sim.data (the CSV reader) is not there yet")
     t = np.arange(0, 0.05 + 1e-9, 1e-3)
     theta = np.radians(-13.0) + 2.0 * t**2  # any smooth θ(t) within the loop's range
     csv = tmp_path / "run.csv"
     _write_measurement(csv, t, theta)
     out = tmp_path / "run.gif"
     code, _, err = cli("render", "--experiment", csv, "--out", out, "--width", 64, "--height", 48,
-                       "--fps", 10, "--slowdown", 100, "--no-labels")
+                       "--fps", 10, "--slowdown", 100, "--no-labels", "--quiet")
     assert (code, err) == (0, "")
     n = len(render.playback_samples(t, theta, 10, 100)[0])
     assert n == 51
@@ -418,7 +425,6 @@ def test_cli_animation_of_a_measurement_csv(cli, tmp_path):
 
 def test_cli_bad_measurement_csv(cli, tmp_path):
     """A CSV the reader rejects: exit 2, one line naming the file, no output."""
-    pytest.importorskip("platform_sim.data", reason="platform_sim.data (the CSV reader) is not there yet")
     csv = tmp_path / "bad.csv"
     csv.write_text("t,theta\n0,abc\n")
     code, _, err = cli("render", "--experiment", csv, "--out", tmp_path / "x.gif")

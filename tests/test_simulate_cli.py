@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from platform_sim import data, effects
-from platform_sim.commands import simulate as sim
+from platform_sim import synthesis as sim
 from platform_sim.sensor import Sensor
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -175,7 +175,7 @@ def test_bad_arguments_exit_2_with_one_line_and_write_nothing(cli, tmp_path, arg
 
 def test_out_must_not_be_a_folder(cli, tmp_path):
     code, _, err = cli("simulate", "--theta0-deg", "0", "--out", tmp_path)
-    assert code == 2 and err.strip() == f"error: --out {tmp_path}: is a folder; give a .csv file"
+    assert code == 2 and err.strip() == f"error: --out {str(tmp_path)!r} is a folder; give a file name"
 
 
 def test_library_sensor_matches_the_command(cli, tmp_path):

@@ -1,7 +1,23 @@
 """The ``platform-sim`` command line (CONVENTIONS §8). Thin: parse, call, print.
 
 Each subcommand lives in its own module, which provides ``add_arguments(parser)`` and
-``run(args) -> int``. Exit codes: 0 success, 1 a check failed, 2 bad usage or input.
+``run(args) -> int``.
+
+How each way a command ends reaches the user (:func:`main`):
+
+- success: exit 0. A closed stdout (``platform-sim render ... | head``) after the
+  outputs are written is not an error: exit 0, no message.
+- bad usage or bad input, that is any :class:`~platform_sim.errors.InputError` (the
+  library raises it, or a subclass, for whatever it rejects) or an ``OSError`` (a file
+  that cannot be read or written, a full disk), or a MemoryError: one line
+  ``error: ...`` on stderr, exit 2.
+- a check that failed (:class:`~platform_sim.errors.CheckFailed`): one line
+  ``check failed: ...``, exit 1.
+- SIGINT (Ctrl-C) or SIGTERM: the command unwinds, removing its staged outputs, and
+  ends with one line ``error: interrupted by SIGTERM``, exit 2.
+- any other exception is a bug in platform-sim, not bad input: one line
+  ``internal error: TYPE: message (please report ...)``, exit 1, and no traceback
+  unless ``PLATFORM_SIM_TRACEBACK=1`` is set, which re-raises it.
 """
 
 from __future__ import annotations
@@ -9,9 +25,14 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import re
+import select
+import signal
 import sys
+import threading
 
-from .errors import CheckFailed, InputError
+from . import __version__, outputs
+from .errors import CheckFailed, InputError, Interrupted
 
 COMMANDS = {
     "validate": ("platform_sim.commands.validate", "cross-validate MuJoCo against the analytic model"),
@@ -21,10 +42,28 @@ COMMANDS = {
     "render": ("platform_sim.commands.render", "render the mechanism to PNG or an animation"),
 }
 
+_NEGATIVE_NUMBER = re.compile(r"-(\d[\d_]*\.?[\d_]*|\.\d[\d_]*)([eE][-+]?\d+)?|-(inf|infinity|nan)", re.IGNORECASE)
+"""What ``float()`` reads as a negative number (and -inf, -nan, for a clear message later)."""
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, exit 2, no usage block
         raise InputError(f"{self.prog}: {message}")
+
+    def parse_known_args(self, args=None, namespace=None):
+        # argparse reads "-1e9" or "-inf" after an option as another option (it knows
+        # only -1 and -.5 as numbers): spell such a value as "--force=-1e9", which it
+        # always reads as the option's value.
+        args = list(sys.argv[1:] if args is None else args)
+        joined: list[str] = []
+        for arg in args:
+            prev = joined[-1] if joined else ""
+            if (_NEGATIVE_NUMBER.fullmatch(arg) and prev.startswith("--") and "=" not in prev
+                    and "--" not in joined):
+                joined[-1] = f"{prev}={arg}"
+            else:
+                joined.append(arg)
+        return super().parse_known_args(joined, namespace)
 
 
 def _command_module(name: str):
@@ -33,6 +72,7 @@ def _command_module(name: str):
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="platform-sim", description="Simulate, validate and diagnose the linear-motor stabilized platform.")
+    parser.add_argument("--version", action="version", version=f"platform-sim {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name, (module, help_text) in COMMANDS.items():
@@ -40,30 +80,82 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _run(argv: list[str] | None) -> int:
+    try:
+        parser = build_parser()
+    except (ImportError, AttributeError) as exc:
+        # `import mujoco` fails like this when MUJOCO_GL names a missing GL backend.
+        raise InputError(f"cannot load MuJoCo (MUJOCO_GL={os.environ.get('MUJOCO_GL', '')!r}): {exc}") from None
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help and --version print, then exit
+        code = exc.code if isinstance(exc.code, int) else 0
+    else:
+        code = _command_module(args.command).run(args)
+    sys.stdout.flush()  # here, so that a closed stdout shows up here and not at exit
+    return code
+
+
+def _stdout_closed() -> bool:
+    """True if stdout is a pipe or socket whose reader has gone (EPIPE on the next write)."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # replaced by a test's capture: never closed
+        return False
+    poll = select.poll()
+    poll.register(fd, select.POLLOUT)
+    return any(events & select.POLLERR for _, events in poll.poll(0))
+
+
+def _one_line(text: str) -> str:
+    return text.splitlines()[0] if text.strip() else text
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit code (and exits with it when run as a script)."""
     os.environ.setdefault("MPLBACKEND", "Agg")
+    handlers = {}
+    if threading.current_thread() is threading.main_thread():
+        outputs.reset_signals()
+        handlers = {s: signal.signal(s, outputs.on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        try:
-            parser = build_parser()
-        except (ImportError, AttributeError) as exc:
-            # `import mujoco` fails like this when MUJOCO_GL names a missing GL backend.
-            raise InputError(
-                f"cannot load MuJoCo (MUJOCO_GL={os.environ.get('MUJOCO_GL', '')!r}): {exc}"
-            ) from None
-        args = parser.parse_args(argv)
-        code = _command_module(args.command).run(args)
+        code = _run(argv)
     except InputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {_one_line(str(exc))}", file=sys.stderr)
         code = 2
     except CheckFailed as exc:
-        print(f"check failed: {exc}", file=sys.stderr)
+        print(f"check failed: {_one_line(str(exc))}", file=sys.stderr)
         code = 1
-    except (ValueError, RuntimeError, OSError) as exc:
-        # Library errors raised by bad input (a loop that cannot close, a diverged
-        # run, an unreadable file) end the same way: one line, exit 2.
-        print(f"error: {exc}".splitlines()[0], file=sys.stderr)
+    except (Interrupted, KeyboardInterrupt) as exc:
+        name = str(exc) if isinstance(exc, Interrupted) else "SIGINT"
+        print(f"error: interrupted by {name}", file=sys.stderr)
         code = 2
+    except BrokenPipeError as exc:
+        if not _stdout_closed():
+            print(f"error: {_one_line(str(exc))}", file=sys.stderr)
+            code = 2
+        else:
+            # The reader of stdout left (`| head`): what it did not read is not an error.
+            # Point stdout at /dev/null so that the flush at exit does not fail again
+            # (https://docs.python.org/3/library/signal.html#note-on-sigpipe).
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            code = 0
+    except OSError as exc:
+        print(f"error: {_one_line(str(exc))}", file=sys.stderr)
+        code = 2
+    except MemoryError:
+        print("error: out of memory: the input is too large for this machine", file=sys.stderr)
+        code = 2
+    except Exception as exc:
+        if os.environ.get("PLATFORM_SIM_TRACEBACK") == "1":
+            raise
+        print(f"internal error: {type(exc).__name__}: {_one_line(str(exc))} (please report this bug, "
+              "with the command; PLATFORM_SIM_TRACEBACK=1 shows the traceback)", file=sys.stderr)
+        code = 1
+    finally:
+        for s, h in handlers.items():
+            if h is not None:  # None: a handler not set from Python, which cannot be put back
+                signal.signal(s, h)
     if argv is None:
         sys.exit(code)
     return code

@@ -10,10 +10,11 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .errors import InputError
 from .params import Params
 
 
-class LoopClosureError(ValueError):
+class LoopClosureError(InputError):
     """The loop cannot close at the requested platform angle."""
 
 

@@ -1,13 +1,73 @@
-"""Writing outputs so that a failed command leaves nothing half-written."""
+"""Writing outputs so that a failed or interrupted command leaves nothing half-written.
+
+- :func:`check_out_file` and :func:`check_out_dir` check an ``--out`` before any work, so
+  that a long computation is not lost to a path that cannot be written.
+- :func:`atomic_file` (and :func:`atomic_path`, for writers that want a file name) writes
+  a hidden temporary file beside the target and renames it over the target on success;
+  :func:`staged_dir` does the same for a folder of outputs.
+- Neither ever replaces something that is not a regular file or a folder (a device, a
+  FIFO, a socket): ``--out /dev/full`` is refused, not turned into a file.
+- SIGINT and SIGTERM: ``cli.main`` installs :func:`on_signal`, which raises
+  :class:`~platform_sim.errors.Interrupted` so that the cleanup here runs. The few steps
+  that must not be cut in two (creating a temporary file and remembering to remove it;
+  moving the staged files into place) run in :func:`_uninterrupted`, which holds a signal
+  back until they are done. A SIGKILL or a power cut can still leave a hidden
+  ``.NAME.*.tmp`` file or ``.NAME.stage.*`` folder beside the target; nothing else.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import os
 import shutil
+import signal
+import stat
 import tempfile
 from pathlib import Path
 from typing import Iterator
+
+from .errors import InputError, Interrupted
+
+_hold_depth = 0
+_held_signal: int | None = None
+_interrupted = False
+
+
+def on_signal(signum: int, frame) -> None:
+    """Signal handler for SIGINT and SIGTERM (installed by ``cli.main``).
+
+    Raises Interrupted at once, or at the end of the current :func:`_uninterrupted`
+    block. Later signals are ignored: the first one is already unwinding the command,
+    and a second one must not cut its cleanup short.
+    """
+    global _held_signal, _interrupted
+    if _interrupted:
+        return
+    _interrupted = True
+    if _hold_depth:
+        _held_signal = signum
+        return
+    raise Interrupted(signum)
+
+
+def reset_signals() -> None:
+    """Forgets an earlier interruption (``cli.main`` calls it on each start)."""
+    global _held_signal, _interrupted
+    _held_signal, _interrupted = None, False
+
+
+@contextlib.contextmanager
+def _uninterrupted() -> Iterator[None]:
+    """Holds back SIGINT/SIGTERM (as handled by :func:`on_signal`) until the block ends."""
+    global _hold_depth, _held_signal
+    _hold_depth += 1
+    try:
+        yield
+    finally:
+        _hold_depth -= 1
+    if not _hold_depth and _held_signal is not None:
+        signum, _held_signal = _held_signal, None
+        raise Interrupted(signum)
 
 
 def _umask() -> int:
@@ -16,42 +76,162 @@ def _umask() -> int:
     return mask
 
 
+_KINDS = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a FIFO"),
+          (stat.S_ISSOCK, "a socket"))
+
+
+def _special(path: Path) -> str | None:
+    """What ``path`` is if it exists and is neither a regular file nor a folder, else None."""
+    try:
+        mode = os.stat(path).st_mode  # follows a symlink: /dev/stdout is a device
+    except (FileNotFoundError, NotADirectoryError):
+        return None
+    for test, kind in _KINDS:
+        if test(mode):
+            return kind
+    return None
+
+
+def _check_parent(path: Path, option: str) -> None:
+    """Raises InputError unless the folders above ``path`` exist or can be created there."""
+    parent = Path(os.path.abspath(path)).parent
+    while not os.path.lexists(parent):
+        parent = parent.parent
+    if not parent.is_dir():
+        raise InputError(f"{option} {str(path)!r}: {str(parent)!r} is not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"{option} {str(path)!r}: cannot write in {str(parent)!r} (permission denied)")
+
+
+def _nonempty(path: str | os.PathLike, option: str) -> Path:
+    if not str(path).strip():
+        raise InputError(f"{option}: empty path")
+    return Path(path)
+
+
+def check_out_file(path: str | os.PathLike, option: str = "--out") -> Path:
+    """Checks, before any work, that a file can be written (or replaced) at ``path``.
+
+    Args:
+        path: the output file.
+        option: how the message names it.
+
+    Returns:
+        ``path`` as a Path.
+
+    Raises:
+        InputError: an empty path, a folder, a device, FIFO or socket, or a place
+            where no file can be created (inside a file, in a folder not writable).
+    """
+    path = _nonempty(path, option)
+    if path.is_dir():
+        raise InputError(f"{option} {str(path)!r} is a folder; give a file name")
+    kind = _special(path)
+    if kind:
+        raise InputError(f"{option} {str(path)!r} is {kind}, not a regular file; it is never replaced")
+    _check_parent(path, option)
+    return path
+
+
+def check_out_dir(path: str | os.PathLike, option: str = "--out") -> Path:
+    """Checks, before any work, that ``path`` is or can become a folder the outputs go into.
+
+    Args:
+        path: the output folder.
+        option: how the message names it.
+
+    Returns:
+        ``path`` as a Path.
+
+    Raises:
+        InputError: an empty path, an existing file, device, FIFO or socket, a folder
+            that is not writable, or a place where no folder can be created.
+    """
+    path = _nonempty(path, option)
+    if path.is_dir():
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise InputError(f"{option} {str(path)!r}: cannot write in this folder (permission denied)")
+        return path
+    if os.path.lexists(path):
+        raise InputError(f"{option} {str(path)!r} is {_special(path) or 'a file'}, not a folder")
+    _check_parent(path, option)
+    return path
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]:
+    """Yields the name of a hidden temporary file beside ``path``; it replaces ``path`` on success.
+
+    For writers that open the file themselves (ffmpeg). The temporary file exists, empty,
+    with the permissions ``open()`` would give; it is removed on any failure or interrupt.
+
+    Raises:
+        InputError: ``path`` is not a regular file or a place for one (:func:`check_out_file`).
+    """
+    path = check_out_file(path, "output")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = None
+    try:
+        with _uninterrupted():
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
+        os.close(fd)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 would outlive the rename
+        yield Path(tmp)
+        with _uninterrupted():
+            kind = _special(path)  # the check again: something may have appeared meanwhile
+            if kind:
+                raise InputError(f"output {str(path)!r} is {kind}, not a regular file; it is never replaced")
+            os.replace(tmp, path)
+            tmp = None
+    finally:
+        if tmp is not None:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+
+
 @contextlib.contextmanager
 def atomic_file(path: str | os.PathLike, mode: str = "w") -> Iterator:
-    """Opens a temporary file beside ``path``; it replaces ``path`` only on success."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        # mkstemp creates the file 0600; give it the permissions open() would.
-        os.chmod(tmp, 0o666 & ~_umask())
-        with os.fdopen(fd, mode) as fh:
-            yield fh
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+    """Opens a temporary file beside ``path``; it replaces ``path`` only on success.
+
+    Raises:
+        InputError: ``path`` is not a regular file or a place for one (:func:`check_out_file`).
+    """
+    with atomic_path(path) as tmp, open(tmp, mode) as fh:
+        yield fh
 
 
 @contextlib.contextmanager
 def staged_dir(path: str | os.PathLike) -> Iterator[Path]:
     """Yields an empty staging folder; its files are moved into ``path`` only on success.
 
-    Existing files in ``path`` that the command does not write are left alone.
+    Existing files in ``path`` that the command does not write are left alone; a staged
+    name that exists in ``path`` as something other than a regular file or folder makes
+    the whole move fail before anything moves.
+
+    Raises:
+        InputError: ``path`` is not a folder or a place for one (:func:`check_out_dir`).
     """
-    path = Path(path)
+    path = check_out_dir(path, "output folder")
     parent = path.resolve().parent
     parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(dir=parent, prefix=f".{path.name}.stage."))
-    os.chmod(stage, 0o777 & ~_umask())
+    stage = None
     try:
+        with _uninterrupted():
+            stage = Path(tempfile.mkdtemp(dir=parent, prefix=f".{path.name}.stage."))
+        os.chmod(stage, 0o777 & ~_umask())
         yield stage
         path.mkdir(parents=True, exist_ok=True)
-        for item in stage.iterdir():
-            target = path / item.name
-            if target.is_dir() and not target.is_symlink():
-                shutil.rmtree(target)
-            os.replace(item, target)
+        items = sorted(stage.iterdir())
+        for item in items:
+            kind = _special(path / item.name)
+            if kind:
+                raise InputError(f"{str(path / item.name)!r} is {kind}, not a regular file; it is never replaced")
+        with _uninterrupted():  # all of the outputs or none of them
+            for item in items:
+                target = path / item.name
+                if target.is_dir() and not target.is_symlink():
+                    shutil.rmtree(target)
+                os.replace(item, target)
     finally:
-        shutil.rmtree(stage, ignore_errors=True)
+        if stage is not None:
+            shutil.rmtree(stage, ignore_errors=True)

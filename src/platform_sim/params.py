@@ -11,6 +11,8 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
+from .errors import InputError
+
 DEG = math.pi / 180.0
 
 
@@ -48,18 +50,18 @@ class Params:
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
             if not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(f"parameter {f.name} must be a finite number, got {v!r}")
+                raise InputError(f"parameter {f.name} must be a finite number, got {v!r}")
             if v < 0 and f.name not in ("g",):
-                raise ValueError(f"parameter {f.name} must be >= 0, got {v!r}")
+                raise InputError(f"parameter {f.name} must be >= 0, got {v!r}")
         for name in ("a", "b", "c", "e", "J_p22"):
             if getattr(self, name) <= 0:
-                raise ValueError(f"parameter {name} must be > 0, got {getattr(self, name)!r}")
+                raise InputError(f"parameter {name} must be > 0, got {getattr(self, name)!r}")
 
     def replace(self, **changes: float) -> "Params":
         """Returns a copy with some fields changed (validated like the constructor)."""
         unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
         if unknown:
-            raise ValueError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
+            raise InputError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
         return dataclasses.replace(self, **changes)
 
     def without_friction(self) -> "Params":

@@ -27,11 +27,10 @@ if not os.environ.get("MUJOCO_GL"):  # before anything below can touch MuJoCo's 
 import contextlib
 import importlib
 import math
-import tempfile
 import warnings
 from functools import lru_cache
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Callable, Iterable, Sequence
 
 import mujoco
 import numpy as np
@@ -39,7 +38,7 @@ import numpy as np
 from . import kinematics, mjcf, simulation
 from .analytic import THETA_STOP
 from .errors import InputError
-from .outputs import atomic_file
+from .outputs import atomic_file, atomic_path
 from .params import PAPER, Params
 
 CAMERA = "side"
@@ -68,8 +67,8 @@ _BACKEND_MODULES = {"egl": "mujoco.egl", "osmesa": "mujoco.osmesa", "glfw": "muj
 _GLFW_ALIASES = ("glfw", "enable", "enabled", "on", "true", "1")
 
 
-class RenderUnavailable(RuntimeError):
-    """No offscreen OpenGL context could be made (no EGL device, no OSMesa, no display)."""
+class RenderUnavailable(InputError, RuntimeError):
+    """No offscreen OpenGL context could be made (no EGL device, no OSMesa, no display): exit 2."""
 
 
 # ---------------------------------------------------------------------------------------
@@ -476,6 +475,7 @@ def render_configuration(
 def render_run(
     times: Sequence[float], thetas: Sequence[float], params: Params = PAPER, effects: Iterable = (),
     width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT, *, labels: bool = True,
+    progress: Callable[[int, int], None] | None = None,
 ) -> list[np.ndarray]:
     """One frame per sample of a run: the mechanism assembled at each θ.
 
@@ -487,6 +487,7 @@ def render_run(
         times: sample times [s], shape (n,) (used for the captions).
         thetas: platform angles [rad], shape (n,).
         params, effects, width, height, labels: as :func:`render_configuration`.
+        progress: called as ``progress(done, n)`` after each frame.
 
     Returns:
         n RGB frames, each shape (height, width, 3), uint8.
@@ -501,6 +502,8 @@ def render_run(
             data = simulation.assemble(model, float(theta), params)
             img = r.render(data)
             frames.append(annotate(img, model, data, _caption(theta, t)) if labels else img)
+            if progress is not None:
+                progress(len(frames), len(times))
     return frames
 
 
@@ -583,25 +586,16 @@ def save_animation(frames: Sequence[np.ndarray], path: str | os.PathLike, fps: f
     h, w = frames[0].shape[:2]
     # H.264 in yuv420p needs even sizes: repeat the last row/column where odd.
     pad = ((0, h % 2), (0, w % 2), (0, 0))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".tmp.mp4")
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 would outlive the rename
-    try:
-        writer = imageio_ffmpeg.write_frames(tmp, (w + w % 2, h + h % 2), fps=fps, codec="libx264",
+    with atomic_path(path, suffix=".tmp.mp4") as tmp:  # ffmpeg picks the format from the suffix
+        writer = imageio_ffmpeg.write_frames(str(tmp), (w + w % 2, h + h % 2), fps=fps, codec="libx264",
                                              pix_fmt_out="yuv420p", macro_block_size=1,
                                              ffmpeg_log_level="error", output_params=["-threads", "1"])
         writer.send(None)
-        for f in frames:
-            writer.send(np.ascontiguousarray(np.pad(f, pad, mode="edge")))
-        writer.close()
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+        try:
+            for f in frames:
+                writer.send(np.ascontiguousarray(np.pad(f, pad, mode="edge")))
+        finally:
+            writer.close()
     return path
 
 

@@ -18,6 +18,7 @@ from mujoco import rollout
 
 from . import kinematics
 from .analytic import THETA_STOP
+from .errors import InputError
 from .params import PAPER, Params
 
 FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -29,8 +30,8 @@ DIVERGENCE_GAP = 1e-6
 ForceProfile = Union[float, np.ndarray, Callable[[np.ndarray], np.ndarray]]
 
 
-class SimulationError(RuntimeError):
-    """The MuJoCo run diverged (NaN, or the loop opened)."""
+class SimulationError(InputError, RuntimeError):
+    """The MuJoCo run diverged (NaN, or the loop opened): the inputs ask for what the model cannot run."""
 
 
 class Run(NamedTuple):

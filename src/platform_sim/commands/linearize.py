@@ -11,7 +11,10 @@ import argparse
 import json
 import math
 
+import numpy as np
+
 from .. import analytic
+from ..errors import InputError
 from ..linearize import THETA_RANGE, StateSpace, linearize
 from ..params import PAPER
 
@@ -128,9 +131,24 @@ def _text(ss: StateSpace, model: analytic.Model) -> str:
     return "\n".join(lines)
 
 
+def _linearize(args, model: analytic.Model) -> StateSpace:
+    """:func:`linearize`, with parameters too large for floating point rejected as bad input."""
+    given = " ".join(f"--param {k}={v:g}" for k, v in args.param) or "the parameters"
+    try:
+        with np.errstate(over="raise", invalid="raise", divide="raise"):
+            ss = linearize(math.radians(args.theta_deg), model)
+    except (OverflowError, FloatingPointError, ZeroDivisionError, np.linalg.LinAlgError) as exc:
+        raise InputError(f"{given}: the linearization overflows ({type(exc).__name__}); "
+                         "give values of the size of Table 1") from None
+    if not all(np.all(np.isfinite(x)) for x in (ss.A, ss.B, ss.F_star)):
+        raise InputError(f"{given}: the linearization is not finite (A, B or F* overflows); "
+                         "give values of the size of Table 1")
+    return ss
+
+
 def run(args) -> int:
     model = _model(args)
-    ss = linearize(math.radians(args.theta_deg), model)
+    ss = _linearize(args, model)
     if args.json:
         print(json.dumps(as_dict(ss, model), indent=2))
     else:

@@ -9,15 +9,16 @@ Offscreen (``MUJOCO_GL=egl`` unless set otherwise); see :mod:`platform_sim.rende
 from __future__ import annotations
 
 import math
-import os
+import sys
 from pathlib import Path
 
 import numpy as np
 
 from .. import effects as effects_mod
-from .. import render
+from .. import experiments, render
 from ..analytic import THETA_STOP
 from ..errors import InputError
+from ..outputs import check_out_file
 
 MAX_FRAMES = 2000
 """Most frames an animation may have (lower --fps or --slowdown beyond)."""
@@ -28,8 +29,8 @@ def add_arguments(parser) -> None:
     what.add_argument("--theta-deg", type=float, metavar="X",
                       help=f"write a PNG of the mechanism assembled at θ = X° (|X| <= {math.degrees(THETA_STOP):g})")
     what.add_argument("--experiment", metavar="NAME|CSV",
-                      help="write an animation of a standard experiment (run on the MuJoCo model) "
-                           "or of a measurement CSV (its θ(t) replayed)")
+                      help="write an animation of a standard experiment (run on the MuJoCo model: "
+                           f"{', '.join(_standard())}) or of a measurement CSV (its θ(t) replayed)")
     parser.add_argument("--out", required=True, metavar="FILE",
                         help="output: .png with --theta-deg; .gif (or .mp4 with imageio-ffmpeg) with --experiment")
     parser.add_argument("--width", type=int, default=render.DEFAULT_WIDTH, help="image width [px] (default: %(default)s)")
@@ -40,28 +41,24 @@ def add_arguments(parser) -> None:
     parser.add_argument("--effect", action="append", default=[], metavar="SPEC",
                         help="an effect on the model, e.g. payload:mass=0.015,x=0.012,y=0.005 (repeatable)")
     parser.add_argument("--no-labels", action="store_true", help="no point letters, caption or legend")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr while an animation renders")
+
+
+def _standard() -> dict:
+    """The standard experiments by name (the one list in :mod:`platform_sim.experiments`)."""
+    return {e.name: e for e in experiments.standard_experiments()}
 
 
 def _check_out(path: Path, suffixes: tuple[str, ...], what: str) -> None:
     """Fails before any work if ``path`` has the wrong suffix or cannot be written."""
     if path.suffix.lower() not in suffixes:
         raise InputError(f"--out {str(path)!r}: {what} must end in {' or '.join(suffixes)}")
-    if path.is_dir():
-        raise InputError(f"--out {str(path)!r} is a directory")
-    parent = path.absolute().parent
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise InputError(f"cannot write --out {str(path)!r}: {str(parent)!r} is not a directory")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise InputError(f"cannot write --out {str(path)!r}: {str(parent)!r} is not writable")
+    check_out_file(path, "--out")
 
 
 def _run_of(name: str, effects: list):
     """(t [s], θ [rad], effects to show) of a standard experiment or a measurement CSV."""
-    from .. import experiments
-
-    standard = {e.name: e for e in experiments.standard_experiments()}
+    standard = _standard()
     if name in standard:
         exp = standard[name]
         shown = [*experiments.payload_effects(exp.payloads), *effects]
@@ -75,7 +72,15 @@ def _run_of(name: str, effects: list):
             raise InputError(f"--experiment {name!r}: no such file")
         m = read_csv(path)
         return np.asarray(m.t, dtype=float), np.asarray(m.theta, dtype=float), effects
-    raise InputError(f"unknown experiment {name!r} (standard: {', '.join(standard)}; or a measurement .csv)")
+    raise InputError(f"unknown experiment {name!r} (one of {', '.join(standard)}; or a measurement .csv file)")
+
+
+def _progress(done: int, total: int) -> None:
+    """Frames rendered so far on stderr: one updated line on a terminal, else every 10 %."""
+    if sys.stderr.isatty():
+        print(f"\rrendering frame {done}/{total}", end="\n" if done == total else "", file=sys.stderr, flush=True)
+    elif done == total or done % max(1, math.ceil(total / 10)) == 0:
+        print(f"rendered {done}/{total} frames", file=sys.stderr, flush=True)
 
 
 def run(args) -> int:
@@ -107,7 +112,11 @@ def run(args) -> int:
     tf, thf = render.playback_samples(t, theta, args.fps, args.slowdown)
     if len(tf) > MAX_FRAMES:
         raise InputError(f"the animation would have {len(tf)} frames (> {MAX_FRAMES}): lower --fps or --slowdown")
-    frames = render.render_run(tf, thf, effects=shown, width=args.width, height=args.height, labels=labels)
+    progress = None if args.quiet else _progress
+    frames = render.render_run(tf, thf, effects=shown, width=args.width, height=args.height, labels=labels,
+                               progress=progress)
+    if progress:
+        print(f"writing {out}", file=sys.stderr, flush=True)
     render.save_animation(frames, out, args.fps)
     print(f"wrote {out} ({len(frames)} frames at {args.fps:g} fps, {t[-1] - t[0]:.3f} s of run "
           f"slowed {args.slowdown:g}x)")

@@ -1,0 +1,103 @@
+"""A model run read through the sensor: the synthetic measurements of ``simulate``.
+
+The data flow is experiment → model run (MuJoCo or analytic, :func:`run_model`) → the
+sensor (:mod:`sensor`) → a :class:`~platform_sim.data.Measurement`
+(:func:`make_measurement`). ``platform-sim simulate`` writes it as a CSV; the tests and the
+diagnose benchmark build their data with it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple, Sequence
+
+import numpy as np
+
+from . import analytic, effects as fx, experiments, kinematics, simulation
+from .data import Measurement
+from .errors import InputError
+from .experiments import Experiment
+from .params import PAPER, Params
+from .sensor import Sensor
+
+MODELS = ("mujoco", "analytic", "analytic-1body")
+T_END_MAX = 60.0
+"""Longest run accepted [s]."""
+T_MAX = 5.0
+"""Where a run without t_end ends if |θ| never reaches 25° [s] (both models)."""
+
+
+class TrueRun(NamedTuple):
+    """A run before the sensor: θ on the model's own grid.
+
+    Attributes:
+        t: times [s], shape (m,) (MuJoCo: every step).  theta: true θ [rad], shape (m,).
+        sample: θ at any times within the run (exact for the analytic models).
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    sample: object
+
+
+def run_model(model: str, exp: Experiment, base: Params = PAPER, effects: Sequence[fx.Effect] = ()) -> TrueRun:
+    """Runs one experiment on one model, with the effects (sensor effects aside).
+
+    Args:
+        model: one of MODELS.
+        exp: the experiment (start angle, constant force, gravity, friction, t_end).
+        base: parameters before gravity and friction are switched.
+        effects: catalogue effects.
+    """
+    if model == "mujoco":
+        mj = experiments.build_mujoco(exp, base, effects)
+        run = simulation.simulate(mj, exp.theta0, exp.force, p=exp.params(base), t_end=exp.t_end, t_max=T_MAX)
+        return TrueRun(run.t, run.theta, lambda ts: np.interp(ts, run.t, run.theta))
+    am = experiments.analytic_model(exp, base, bodies=1 if model == "analytic-1body" else 3, effects=effects)
+    tr = analytic.simulate(am, exp.theta0, exp.force, t_end=exp.t_end, t_max=T_MAX)
+    return TrueRun(tr.t, tr.theta, lambda ts: np.atleast_2d(tr.sol(np.asarray(ts, dtype=float)))[0])
+
+
+def make_measurement(model: str, theta0: float, force: float = 0.0, *, t_end: float | None = None,
+                     gravity: bool = True, friction: bool = True, effects: Sequence[fx.Effect] = (),
+                     sensor: Sensor = Sensor(), name: str = "measurement", notes: str | None = None,
+                     base: Params = PAPER) -> Measurement:
+    """Simulates an experiment and reads it with the sensor: the Measurement ``simulate`` writes.
+
+    Raises:
+        InputError: bad arguments (see :func:`check_arguments`).
+    """
+    check_arguments(model, theta0, force, t_end, effects)
+    exp = Experiment(name, theta0, force, gravity=gravity, friction=friction, t_end=t_end)
+    p = exp.params(base)
+    run = run_model(model, exp, base, effects)
+    t_last = min(float(run.t[-1]), T_MAX if t_end is None else float(t_end))
+    t_s = sensor.times(t_last)
+    theta = sensor.read(run.sample(t_s), effects)
+    meta = {"name": name, "gravity": repr(float(p.g))}
+    if notes is not None:
+        meta["notes"] = notes
+    return Measurement(t_s, theta, np.full(t_s.shape, float(force)), metadata=meta)
+
+
+def check_arguments(model: str, theta0: float, force: float, t_end: float | None, effects: Sequence) -> None:
+    """Raises InputError for arguments no run can honour."""
+    if model not in MODELS:
+        raise InputError(f"unknown model {model!r} (one of {', '.join(MODELS)})")
+    if not math.isfinite(theta0):
+        raise InputError(f"--theta0-deg must be a finite angle, got {math.degrees(theta0)!r}")
+    kinematics.check_closes(theta0, PAPER)
+    if t_end is None and abs(theta0) >= analytic.THETA_STOP:
+        raise InputError(
+            f"--theta0-deg {math.degrees(theta0):g}: the run ends at |theta| = 25 deg; start inside it or give --t-end"
+        )
+    if not math.isfinite(force):
+        raise InputError(f"--force must be a finite number [N], got {force!r}")
+    if t_end is not None and not (math.isfinite(t_end) and 0 < t_end <= T_END_MAX):
+        raise InputError(f"--t-end must be > 0 and <= {T_END_MAX:g} s, got {t_end!r}")
+    for e in effects:
+        if e.name == "end_stop" and not e.values["lower"] < theta0 < e.values["upper"]:
+            raise InputError(
+                f"effect {e}: theta0 = {math.degrees(theta0):g} deg is not between the stops "
+                f"({math.degrees(e.values['lower']):g}, {math.degrees(e.values['upper']):g}) deg"
+            )
