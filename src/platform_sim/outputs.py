@@ -92,6 +92,20 @@ def _special(path: Path) -> str | None:
     return None
 
 
+def _check_writable(folder: Path, path: Path, option: str) -> None:
+    """Raises InputError unless a file can be created in ``folder``.
+
+    Tried, not predicted: ``os.access`` says yes to root on a read-only mount or in /proc.
+    The probe is an unnamed O_TMPFILE where the file system has it, else a hidden file
+    removed at once.
+    """
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        raise InputError(f"{option} {str(path)!r}: cannot write in {str(folder)!r} ({exc.strerror})") from None
+
+
 def _check_parent(path: Path, option: str) -> None:
     """Raises InputError unless the folders above ``path`` exist or can be created there."""
     parent = Path(os.path.abspath(path)).parent
@@ -99,8 +113,7 @@ def _check_parent(path: Path, option: str) -> None:
         parent = parent.parent
     if not parent.is_dir():
         raise InputError(f"{option} {str(path)!r}: {str(parent)!r} is not a folder")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise InputError(f"{option} {str(path)!r}: cannot write in {str(parent)!r} (permission denied)")
+    _check_writable(parent, path, option)
 
 
 def _nonempty(path: str | os.PathLike, option: str) -> Path:
@@ -149,8 +162,7 @@ def check_out_dir(path: str | os.PathLike, option: str = "--out") -> Path:
     """
     path = _nonempty(path, option)
     if path.is_dir():
-        if not os.access(path, os.W_OK | os.X_OK):
-            raise InputError(f"{option} {str(path)!r}: cannot write in this folder (permission denied)")
+        _check_writable(path, path, option)
         return path
     if os.path.lexists(path):
         raise InputError(f"{option} {str(path)!r} is {_special(path) or 'a file'}, not a folder")

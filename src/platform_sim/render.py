@@ -507,14 +507,15 @@ def render_run(
     return frames
 
 
-def playback_samples(t: np.ndarray, theta: np.ndarray, fps: float = 25.0, slowdown: float = 20.0
-                     ) -> tuple[np.ndarray, np.ndarray]:
+def playback_samples(t: np.ndarray, theta: np.ndarray, fps: float = 25.0, slowdown: float = 20.0,
+                     max_frames: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The run resampled at the frame times of an animation played ``slowdown`` times slower
     than real time at ``fps`` frames per second.
 
     Args:
         t: sample times [s], increasing, shape (n,).  theta: angles [rad], shape (n,).
         fps: frames per second of the animation.  slowdown: animation time / run time.
+        max_frames: most frames allowed, checked before any is made (None: no limit).
 
     Returns:
         (frame times [s], θ interpolated linearly at them [rad]); the first and the last
@@ -525,11 +526,17 @@ def playback_samples(t: np.ndarray, theta: np.ndarray, fps: float = 25.0, slowdo
         raise InputError(f"fps and slowdown must be positive, got {fps!r} and {slowdown!r}")
     if t.size == 0:
         raise InputError("the run has no samples")
+    too_many = f"frames (> {max_frames}): lower --fps or --slowdown"
+    frames = (t[-1] - t[0]) * fps * slowdown  # may be inf: checked before anything is allocated
+    if max_frames is not None and frames > max_frames:
+        raise InputError(f"the animation would have {frames:.4g} {too_many}")
     step = 1.0 / (fps * slowdown)
     n = int(math.floor((t[-1] - t[0]) / step + 1e-9)) + 1
     tf = t[0] + step * np.arange(n)
     if tf[-1] < t[-1] - 1e-12:
         tf = np.append(tf, t[-1])
+    if max_frames is not None and len(tf) > max_frames:
+        raise InputError(f"the animation would have {len(tf)} {too_many}")
     return tf, np.interp(tf, t, theta)
 
 

@@ -48,13 +48,23 @@ def run_model(model: str, exp: Experiment, base: Params = PAPER, effects: Sequen
         exp: the experiment (start angle, constant force, gravity, friction, t_end).
         base: parameters before gravity and friction are switched.
         effects: catalogue effects.
+
+    Raises:
+        InputError: the run cannot be integrated (diverged MuJoCo run, analytic overflow).
     """
     if model == "mujoco":
         mj = experiments.build_mujoco(exp, base, effects)
         run = simulation.simulate(mj, exp.theta0, exp.force, p=exp.params(base), t_end=exp.t_end, t_max=T_MAX)
         return TrueRun(run.t, run.theta, lambda ts: np.interp(ts, run.t, run.theta))
     am = experiments.analytic_model(exp, base, bodies=1 if model == "analytic-1body" else 3, effects=effects)
-    tr = analytic.simulate(am, exp.theta0, exp.force, t_end=exp.t_end, t_max=T_MAX)
+    try:
+        with np.errstate(over="raise", invalid="raise", divide="raise"):
+            tr = analytic.simulate(am, exp.theta0, exp.force, t_end=exp.t_end, t_max=T_MAX)
+    except (OverflowError, FloatingPointError, RuntimeError) as exc:
+        # An overflow, or analytic.simulate's RuntimeError for a failed integration: as
+        # with simulation.SimulationError, the inputs ask for what the model cannot run.
+        raise InputError(f"the {model} model cannot integrate this run ({type(exc).__name__}: "
+                         f"{str(exc).splitlines()[0]}; the force may be too large)") from None
     return TrueRun(tr.t, tr.theta, lambda ts: np.atleast_2d(tr.sol(np.asarray(ts, dtype=float)))[0])
 
 

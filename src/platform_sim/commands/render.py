@@ -49,11 +49,12 @@ def _standard() -> dict:
     return {e.name: e for e in experiments.standard_experiments()}
 
 
-def _check_out(path: Path, suffixes: tuple[str, ...], what: str) -> None:
-    """Fails before any work if ``path`` has the wrong suffix or cannot be written."""
+def _check_out(out: str, suffixes: tuple[str, ...], what: str) -> Path:
+    """``--out`` as a Path; fails before any work if it has the wrong suffix or cannot be written."""
+    path = check_out_file(out, "--out")
     if path.suffix.lower() not in suffixes:
         raise InputError(f"--out {str(path)!r}: {what} must end in {' or '.join(suffixes)}")
-    check_out_file(path, "--out")
+    return path
 
 
 def _run_of(name: str, effects: list):
@@ -69,7 +70,7 @@ def _run_of(name: str, effects: list):
         from ..data import read_csv
 
         if not path.is_file():
-            raise InputError(f"--experiment {name!r}: no such file")
+            raise InputError(f"--experiment {name!r}: {'not a regular file' if path.exists() else 'no such file'}")
         m = read_csv(path)
         return np.asarray(m.t, dtype=float), np.asarray(m.theta, dtype=float), effects
     raise InputError(f"unknown experiment {name!r} (one of {', '.join(standard)}; or a measurement .csv file)")
@@ -86,14 +87,13 @@ def _progress(done: int, total: int) -> None:
 def run(args) -> int:
     render.check_size(args.width, args.height)
     effects = [effects_mod.parse_effect(s) for s in args.effect]
-    out = Path(args.out)
     labels = not args.no_labels
     if args.theta_deg is not None:
         limit = math.degrees(THETA_STOP)
         if not (math.isfinite(args.theta_deg) and abs(args.theta_deg) <= limit):
             raise InputError(f"--theta-deg must be a finite angle within ±{limit:g}° "
                              f"(the range the camera frames), got {args.theta_deg!r}")
-        _check_out(out, (".png",), "a picture")
+        out = _check_out(args.out, (".png",), "a picture")
         render.check_available()
         img = render.render_configuration(math.radians(args.theta_deg), effects=effects,
                                           width=args.width, height=args.height, labels=labels)
@@ -105,13 +105,11 @@ def run(args) -> int:
         raise InputError(f"--fps must be in (0, 100], got {args.fps!r}")
     if not (math.isfinite(args.slowdown) and args.slowdown > 0):
         raise InputError(f"--slowdown must be positive, got {args.slowdown!r}")
-    _check_out(out, render.ANIMATION_FORMATS, "an animation")
+    out = _check_out(args.out, render.ANIMATION_FORMATS, "an animation")
     render.check_animation_path(out)
     render.check_available()
     t, theta, shown = _run_of(args.experiment, effects)
-    tf, thf = render.playback_samples(t, theta, args.fps, args.slowdown)
-    if len(tf) > MAX_FRAMES:
-        raise InputError(f"the animation would have {len(tf)} frames (> {MAX_FRAMES}): lower --fps or --slowdown")
+    tf, thf = render.playback_samples(t, theta, args.fps, args.slowdown, max_frames=MAX_FRAMES)
     progress = None if args.quiet else _progress
     frames = render.render_run(tf, thf, effects=shown, width=args.width, height=args.height, labels=labels,
                                progress=progress)
