@@ -5,8 +5,8 @@ Each subcommand lives in its own module, which provides ``add_arguments(parser)`
 
 How each way a command ends reaches the user (:func:`main`):
 
-- success: exit 0. A closed stdout (``platform-sim render ... | head``) after the
-  outputs are written is not an error: exit 0, no message.
+- success: exit 0. A closed stdout or stderr (``platform-sim render ... | head``) is
+  not an error: the command goes on, its output is dropped, its exit code stands.
 - bad usage or bad input, that is any :class:`~platform_sim.errors.InputError` (the
   library raises it, or a subclass, for whatever it rejects) or an ``OSError`` (a file
   that cannot be read or written, a full disk), or a MemoryError: one line
@@ -26,7 +26,6 @@ import argparse
 import importlib
 import os
 import re
-import select
 import signal
 import sys
 import threading
@@ -92,19 +91,50 @@ def _run(argv: list[str] | None) -> int:
         code = exc.code if isinstance(exc.code, int) else 0
     else:
         code = _command_module(args.command).run(args)
-    sys.stdout.flush()  # here, so that a closed stdout shows up here and not at exit
     return code
 
 
-def _stdout_closed() -> bool:
-    """True if stdout is a pipe or socket whose reader has gone (EPIPE on the next write)."""
+class _ReaderMayLeave:
+    """Wraps sys.stdout or sys.stderr: once its reader has gone (EPIPE), output is dropped.
+
+    ``platform-sim render ... | head`` is not an error: the command goes on and exits
+    with its own code. The stream's descriptor is pointed at /dev/null, so that what is
+    still buffered does not fail again at exit (as the Python docs advise:
+    https://docs.python.org/3/library/signal.html#note-on-sigpipe).
+    """
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def _left(self) -> None:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, self._stream.fileno())
+        os.close(devnull)
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            self._left()
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._left()
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def _guarded(stream):
+    """``stream`` wrapped in _ReaderMayLeave if it is a real file (not a test's capture)."""
     try:
-        fd = sys.stdout.fileno()
-    except (AttributeError, OSError, ValueError):  # replaced by a test's capture: never closed
-        return False
-    poll = select.poll()
-    poll.register(fd, select.POLLOUT)
-    return any(events & select.POLLERR for _, events in poll.poll(0))
+        stream.fileno()
+    except (AttributeError, OSError, ValueError):
+        return stream
+    return _ReaderMayLeave(stream)
 
 
 def _one_line(text: str) -> str:
@@ -114,6 +144,8 @@ def _one_line(text: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit code (and exits with it when run as a script)."""
     os.environ.setdefault("MPLBACKEND", "Agg")
+    streams = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = map(_guarded, streams)
     handlers = {}
     if threading.current_thread() is threading.main_thread():
         outputs.reset_signals()
@@ -130,17 +162,7 @@ def main(argv: list[str] | None = None) -> int:
         name = str(exc) if isinstance(exc, Interrupted) else "SIGINT"
         print(f"error: interrupted by {name}", file=sys.stderr)
         code = 2
-    except BrokenPipeError as exc:
-        if not _stdout_closed():
-            print(f"error: {_one_line(str(exc))}", file=sys.stderr)
-            code = 2
-        else:
-            # The reader of stdout left (`| head`): what it did not read is not an error.
-            # Point stdout at /dev/null so that the flush at exit does not fail again
-            # (https://docs.python.org/3/library/signal.html#note-on-sigpipe).
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-            code = 0
-    except OSError as exc:
+    except OSError as exc:  # a BrokenPipeError here is not stdout's: see _ReaderMayLeave
         print(f"error: {_one_line(str(exc))}", file=sys.stderr)
         code = 2
     except MemoryError:
@@ -153,6 +175,8 @@ def main(argv: list[str] | None = None) -> int:
               "with the command; PLATFORM_SIM_TRACEBACK=1 shows the traceback)", file=sys.stderr)
         code = 1
     finally:
+        sys.stdout.flush()  # here, where a closed stdout is dropped, and not at exit
+        sys.stdout, sys.stderr = streams
         for s, h in handlers.items():
             if h is not None:  # None: a handler not set from Python, which cannot be put back
                 signal.signal(s, h)

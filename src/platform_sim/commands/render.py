@@ -66,7 +66,7 @@ def _run_of(name: str, effects: list):
         trace = experiments.run_mujoco(exp, effects=effects)
         return trace.t, trace.theta, shown
     path = Path(name)
-    if path.suffix.lower() == ".csv" or path.exists():
+    if name.strip() and (path.suffix.lower() == ".csv" or path.exists()):
         from ..data import read_csv
 
         if not path.is_file():
