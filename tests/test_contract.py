@@ -94,7 +94,8 @@ def test_sigterm_while_render_writes_the_gif_leaves_nothing(tmp_path):
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
 @pytest.mark.parametrize("writer", ["atomic_file", "atomic_path", "staged_dir"])
 def test_signal_inside_an_output_writer_removes_its_temporary(tmp_path, handlers, writer, signum):
-    target = tmp_path / ("out" if writer == "staged_dir" else "out.txt")
+    # The folders it had to make go too.
+    target = tmp_path / "new" / "deeper" / ("out" if writer == "staged_dir" else "out.txt")
     with pytest.raises(Interrupted):
         with getattr(outputs, writer)(target) as handle:
             if writer == "staged_dir":

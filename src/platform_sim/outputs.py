@@ -170,6 +170,24 @@ def check_out_dir(path: str | os.PathLike, option: str = "--out") -> Path:
     return path
 
 
+def _make_folders(folder: Path) -> list[Path]:
+    """Creates ``folder`` and the missing folders above it; returns those it made, deepest first."""
+    made = []
+    f = folder
+    while not os.path.lexists(f):
+        made.append(f)
+        f = f.parent
+    folder.mkdir(parents=True, exist_ok=True)
+    return made
+
+
+def _remove_folders(made: list[Path]) -> None:
+    """Removes the folders :func:`_make_folders` made, where they are still empty."""
+    for f in made:
+        with contextlib.suppress(OSError):
+            f.rmdir()
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]:
     """Yields the name of a hidden temporary file beside ``path``; it replaces ``path`` on success.
@@ -181,10 +199,12 @@ def atomic_path(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]
         InputError: ``path`` is not a regular file or a place for one (:func:`check_out_file`).
     """
     path = check_out_file(path, "output")
-    path.parent.mkdir(parents=True, exist_ok=True)
+    made: list[Path] = []
     tmp = None
+    done = False
     try:
         with _uninterrupted():
+            made = _make_folders(path.parent)
             fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
         os.close(fd)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 would outlive the rename
@@ -194,11 +214,13 @@ def atomic_path(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]
             if kind:
                 raise InputError(f"output {str(path)!r} is {kind}, not a regular file; it is never replaced")
             os.replace(tmp, path)
-            tmp = None
+            done = True
     finally:
-        if tmp is not None:
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(tmp)
+        if not done:
+            if tmp is not None:
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(tmp)
+            _remove_folders(made)
 
 
 @contextlib.contextmanager
@@ -224,15 +246,16 @@ def staged_dir(path: str | os.PathLike) -> Iterator[Path]:
         InputError: ``path`` is not a folder or a place for one (:func:`check_out_dir`).
     """
     path = check_out_dir(path, "output folder")
-    parent = path.resolve().parent
-    parent.mkdir(parents=True, exist_ok=True)
+    made: list[Path] = []
     stage = None
+    done = False
     try:
         with _uninterrupted():
-            stage = Path(tempfile.mkdtemp(dir=parent, prefix=f".{path.name}.stage."))
+            made = _make_folders(path.resolve().parent)
+            stage = Path(tempfile.mkdtemp(dir=path.resolve().parent, prefix=f".{path.name}.stage."))
         os.chmod(stage, 0o777 & ~_umask())
         yield stage
-        path.mkdir(parents=True, exist_ok=True)
+        made[:0] = _make_folders(path)
         items = sorted(stage.iterdir())
         for item in items:
             kind = _special(path / item.name)
@@ -244,6 +267,9 @@ def staged_dir(path: str | os.PathLike) -> Iterator[Path]:
                 if target.is_dir() and not target.is_symlink():
                     shutil.rmtree(target)
                 os.replace(item, target)
+        done = True
     finally:
         if stage is not None:
             shutil.rmtree(stage, ignore_errors=True)
+        if not done:
+            _remove_folders(made)
