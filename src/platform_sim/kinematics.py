@@ -10,6 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .errors import InputError
 from .params import Params
 
 JOINTS = ("column_pivot", "motor_pivot", "shaft_slide", "shaft_pin")
@@ -17,7 +18,7 @@ JOINTS = ("column_pivot", "motor_pivot", "shaft_slide", "shaft_pin")
 them are θ̇, α̇, Ṡ and θ̇ − α̇; ``shaft_pin`` is the loop closure at B."""
 
 
-class LoopClosureError(ValueError):
+class LoopClosureError(InputError):
     """The loop cannot close at the requested platform angle."""
 
 
