@@ -22,7 +22,7 @@ import pytest
 
 from platform_sim import PAPER, data, simulation
 from platform_sim import diagnose as dg
-from platform_sim import diagnose_report
+from platform_sim.diagnose.updated_model import REPLAY_TOL
 from platform_sim import effects as fx
 from platform_sim.commands.simulate import make_measurement
 from platform_sim.sensor import Sensor
@@ -120,13 +120,13 @@ def test_batched_simulator_matches_simulate_on_the_fine_step(mj_model):
     sim = dg.Simulator(series)
     try:
         theta0 = [float(s.theta[0]) for s in series]
-        got = sim.true_theta([((), k, theta0[k]) for k in range(3)], sim.fine_dt)
+        got = sim.true_theta([dg.Job((), k, theta0[k]) for k in range(3)], dg.fine_timestep())
         for k, s in enumerate(series):
             run = simulation.simulate(mj_model, theta0[k], float(s.force[0]), p=PAPER, t_end=float(s.t[-1]))
             ref = run.theta[np.round(s.t / mj_model.opt.timestep).astype(int)]
             assert np.max(np.abs(got[k] - ref)) < 1e-12
         # The fits' 1 ms step: far below the noise (here ~1e-5 of it).
-        coarse = sim.true_theta([((), k, theta0[k]) for k in range(3)], 1e-3)
+        coarse = sim.true_theta([dg.Job((), k, theta0[k]) for k in range(3)], 1e-3)
         err = max(float(np.max(np.abs(a - b))) for a, b in zip(coarse, got))
         assert math.degrees(err) < 1e-3 * NOISE_DEG
     finally:
@@ -296,8 +296,7 @@ def test_demo_data_set_is_diagnosed(demo_out):
     # The last round ranks every candidate left, best first; none passes the margin.
     c = j["candidates"]
     assert len(c) == len(dg.catalogue()) - 1
-    assert [x["delta_bic"] for x in c if x["scored_by"] == "fit"] == sorted(
-        x["delta_bic"] for x in c if x["scored_by"] == "fit")
+    assert [x["delta_bic"] for x in c] == sorted(x["delta_bic"] for x in c)
     assert all(x["delta_bic"] > -dg.MARGIN for x in c)
     for name in ["report.md", "candidates.png"] + [f"experiment_{m.name}.png" for m in data.read_dataset(DEMO)]:
         assert (demo_out / name).stat().st_size > 0, name
@@ -325,7 +324,7 @@ def test_updated_model_loads_and_reproduces_the_fitted_run(demo_out):
         sq += float(np.sum((pred - m.theta) ** 2))
         n += m.n
     assert math.degrees(math.sqrt(sq / n)) == pytest.approx(j["rmse_after_deg"], rel=1e-9)
-    assert j["updated_model_replay_max_abs_rad"] <= diagnose_report.REPLAY_TOL
+    assert j["updated_model_replay_max_abs_rad"] <= REPLAY_TOL
 
 
 @pytest.mark.parametrize(

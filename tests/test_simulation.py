@@ -64,5 +64,18 @@ def test_run_that_never_reaches_25_deg_stops_at_t_max(mj_model):
     # From rest at 0 deg the fall takes ~0.2 s to reach 25 deg; t_max ends it first,
     # in the middle of a chunk.
     run = simulation.simulate(mj_model, 0.0, 0.0, t_max=0.0537, chunk=0.02)
-    assert len(run.t) == 537 and run.t[-1] == pytest.approx(0.0536, abs=1e-9)
+    assert len(run.t) == 538 and run.t[-1] == pytest.approx(0.0537, abs=1e-9)
     assert abs(run.theta[-1]) < math.radians(25)
+
+
+@pytest.mark.parametrize("t_max", [0.0537, 0.1])
+def test_mujoco_and_analytic_runs_without_t_end_end_at_the_same_time(t_max):
+    # Gravity off, no force: the platform stays at 13°, neither run reaches 25° and both
+    # end at t_max. The MuJoCo run includes its sample at t_max, as the analytic one does.
+    from platform_sim import PAPER, analytic, mjcf
+
+    p = PAPER.without_gravity()
+    mj = simulation.simulate(mjcf.build_model(p), math.radians(13), 0.0, p=p, t_max=t_max)
+    an = analytic.simulate(analytic.Model(p), math.radians(13), 0.0, t_max=t_max)
+    assert mj.t[-1] == pytest.approx(t_max, abs=1e-12) and an.t[-1] == pytest.approx(t_max, abs=1e-12)
+    assert len(mj.t) == round(t_max / 1e-4) + 1

@@ -37,6 +37,9 @@ THETA_MAX = 2 * math.pi
 """|θ| above which a ``theta`` column must be in degrees, not radians [rad]."""
 T0_TOL = 1e-9
 """How far from 0 the first time stamp may be [s] ("starting at 0")."""
+MAX_FILE_BYTES = 256 * 2**20
+"""Largest measurement file read [bytes] (256 MiB, ~8 million rows of t,theta,force):
+a larger one is refused before it is read, instead of running out of memory."""
 
 _KEY_RE = re.compile(r"^#\s*([A-Za-z_][A-Za-z0-9_]*)\s*:\s?(.*)$")
 _KNOWN_COLUMNS = ("t", "theta", "theta_deg", "force", "S")
@@ -150,17 +153,24 @@ def read_csv(path: str | os.PathLike) -> Measurement:
         InputError: one line naming file, line and column: an unreadable or empty file,
             no header, a missing, empty or repeated column, a row with the wrong number
             of fields, a non-number, NaN or inf, time not starting at 0 or not strictly
-            increasing, fewer than 10 samples, |θ| > 2π in ``theta`` (degrees?), or a
-            ``gravity`` that is not a number.
+            increasing, fewer than ``MIN_SAMPLES`` samples, |θ| > 2π in ``theta``
+            (degrees?) or > 360 in ``theta_deg``, a ``gravity`` that is not a number, or
+            a file larger than ``MAX_FILE_BYTES``.
     """
     path = Path(path)
     where = _Where(path)
     try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise where.error(None, f"{size / 2**20:.0f} MiB, larger than the {MAX_FILE_BYTES / 2**20:.0f} MiB "
+                                    "a measurement file may have")
         text = path.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError as exc:
         raise where.error(None, f"not a text file ({exc.reason})") from None
     except IsADirectoryError:
         raise where.error(None, "is a folder, not a CSV file") from None
+    except MemoryError:
+        raise where.error(None, "too large to read into memory") from None
     except OSError as exc:
         raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
     lines = text.splitlines()
@@ -235,6 +245,8 @@ def read_csv(path: str | os.PathLike) -> Measurement:
                     lineno, f"|theta| = {abs(v):g} > 2 pi: theta is in radians (use 'theta_deg' for degrees)",
                     c, idx[c] + 1,
                 )
+            elif c == "theta_deg" and abs(v) > math.degrees(THETA_MAX):
+                raise where.error(lineno, f"|theta_deg| = {abs(v):g} > 360: not an angle in degrees", c, idx[c] + 1)
             values[c].append(v)
     n = len(values["t"])
     if n < MIN_SAMPLES:
@@ -294,9 +306,21 @@ def _fmt(x: float) -> str:
 
 
 def check(m: Measurement, label: str = "measurement") -> None:
-    """Raises InputError if ``m`` is not something :func:`read_csv` would accept."""
+    """The one validator of measurements: raises InputError if ``m`` is not something
+    :func:`read_csv` would accept (CONVENTIONS §6). ``diagnose`` checks its input with it,
+    ``simulate`` its output (through :func:`write_csv`).
+
+    Args:
+        m: the measurement.
+        label: what to call it in the message (its file).
+
+    Raises:
+        InputError: fewer than ``MIN_SAMPLES`` samples, a NaN or inf, time not starting
+            at 0 or not strictly increasing, |θ| > 2π, a ``gravity`` metadata that is not
+            a finite number >= 0 [m/s²], or metadata that would not read back.
+    """
     if m.n < MIN_SAMPLES:
-        raise InputError(f"{label}: only {m.n} samples, need at least {MIN_SAMPLES}")
+        raise InputError(f"{label}: only {m.n} sample{'' if m.n == 1 else 's'}, need at least {MIN_SAMPLES}")
     cols = {"t": m.t, "theta": m.theta, "force": m.force, **({"S": m.S} if m.S is not None else {})}
     for name, arr in cols.items():
         if not np.all(np.isfinite(arr)):
@@ -306,7 +330,15 @@ def check(m: Measurement, label: str = "measurement") -> None:
     if np.any(np.diff(m.t) <= 0):
         raise InputError(f"{label}: time not increasing at sample {int(np.argmax(np.diff(m.t) <= 0)) + 1}")
     if np.any(np.abs(m.theta) > THETA_MAX):
-        raise InputError(f"{label}: |theta| > 2 pi rad")
+        raise InputError(f"{label}: |theta| > 2 pi rad at sample {int(np.argmax(np.abs(m.theta) > THETA_MAX))}")
+    g = m.metadata.get("gravity")
+    if g is not None:
+        try:
+            ok = math.isfinite(float(g)) and float(g) >= 0
+        except ValueError:
+            ok = False
+        if not ok:
+            raise InputError(f"{label}: metadata gravity must be a finite number >= 0 [m/s^2], got {g!r}")
     for key, value in m.metadata.items():
         if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", key):
             raise InputError(f"{label}: metadata key {key!r} is not a word")

@@ -3,7 +3,7 @@
 An effect is a small frozen object: its kind (name, allowed joints, parameters with
 units and bounds) and its values. It changes the MuJoCo model through ``MjSpec``
 (:meth:`Effect.modify_spec`), the analytic model (:meth:`Effect.modify_analytic`) and,
-for sensor effects, the measurement (:meth:`Effect.measure`). The same object drives both
+for sensor effects, the measurement (:func:`measure`). The same object drives both
 models, so each effect can be checked in one model against the other.
 
 Spec strings: ``name[@where]:param=value,...`` (see :func:`parse_effect`).
@@ -22,7 +22,7 @@ How each effect is built (MuJoCo | analytic model):
 - ``actuator_lag:tau`` — ``dyntype`` filter with ``dynprm[0]`` = tau; the filter state
   starts at 0 | the filter state as a third state (``Model.actuator_tau``). The offset
   does not pass through the filter: applied force = gain · u + offset.
-- ``sensor_bias:offset`` — no change to either model; :meth:`Effect.measure` adds it.
+- ``sensor_bias:offset`` — no change to either model; :func:`measure` adds it.
 - ``base_tilt:angle`` — gravity = −g (sin β, 0, cos β) (paper (x, y) = MuJoCo (x, z))
   | ``Model.base_tilt``.
 - ``end_stop@column_pivot:lower,upper`` — joint range with limits, ``solreflimit`` =
@@ -136,6 +136,11 @@ class EffectKind:
     def n_params(self) -> int:
         return len(self.params)
 
+    @property
+    def is_sensor(self) -> bool:
+        """It changes the measurement, not the mechanism."""
+        return self.measure_fn is not None
+
     def params_at(self, where: str | None = None) -> tuple[ParamInfo, ...]:
         """The parameters at joint ``where`` (their units and bounds may depend on it)."""
         return self.joint_params.get(where, self.params)
@@ -183,12 +188,8 @@ class Effect:
         return self.kind.analytic_fn(model, self.where, dict(self.values))
 
     def measure(self, theta: np.ndarray) -> np.ndarray:
-        """The measured θ given the true θ [rad] (identity unless a sensor effect)."""
-        fn = self.kind.measure_fn
-        return theta if fn is None else fn(np.asarray(theta), self.where, dict(self.values))
-
-    def with_values(self, **values: float) -> "Effect":
-        return make_effect(self.name, self.where, **{**self.values, **values})
+        """The measured θ given the true θ [rad]: :func:`measure` with this effect alone."""
+        return measure(theta, (self,))
 
     def __str__(self) -> str:
         where = f"@{self.where}" if self.where else ""
@@ -339,8 +340,6 @@ def _viscous_spec(spec, params, where, v) -> None:
 def _viscous_analytic(model, where, v):
     return dataclasses.replace(model, viscous=(*model.viscous, (where, v["coef"])))
 
-
-_ROTARY = ("column_pivot", "motor_pivot", "shaft_pin")
 
 register(
     EffectKind(
@@ -586,8 +585,20 @@ register(
 
 
 def measure(theta: np.ndarray, effects) -> np.ndarray:
-    """The measured θ [rad] given the true θ, after every sensor effect in ``effects``."""
+    """The sensor-effect chain: the measured θ [rad] given the true θ [rad], after every
+    sensor effect in ``effects``, in order (the others change the mechanism, not the
+    measurement, and are skipped). The one definition of the chain: the sensor model
+    (:class:`platform_sim.sensor.Sensor`) and ``diagnose`` both call it.
+
+    Args:
+        theta: true θ [rad], any shape.
+        effects: catalogue effects, any kind.
+
+    Returns:
+        The measured θ [rad], θ's shape (θ itself, as a float array, if no sensor effect).
+    """
     out = np.asarray(theta, dtype=float)
     for effect in effects:
-        out = effect.measure(out)
+        if effect.kind.is_sensor:
+            out = effect.kind.measure_fn(out, effect.where, dict(effect.values))
     return out

@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Iterable, Sequence
+from typing import Iterable
 
 import numpy as np
 
+from . import effects as fx
 from .errors import InputError
 
 MAX_RATE = 1e4
@@ -116,13 +117,5 @@ class Sensor:
 
     def read(self, theta_true: np.ndarray, effects: Iterable = ()) -> np.ndarray:
         """The measured θ [rad] from the true θ at the sample times (see module doc)."""
-        out = np.asarray(theta_true, dtype=float)
-        for effect in effects:
-            out = effect.measure(out)
         rng = np.random.default_rng(self.seed)
-        return quantize(add_noise(out, self.noise, rng), self.quantum)
-
-    def measure(self, t: np.ndarray, theta: np.ndarray, effects: Sequence = ()) -> tuple[np.ndarray, np.ndarray]:
-        """Samples a run: (t_k [s], θ_meas(t_k) [rad]) from θ(t) on the run's grid t."""
-        t_s = self.times(float(np.asarray(t)[-1]))
-        return t_s, self.read(resample(t, theta, t_s), effects)
+        return quantize(add_noise(fx.measure(theta_true, effects), self.noise, rng), self.quantum)

@@ -75,7 +75,8 @@ def collect_warnings() -> Iterator[list[str]]:
         mujoco.set_mju_user_warning(previous)
 
 
-def _sensor_slices(model: mujoco.MjModel) -> dict[str, slice]:
+def sensor_slices(model: mujoco.MjModel) -> dict[str, slice]:
+    """Each sensor's columns in ``sensordata`` (and in rollout's sensor output), by name."""
     out = {}
     for i in range(model.nsensor):
         s = model.sensor(i)
@@ -124,13 +125,14 @@ def _controls(force: ForceProfile, t: np.ndarray) -> np.ndarray:
 
 
 def _runs_from(model, states, sensors, ctrl) -> list[Run]:
-    """Converts rollout output (nbatch, nstep, ·) into Runs.
+    """Converts rollout output (nbatch, nstep, ·) into Runs: the one post-processing of
+    rollouts, for the runner and for ``diagnose``'s batched fits.
 
     rollout's sensordata row i holds the sensors computed at the start of step i, i.e.
     at the state of time i·dt, while its state row i is the state after the step. The
     sensors therefore give the trajectory at t = 0, dt, ..., (n − 1)·dt.
     """
-    sl = _sensor_slices(model)
+    sl = sensor_slices(model)
     dt = model.opt.timestep
     runs = []
     for st, sd, u in zip(states, sensors, ctrl):
@@ -150,18 +152,45 @@ def _runs_from(model, states, sensors, ctrl) -> list[Run]:
     return runs
 
 
-def _check(run: Run, label: str, warnings: Sequence[str] = ()) -> None:
+def first_divergence(run: Run) -> int | None:
+    """The first sample of a run that diverged (θ not finite, the loop open by more than
+    ``DIVERGENCE_GAP``, or the clock jumping back: MuJoCo resets the data on a bad
+    acceleration), or None: the one divergence check."""
     bad = ~np.isfinite(run.theta) | ~(run.loop_gap <= DIVERGENCE_GAP)
-    if np.any(np.diff(run.t) <= 0):  # MuJoCo resets the data on a bad acceleration
-        bad[1:] |= np.diff(run.t) <= 0
-    if np.any(bad):
-        i = int(np.argmax(bad))
+    bad[1:] |= ~(np.diff(run.t) > 0)
+    return int(np.argmax(bad)) if np.any(bad) else None
+
+
+def _check(run: Run, label: str, warnings: Sequence[str] = ()) -> None:
+    i = first_divergence(run)
+    if i is not None:
         raise SimulationError(
             f"MuJoCo diverged{label} at t = {run.t[i]:.4g} s: "
             f"loop gap {run.loop_gap[i]:.3g} m, theta {float(run.theta[i]):.6g} rad "
             "(the force may be too large for the timestep)"
             + (f"; MuJoCo: {warnings[0].strip()}" if warnings else "")
         )
+
+
+def rollout_runs(models, states0: np.ndarray, ctrl: np.ndarray, datas, pool: rollout.Rollout | None = None
+                 ) -> tuple[list[Run], np.ndarray]:
+    """Steps a batch through ``mujoco.rollout`` and returns its :class:`Run` s, unchecked.
+
+    Args:
+        models: one model, or one per trajectory (same sizes).
+        states0: initial full-physics states, shape (nbatch, nstate).
+        ctrl: the motor command at each step [N], shape (nbatch, nstep, nu).
+        datas: one MjData per thread (a list), or one MjData.
+        pool: a persistent ``rollout.Rollout`` (its threads are reused), or None.
+
+    Returns:
+        (runs, final states of shape (nbatch, nstate)); MuJoCo's warnings are left to the
+        caller (see :func:`collect_warnings`), divergence to :func:`first_divergence`.
+    """
+    model0 = models if isinstance(models, mujoco.MjModel) else models[0]
+    run = rollout.rollout if pool is None else pool.rollout
+    states, sensors = run(models, datas, states0, ctrl)
+    return _runs_from(model0, states, sensors, ctrl), states[:, -1]
 
 
 def _rollout(models, states0, forces, nstep, nthread, datas=None):
@@ -177,11 +206,10 @@ def _rollout(models, states0, forces, nstep, nthread, datas=None):
     if datas is None:
         datas = [mujoco.MjData(model0) for _ in range(nthread)]
     with collect_warnings() as warnings:
-        states, sensors = rollout.rollout(models, datas if nthread > 1 else datas[0], states0, ctrl)
-    runs = _runs_from(model0, states, sensors, ctrl)
+        runs, final = rollout_runs(models, states0, ctrl, datas if nthread > 1 else datas[0])
     for k, run in enumerate(runs):
         _check(run, f" (trajectory {k})" if nbatch > 1 else "", warnings)
-    return runs, states[:, -1]
+    return runs, final
 
 
 def rollout_batch(
@@ -229,7 +257,8 @@ def simulate(
         force: motor force profile (see :func:`rollout_batch`).
         p: the parameters the model was built from (for the assembly).
         t_end: end time [s]; the run has the samples t = 0, dt, ..., t_end. If None,
-            it ends at the last sample with |θ| ≤ 25° (or at t_max).
+            it ends at the last sample with |θ| ≤ 25°, or at t_max (that sample
+            included, as the analytic model's run ends at t_max).
         t_max: longest run when t_end is None [s].
         chunk: length of each rollout call when t_end is None [s].
 
@@ -243,7 +272,9 @@ def simulate(
     pieces: list[Run] = []
     datas = [mujoco.MjData(model)]
     nmax = max(1, int(round(chunk / dt)))
-    nstep, done = min(nmax, int(round(t_max / dt))), 0
+    # The samples t = 0 .. t_max: one more than the steps between them.
+    ntotal = int(round(t_max / dt)) + 1
+    nstep, done = min(nmax, ntotal), 0
     while True:
         (run,), final = _rollout(model, state[None], [force], nstep, 1, datas)
         over = np.abs(run.theta) > THETA_STOP
@@ -252,10 +283,10 @@ def simulate(
             break
         pieces.append(run)
         done += nstep
-        if done >= int(round(t_max / dt)):
+        if done >= ntotal:
             break
         state = final[0]
-        nstep = min(nmax, _steps_to_stop(run, dt), int(round(t_max / dt)) - done)
+        nstep = min(nmax, _steps_to_stop(run, dt), ntotal - done)
     return Run(*(np.concatenate(x) for x in zip(*pieces)))
 
 

@@ -6,8 +6,8 @@ import sys
 from pathlib import Path
 
 from .. import data
-from .. import diagnose as dg
-from .. import diagnose_report
+from ..diagnose import MARGIN, diagnose
+from ..diagnose import report
 from ..errors import InputError
 
 
@@ -15,12 +15,12 @@ def add_arguments(parser) -> None:
     parser.add_argument("paths", nargs="+", metavar="PATH",
                         help="measurement CSV files (CONVENTIONS §6) or folders of them")
     parser.add_argument("--out", default="diagnose_out", metavar="DIR",
-                        help="output folder for diagnosis.json, report.md, figures and platform_updated.xml "
-                             "(default: %(default)s)")
-    parser.add_argument("--margin", type=float, default=dg.MARGIN, metavar="DBIC",
+                        help="output folder for diagnosis.json, report.md, figures and platform_updated.xml; "
+                             "an earlier diagnosis's files there are replaced (default: %(default)s)")
+    parser.add_argument("--margin", type=float, default=MARGIN, metavar="DBIC",
                         help="BIC decrease a candidate must reach to be added (default: %(default)g)")
     parser.add_argument("--max-effects", type=int, default=4, metavar="N",
-                        help="most effects to add (default: %(default)s)")
+                        help="most effects to add; 0 tries none (default: %(default)s)")
     parser.add_argument("--no-render", action="store_true", help="skip the picture of the mechanism")
     parser.add_argument("--quiet", action="store_true", help="print only the result, not the progress")
 
@@ -30,14 +30,15 @@ def run(args) -> int:
         raise InputError(f"--margin must be a positive number, got {args.margin!r}")
     if args.max_effects < 0:
         raise InputError(f"--max-effects must be >= 0, got {args.max_effects}")
+    report.check_out(args.out)
     measurements = data.read_dataset(args.paths)
 
     def progress(msg: str) -> None:
         if not args.quiet:
             print(msg, file=sys.stderr, flush=True)
 
-    d = dg.diagnose(measurements, margin=args.margin, max_effects=args.max_effects, progress=progress)
-    diagnose_report.write(d, args.out, render=not args.no_render)
-    print("\n".join(diagnose_report.summary_lines(d)))
+    d = diagnose(measurements, margin=args.margin, max_effects=args.max_effects, progress=progress)
+    report.write(d, args.out, render=not args.no_render)
+    print("\n".join(report.summary_lines(d)))
     print(f"wrote {Path(args.out) / 'diagnosis.json'}, report.md, figures and platform_updated.xml")
     return 0

@@ -1,31 +1,52 @@
-"""What ``platform-sim diagnose`` writes: figures, report.md, diagnosis.json and the
-updated MJCF (CONVENTIONS §8), from a :class:`platform_sim.diagnose.Diagnosis`.
+"""Report: what ``platform-sim diagnose`` writes (CONVENTIONS §8) from a
+:class:`~platform_sim.diagnose.result.Diagnosis`: diagnosis.json, report.md, PNG figures
+and platform_updated.xml.
 
 Figures are built without pyplot's global state (headless); each function returns a
 ``matplotlib.figure.Figure``. :func:`write` stages every file and moves them into the
-output folder only when all of them were written (``outputs.staged_dir``).
+output folder only when all of them were written (``outputs.staged_dir``); the files a
+previous diagnosis left there that this one does not write are then removed
+(:data:`OUR_FILES`), so that the folder never mixes two runs. Other files are kept.
 """
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
+import fnmatch
 import json
 import math
+import os
 import re
 from pathlib import Path
+from typing import NamedTuple
 
-import mujoco
 import numpy as np
 from matplotlib.figure import Figure
 
-from . import diagnose as dg
-from . import simulation
-from .errors import CheckFailed
-from .outputs import staged_dir
+from ..errors import CheckFailed, InputError
+from ..outputs import staged_dir
+from .candidates import Candidate, candidate_bounds, dynamic
+from .residuals import EXPLAINED_RATIO
+from .result import Diagnosis
+from .selection import SHORT_HORIZON
+from .updated_model import REPLAY_TOL, model_xml, replay_error
 
-REPLAY_TOL = 1e-9
-"""The updated MJCF, reloaded from its file, must reproduce the fitted run to this [rad]."""
+OUR_FILES = ("diagnosis.json", "report.md", "platform_updated.xml", "candidates.png", "experiment_*.png",
+             "mechanism_*.png")
+"""The names a diagnosis writes into its folder (a previous one's are replaced)."""
+
+
+class Figured(NamedTuple):
+    """A figure and its caption."""
+
+    figure: Figure
+    caption: str
+
+
+class Pictures(NamedTuple):
+    """The pictures of the updated mechanism, or why there are none."""
+
+    files: list[str]
+    why_not: str | None
 
 
 # ---------------------------------------------------------------------------------------
@@ -36,14 +57,14 @@ def _safe(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name) or "run"
 
 
-def experiment_figure(d: dg.Diagnosis, k: int) -> Figure:
+def experiment_figure(d: Diagnosis, k: int) -> Figure:
     """One run: measured θ against the model before and after (top), residuals (bottom)."""
     s = d.series[k]
     fig = Figure(figsize=(8.0, 6.0), layout="constrained")
     ax, axr = fig.subplots(2, 1, sharex=True, height_ratios=(3, 2))
     ax.plot(s.t, np.degrees(s.theta), ".", ms=2.5, color="0.35", label="measured")
     ax.plot(s.t, np.degrees(d.before[k]), color="tab:red", lw=1.4, label="model before (baseline)")
-    label_after = "model after: " + (", ".join(dg.fx_str(e) for e in d.effects) or "no effect")
+    label_after = "model after: " + (", ".join(str(e) for e in d.effects) or "no effect")
     ax.plot(s.t, np.degrees(d.after[k]), color="tab:blue", lw=1.4, ls="--", label=label_after)
     ax.set_ylabel("θ [°]")
     ax.grid(alpha=0.3)
@@ -62,7 +83,7 @@ def experiment_figure(d: dg.Diagnosis, k: int) -> Figure:
     return fig
 
 
-def candidates_figure(d: dg.Diagnosis) -> Figure:
+def candidates_figure(d: Diagnosis) -> Figure:
     """ΔBIC of every candidate in every round (symlog), the margin and the one accepted."""
     n = max(1, len(d.rounds))
     height = max(3.0, 0.22 * max((len(r.ranking) for r in d.rounds), default=10) + 1.2)
@@ -91,100 +112,44 @@ def _rms(x) -> float:
     return float(np.sqrt(np.nanmean(x**2))) if x.size else 0.0
 
 
-def figures(d: dg.Diagnosis) -> dict[str, tuple[Figure, str]]:
-    """File name → (figure, caption)."""
+def figures(d: Diagnosis) -> dict[str, Figured]:
+    """File name → figure and caption."""
     out = {}
     for k, s in enumerate(d.series):
-        out[f"experiment_{_safe(s.name)}.png"] = (
+        out[f"experiment_{_safe(s.name)}.png"] = Figured(
             experiment_figure(d, k), f"{s.name}: measured against the model before and after, and the residuals")
     if d.rounds:
-        out["candidates.png"] = (candidates_figure(d), "Candidate ranking, every round (ΔBIC; green: added, "
-                                 "orange: ambiguous with it, grey: ranked by its screening only)")
+        out["candidates.png"] = Figured(candidates_figure(d), "Candidate ranking, every round (ΔBIC; green: added, "
+                                        "orange: ambiguous with it, grey: ranked by its screening only)")
     return out
 
 
 # ---------------------------------------------------------------------------------------
-# the updated model and its replay
+# the picture of the updated mechanism
 
 
-@contextlib.contextmanager
-def _xml_precision(digits: int = 17):
-    """MjSpec.to_xml writes 6 significant digits, too few for the loop to close to 1e-9 m
-    (and for the fitted values to survive). libmujoco exports a setter, the one MuJoCo's
-    own tests use for full-precision XML; it is used when present, else the default stays
-    (and the replay check reports the difference)."""
-    lib = None
-    try:
-        path = Path(mujoco.__file__).parent / f"libmujoco.so.{mujoco.__version__}"
-        if path.exists():
-            lib = ctypes.CDLL(str(path))
-            get, put = lib._mjPRIVATE__get_xml_precision, lib._mjPRIVATE__set_xml_precision
-            get.restype, put.argtypes = ctypes.c_int, [ctypes.c_int]
-    except (OSError, AttributeError):
-        lib = None
-    if lib is None:
-        yield False
-        return
-    old = get()
-    put(digits)
-    try:
-        yield True
-    finally:
-        put(old)
-
-
-def model_xml(d: dg.Diagnosis) -> str:
-    """platform_updated.xml: the spec with the effects found, at full float precision."""
-    spec = dg.updated_spec(d)
-    with _xml_precision():
-        return spec.to_xml()
-
-
-def replay(xml_path: str | Path, d: dg.Diagnosis) -> list[np.ndarray]:
-    """Runs the updated MJCF, loaded from its file, on every measured run with the fitted
-    θ0 and the measured force (zero-order hold), and applies the sensor effects.
-
-    Independent of the fits' simulator: plain :func:`simulation.rollout_batch`.
-
-    Returns:
-        Per run, the measured θ at the sample times [rad].
-    """
-    model = mujoco.MjModel.from_xml_path(str(xml_path))
-    out = []
-    for k, s in enumerate(d.series):
-        g = dg._Grid(s, model.opt.timestep)
-        state = simulation.initial_state(model, d.final.theta0[k], s.params)
-        (run,) = simulation.rollout_batch(model, state[None], [g.ctrl], g.nstep, nthread=1)
-        out.append(dg.measured(d.effects, g.sample(run.theta)))
-    return out
-
-
-def _render(d: dg.Diagnosis, folder: Path) -> tuple[list[str], str | None]:
+def _render(d: Diagnosis, folder: Path) -> Pictures:
     """The updated mechanism (with the effects found, e.g. a payload) at the start and
-    end of each measured run.
-
-    Returns:
-        (the PNG file names, None), or ([], the reason no picture could be drawn).
-    """
+    end of each measured run (or why no picture could be drawn)."""
     try:
-        from . import render
+        from .. import render
     except Exception as exc:  # noqa: BLE001 - rendering is optional here
-        return [], f"rendering unavailable ({type(exc).__name__}: {exc})".splitlines()[0]
+        return Pictures([], f"rendering unavailable ({type(exc).__name__}: {exc})".splitlines()[0])
     try:
         ok, why = render.available()
         if not ok:
-            return [], f"rendering unavailable ({why})"
-        dyn = [e for e in d.effects if not dg._is_sensor(e.kind)]
+            return Pictures([], f"rendering unavailable ({why})")
+        dyn = dynamic(d.effects)
         names = []
         for k, s in enumerate(d.series):
-            name = f"mechanism_{s.name}.png"
+            name = f"mechanism_{_safe(s.name)}.png"
             render.snapshot_pair(float(d.final.theta0[k]), float(d.after[k][-1]), folder / name, dyn,
                                  params=s.params, width=320, height=240,
                                  titles=(f"{s.name} start", f"{s.name} end"), times=(0.0, float(s.t[-1])))
             names.append(name)
     except Exception as exc:  # noqa: BLE001 - a picture must never fail the diagnosis
-        return [], f"rendering failed ({type(exc).__name__}: {exc})".splitlines()[0]
-    return names, None
+        return Pictures([], f"rendering failed ({type(exc).__name__}: {exc})".splitlines()[0])
+    return Pictures(names, None)
 
 
 # ---------------------------------------------------------------------------------------
@@ -198,7 +163,7 @@ def _fmt(x, unit: str = "") -> str:
 
 
 def _units(e) -> dict[str, str]:
-    return {pi.name: pi.unit for pi in dg.Candidate(e.name, e.where).params}
+    return {pi.name: pi.unit for pi in Candidate(e.name, e.where).params}
 
 
 def _at_bound(v: float, b: tuple[float, float]) -> bool:
@@ -206,14 +171,16 @@ def _at_bound(v: float, b: tuple[float, float]) -> bool:
     return min(abs(v - b[0]), abs(v - b[1])) <= 1e-6 * span
 
 
-def report_markdown(d: dg.Diagnosis, j: dict, figs: dict, picture: tuple[list[str], str | None],
-                    replay_err: float) -> str:
+def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pictures, replay_err: float) -> str:
+    """report.md: the verdict, the data, where the model and the data disagree, the
+    effects found, the RMSE before and after, the candidate ranking, the figures, the
+    updated model and the method."""
     deg = math.degrees
     out = ["# platform-sim diagnose", "", "**" + ("Explained." if d.explained else "Not explained.") + "** "
            + d.verdict(), ""]
     out += [f"RMSE over all {sum(s.n for s in d.series)} samples: **{j['rmse_before_deg']:.4f}° before, "
             f"{j['rmse_after_deg']:.4f}° after**; noise σ̂ = {j['noise_deg']:.4f}° "
-            f"(criterion for explained: RMSE ≤ {dg.EXPLAINED_RATIO:g} σ̂ = {dg.EXPLAINED_RATIO * j['noise_deg']:.4f}°). "
+            f"(criterion for explained: RMSE ≤ {EXPLAINED_RATIO:g} σ̂ = {EXPLAINED_RATIO * j['noise_deg']:.4f}°). "
             f"{d.elapsed_s:.1f} s of computation.", ""]
 
     out += ["## Data", "", "| run | file | samples | duration [s] | force [N] | θ(0) measured [°] | σ̂ [°] |",
@@ -291,7 +258,7 @@ def report_markdown(d: dg.Diagnosis, j: dict, figs: dict, picture: tuple[list[st
                 "| rank | candidate | ΔBIC | scored by | fitted values | RMSE [°] |", "|---|---|---|---|---|---|"]
         for r, rk in enumerate(rd.ranking, 1):
             vals = rk.fit.effects[-1].values if rk.fit else rk.screen.values
-            bounds = dg.candidate_bounds(rk.cand, d.series, rk.fit.dt if rk.fit else d.fit_dt)
+            bounds = candidate_bounds(rk.cand, d.series, rk.fit.dt if rk.fit else d.fit_dt)
             txt = ", ".join(f"{k}={v:.4g}" + (" (at its bound)" if _at_bound(v, b) else "")
                             for (k, v), b in zip(vals.items(), bounds))
             rm = f"{deg(rk.fit.rmse * d.sigma):.4f}" if rk.fit else "—"
@@ -315,10 +282,10 @@ def report_markdown(d: dg.Diagnosis, j: dict, figs: dict, picture: tuple[list[st
             f"`platform_updated.xml`: the MJCF model with the effects found (timestep {d.fine_dt:g} s). Reloaded from "
             f"the file and run on every measured run with the fitted θ(0), it reproduces the fitted runs to "
             f"{replay_err:.2g} rad (tolerance {REPLAY_TOL:g} rad)."]
-    sensors = [e for e in d.effects if dg._is_sensor(e.kind)]
+    sensors = [e for e in d.effects if e.kind.is_sensor]
     if sensors:
         out.append("Sensor effects change the measurement, not the mechanism: "
-                   + ", ".join(f"`{dg.fx_str(e)}`" for e in sensors)
+                   + ", ".join(f"`{str(e)}`" for e in sensors)
                    + " must be applied to its θ (they are recorded in its custom text `platform_sim_effects`).")
     out.append("")
 
@@ -328,9 +295,10 @@ def report_markdown(d: dg.Diagnosis, j: dict, figs: dict, picture: tuple[list[st
             "force held from each sample to the next; all runs of all parameter sets of an optimizer step in one "
             "`mujoco.rollout` call per model structure.",
             f"- **Fits**: every candidate's parameters, the effects already found and every run's θ(0) jointly, "
-            "within bounds, by `mujoco.sysid.optimize` (bounded Levenberg-Marquardt of `mujoco.minimize`), first on "
-            f"each run's first {dg.SHORT_HORIZON:g} s, then on the whole run; standard errors and 95 % intervals "
-            "from `mujoco.sysid.calculate_intervals`.",
+            "within bounds, by `mujoco.minimize.least_squares` (bounded Levenberg-Marquardt), first on "
+            f"each run's first {SHORT_HORIZON:g} s, then on the whole run; standard errors from s² (JᵀJ)⁻¹ at "
+            "the optimum (J the residuals' Jacobian, s² = RSS/(n − k)), 95 % intervals with the Student-t "
+            "quantile.",
             f"- **Score**: BIC = n ln(RSS/n) + k ln n over all n samples, k the fitted numbers (θ(0)s included). "
             f"A candidate is added when it lowers BIC by ≥ {d.margin:g}; after each addition, an effect whose "
             f"removal costs < {d.margin:g} is dropped; the selection stops when no candidate helps. Candidates "
@@ -346,8 +314,40 @@ def report_markdown(d: dg.Diagnosis, j: dict, figs: dict, picture: tuple[list[st
 # writing
 
 
-def write(d: dg.Diagnosis, out_dir: str | Path, *, render: bool = True) -> dict:
-    """Writes diagnosis.json, report.md, the figures and platform_updated.xml into out_dir.
+def check_out(out_dir: str | Path) -> Path:
+    """Checks, before any computation, that ``out_dir`` can take the outputs.
+
+    Raises:
+        InputError: it is a file (or a device), it lies under /dev, /proc or /sys, or
+            it, or the folder it would be created in, is not writable.
+    """
+    path = Path(out_dir)
+    where = path.resolve()
+    if any(where == Path(p) or Path(p) in where.parents for p in ("/dev", "/proc", "/sys")):
+        raise InputError(f"--out {path}: is under {where.parts[0]}{where.parts[1]}, not a folder for results")
+    if path.exists() and not path.is_dir():
+        raise InputError(f"--out {path}: is a file, not a folder")
+    existing = where
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise InputError(f"--out {path}: {existing} is a file, not a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise InputError(f"--out {path}: {existing} is not writable")
+    return path
+
+
+def _stale(folder: Path, written: set[str]) -> list[Path]:
+    """The files of an earlier diagnosis in ``folder`` that this one did not write."""
+    if not folder.is_dir():
+        return []
+    return [p for p in folder.iterdir() if p.is_file() and p.name not in written
+            and any(fnmatch.fnmatchcase(p.name, pat) for pat in OUR_FILES)]
+
+
+def write(d: Diagnosis, out_dir: str | Path, *, render: bool = True) -> dict:
+    """Writes diagnosis.json, report.md, the figures and platform_updated.xml into out_dir
+    (staged: all or nothing), then removes an earlier diagnosis's files it did not write.
 
     Raises:
         CheckFailed: the updated MJCF, reloaded, does not reproduce the fitted run.
@@ -357,21 +357,23 @@ def write(d: dg.Diagnosis, out_dir: str | Path, *, render: bool = True) -> dict:
     """
     j = d.to_json()
     figs = figures(d)
+    out_dir = Path(out_dir)
     with staged_dir(out_dir) as stage:
-        xml = model_xml(d)
-        (stage / "platform_updated.xml").write_text(xml)
-        rep = replay(stage / "platform_updated.xml", d)
-        err = max(float(np.nanmax(np.abs(a - b))) for a, b in zip(rep, d.after))
+        (stage / "platform_updated.xml").write_text(model_xml(d))
+        err = replay_error(stage / "platform_updated.xml", d)
         j["updated_model_replay_max_abs_rad"] = err
         if not err <= REPLAY_TOL:
             raise CheckFailed(f"platform_updated.xml does not reproduce the fitted run: off by {err:.3g} rad "
                               f"(tolerance {REPLAY_TOL:g} rad)")
-        for name, (fig, _caption) in figs.items():
-            fig.savefig(stage / name, dpi=110)
-        picture = _render(d, stage) if render else ([], "not asked for (--no-render)")
-        j["figures"] = list(figs) + picture[0]
+        for name, fg in figs.items():
+            fg.figure.savefig(stage / name, dpi=110)
+        picture = _render(d, stage) if render else Pictures([], "not asked for (--no-render)")
+        j["figures"] = list(figs) + picture.files
         (stage / "report.md").write_text(report_markdown(d, j, figs, picture, err) + "\n")
         (stage / "diagnosis.json").write_text(json.dumps(_finite(j), indent=2) + "\n")
+        written = {p.name for p in stage.iterdir()}
+    for p in _stale(out_dir, written):
+        p.unlink(missing_ok=True)
     return j
 
 
@@ -388,7 +390,7 @@ def _finite(x):
     return x
 
 
-def summary_lines(d: dg.Diagnosis) -> list[str]:
+def summary_lines(d: Diagnosis) -> list[str]:
     """What the command prints."""
     deg = math.degrees
     lines = [d.verdict(), ""]

@@ -1,0 +1,107 @@
+"""The discrepancy workflow of ``platform-sim diagnose``: which effects explain measured runs.
+
+The flow, one module each:
+
+1. :mod:`.runs` — CSV → runs: measurements checked by :func:`platform_sim.data.check` and
+   turned into :class:`Series`; :mod:`.noise` — σ̂ from the data alone.
+2. :mod:`.candidates` — the effect registry at every joint, with fit bounds;
+   :mod:`.codecs` — their parameters in the optimizer's coordinates.
+3. :mod:`.rollouts` — model → rollouts: every run on MuJoCo models with any effects,
+   batched, through :mod:`platform_sim.simulation`.
+4. :mod:`.problem` — residuals and BIC; :mod:`.fit` — bounded Levenberg-Marquardt
+   (``mujoco.minimize.least_squares``) and the intervals.
+5. :mod:`.screening`, :mod:`.timestep`, :mod:`.selection` — every candidate screened,
+   fitted and scored; stepwise selection with backward elimination.
+6. :mod:`.residuals` — where and how model and data disagree; :mod:`.design` — the
+   standard experiment that tells ambiguous candidates apart.
+7. :mod:`.result` — the :class:`Diagnosis` and its diagnosis.json; :mod:`.updated_model`
+   — platform_updated.xml; :mod:`.report` — report.md, figures, and writing it all.
+
+Nothing here compiles a MuJoCo model at import time.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Callable, Sequence
+
+from ..params import PAPER, Params
+from .candidates import Candidate, candidate_bounds, catalogue
+from .design import tell_apart
+from .fit import Fit, covariance, fit
+from .noise import NoiseEstimate, estimate_noise
+from .problem import Problem, bic
+from .residuals import EXPLAINED_RATIO, disagreement
+from .result import Diagnosis
+from .rollouts import Job, Simulator, build_spec, fine_timestep
+from .runs import MAX_SAMPLES, Series, prepare
+from .screening import screen_grid
+from .selection import MARGIN, Workflow
+from .timestep import FIT_DT_MAX
+
+__all__ = [
+    "Candidate", "Diagnosis", "EXPLAINED_RATIO", "FIT_DT_MAX", "Fit", "Job", "MARGIN", "MAX_SAMPLES", "NoiseEstimate",
+    "Problem", "Series", "Simulator", "bic", "build_spec", "candidate_bounds", "catalogue", "covariance", "diagnose",
+    "disagreement", "estimate_noise", "fine_timestep", "fit", "prepare", "screen_grid", "tell_apart",
+]
+
+
+def _ambiguity(wf: Workflow, sel, series: Sequence[Series]) -> list[list[dict]]:
+    """Per found effect, the ambiguous alternatives with the experiment that tells each apart."""
+    out = []
+    for x in sel.found:
+        rd = sel.rounds[x.round]
+        alts = []
+        for r in x.ambiguous:
+            alt = {"name": r.cand.name, "where": r.cand.where, "delta_bic": r.delta_bic,
+                   "params": dict(r.fit.effects[-1].values)}
+            ta = tell_apart(rd.accepted.fit.effects, r.fit.effects, series[0].params)
+            if ta is not None:
+                ta["over_noise"] = math.radians(ta["rms_diff_deg"]) / wf.sigma
+            alt["tell_apart"] = ta
+            alts.append(alt)
+        out.append(alts)
+    return out
+
+
+def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Candidate] | None = None,
+             margin: float = MARGIN, fit_dt_max: float = FIT_DT_MAX, max_effects: int = 4,
+             nthread: int | None = None, progress: Callable[[str], None] | None = None) -> Diagnosis:
+    """The discrepancy workflow on measured runs (see the package docstring).
+
+    Args:
+        measurements: :class:`platform_sim.data.Measurement` s (or objects with ``t``
+            [s], ``theta`` [rad], ``force`` [N] and ``metadata``).
+        base: the mechanism's parameters.
+        cands: the candidates to try (default: the whole catalogue).
+        margin: ΔBIC margin.
+        fit_dt_max: largest fit timestep [s].
+        max_effects: most effects to add (0: none is tried).
+        nthread: rollout threads.
+        progress: called with a line of text per step.
+
+    Returns:
+        The :class:`Diagnosis`.
+
+    Raises:
+        InputError: measurements that cannot be diagnosed (see :func:`prepare`), or a
+            run on which the baseline model itself diverges.
+    """
+    t0 = time.perf_counter()
+    series = prepare(measurements, base)
+    with Workflow(series, cands=cands, margin=margin, fit_dt_max=fit_dt_max, max_effects=max_effects,
+                  nthread=nthread, progress=progress) as wf:
+        sel = wf.select()
+        final = wf.checked(sel.final)
+        if final is not sel.final:
+            wf.finalize(final, sel.found)
+        err_after = wf.dt_error(final)
+        err_before = wf.dt_error(sel.baseline)
+        before = wf.predictions(sel.baseline, wf.fine_dt)
+        after = wf.predictions(final, wf.fine_dt)
+        d = Diagnosis(series, wf.noise, sel.baseline, final, sel.rounds, sel.found, before, after, err_before,
+                      err_after, _ambiguity(wf, sel, series), margin, wf.fit_dt, wf.fine_dt,
+                      base_params=series[0].params, max_effects=max_effects)
+    d.elapsed_s = time.perf_counter() - t0
+    return d

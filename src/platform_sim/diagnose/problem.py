@@ -1,0 +1,141 @@
+"""The least-squares problem: residuals of a set of effects over all runs, and its score.
+
+Residuals are r = (θ_model − θ_measured) / σ̂ over all n samples. With k fitted numbers
+(the effects' parameters plus one θ0 per run), ``BIC = n ln(RSS / n) + k ln n``,
+RSS = Σ r² (Gaussian errors of unknown variance; the σ̂ scaling cancels in every ΔBIC).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Mapping, NamedTuple, Sequence
+
+import numpy as np
+
+from .. import effects as fx
+from .candidates import Candidate
+from .codecs import codec
+from .rollouts import Job, Simulator
+
+THETA0_UNIT = 1e-3
+"""Scale of the fitted initial angles in the optimizer [rad]."""
+THETA0_RANGE = 0.1
+"""θ0 is fitted within ± this of the first measured sample [rad] (±5.7°)."""
+DIVERGED_PENALTY = 1.0
+"""θ error [rad] put on samples of a run that diverged, so the optimizer backs off."""
+
+
+class Point(NamedTuple):
+    """One point of the problem in natural terms."""
+
+    effects: list[fx.Effect]
+    theta0: list[float]
+    """Per run [rad]."""
+
+
+def residual(pred: np.ndarray, theta: np.ndarray, sigma: float) -> np.ndarray:
+    """(pred − θ)/σ, with ``DIVERGED_PENALTY``/σ where the prediction is not finite."""
+    r = (pred - theta) / sigma
+    bad = ~np.isfinite(r)
+    return np.where(bad, DIVERGED_PENALTY / sigma, r) if np.any(bad) else r
+
+
+def bic(rss: float, n: int, k: int) -> float:
+    """BIC of a Gaussian least-squares fit with unknown variance: n ln(RSS/n) + k ln n."""
+    return n * math.log(max(rss, 1e-300) / n) + k * math.log(n)
+
+
+class Problem:
+    """Least-squares residuals of a set of effects over all runs.
+
+    The optimizer's vector z is the effects' coordinates (see
+    :class:`~platform_sim.diagnose.codecs.Codec`) followed by each run's θ0 as an offset
+    from its first sample, in units of ``THETA0_UNIT``.
+
+    Args:
+        sim: the batched simulator.
+        cands: the effects in the model, in order.
+        sigma: the noise estimate [rad] the residuals are divided by.
+        dt: simulation timestep [s].
+    """
+
+    def __init__(self, sim: Simulator, cands: Sequence[Candidate], sigma: float, dt: float):
+        self.sim = sim
+        self.series = sim.series
+        self.cands = list(cands)
+        self.sigma = float(sigma)
+        self.dt = float(dt)
+        self.codecs = [codec(c, self.series, self.dt) for c in self.cands]
+        self.n_effect = sum(cd.size for cd in self.codecs)
+        self.k = self.n_effect + len(self.series)
+        self.n = sum(s.n for s in self.series)
+        self.labels = [lab for cd in self.codecs for lab in cd.labels] + [f"theta0[{s.name}]" for s in self.series]
+
+    def bounds_z(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) bounds of z, each of shape (k,)."""
+        los, his = [], []
+        for cd in self.codecs:
+            lo, hi = cd.z_bounds()
+            los.append(lo)
+            his.append(hi)
+        r = THETA0_RANGE / THETA0_UNIT
+        los.append(np.full(len(self.series), -r))
+        his.append(np.full(len(self.series), r))
+        return np.concatenate(los), np.concatenate(his)
+
+    def to_z(self, values: Sequence[Mapping[str, float]], theta0: Sequence[float]) -> np.ndarray:
+        """The effects' values and the runs' θ0 [rad] as z, shape (k,), within bounds."""
+        parts = [cd.encode(v) for cd, v in zip(self.codecs, values)]
+        parts.append(np.array([(th - s.theta[0]) / THETA0_UNIT for th, s in zip(theta0, self.series)]))
+        lo, hi = self.bounds_z()
+        return np.clip(np.concatenate(parts), lo, hi)
+
+    def values(self, z: np.ndarray) -> list[dict[str, float]]:
+        out, i = [], 0
+        for cd in self.codecs:
+            out.append(cd.decode(z[i:i + cd.size]))
+            i += cd.size
+        return out
+
+    def theta0(self, z: np.ndarray) -> list[float]:
+        tail = z[self.n_effect:]
+        return [float(s.theta[0] + x * THETA0_UNIT) for s, x in zip(self.series, tail)]
+
+    def unpack(self, z: np.ndarray) -> Point:
+        effs = [fx.make_effect(c.name, c.where, **v) for c, v in zip(self.cands, self.values(z))]
+        return Point(effs, self.theta0(z))
+
+    def natural(self, z: np.ndarray) -> np.ndarray:
+        """The effects' parameter values and θ0 as one vector (registry units, rad)."""
+        vals = [v[n] for cd, v in zip(self.codecs, self.values(z)) for n in cd.names]
+        return np.array(vals + self.theta0(z))
+
+    def predict(self, Z: np.ndarray) -> list[list[np.ndarray]]:
+        """Measured-θ predictions [rad] per column of Z (shape (k,) or (k, K)), per run."""
+        cols = np.asarray(Z, dtype=float).reshape(self.k, -1)
+        nrun = len(self.series)
+        jobs, packs = [], []
+        for c in range(cols.shape[1]):
+            effs, th0 = self.unpack(cols[:, c])
+            packs.append(effs)
+            jobs += [Job(effs, k, th0[k]) for k in range(nrun)]
+        thetas = self.sim.true_theta(jobs, self.dt)
+        return [[fx.measure(thetas[c * nrun + k], packs[c]) for k in range(nrun)] for c in range(cols.shape[1])]
+
+    def residual_blocks(self, Z: np.ndarray) -> list[np.ndarray]:
+        """Per run, (θ_pred − θ_meas)/σ̂, shape (n_k, K) (or (n_k,) for a vector Z)."""
+        Z = np.asarray(Z, dtype=float)
+        preds = self.predict(Z)
+        blocks = []
+        for k, s in enumerate(self.series):
+            cols = [residual(pc[k], s.theta, self.sigma) for pc in preds]
+            blocks.append(np.stack(cols, axis=1) if Z.ndim > 1 else cols[0])
+        return blocks
+
+    def residuals(self, Z: np.ndarray) -> np.ndarray:
+        """All runs' residuals stacked, shape (n,) or (n, K): what the optimizer sees."""
+        return np.concatenate(self.residual_blocks(Z))
+
+    def rss(self, z: np.ndarray) -> float:
+        r = self.residuals(np.asarray(z, dtype=float))
+        return float(r @ r)

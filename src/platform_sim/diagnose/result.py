@@ -1,0 +1,189 @@
+"""The result: a :class:`Diagnosis`, its verdict and its ``diagnosis.json`` (CONVENTIONS §8)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import effects as fx
+from ..params import PAPER, Params
+from .fit import Fit
+from .noise import NoiseEstimate
+from .residuals import EXPLAINED_RATIO, disagreement
+from .runs import Series
+from .selection import Found, Ranked, Round
+
+
+@dataclass
+class Diagnosis:
+    """Everything ``diagnose`` found, ready to be written out.
+
+    Attributes:
+        series: the measured runs.
+        noise: the noise estimate.
+        baseline: the baseline fit (θ0 only).
+        final: the fit with the effects found.
+        rounds: the forward-selection rounds.
+        found: the effects of the final model, in the order they were found.
+        before, after: per run, the model's measured θ [rad] on the full-accuracy timestep
+            (baseline, and with the effects found).
+        dt_error_before, dt_error_after: RMS of (fit timestep − fine timestep) θ of the
+            baseline and final models, in units of σ̂.
+        ambiguity: per found effect, the ambiguous alternatives with the experiment that
+            tells each apart.
+        margin: the ΔBIC margin.
+        fit_dt, fine_dt: the fits' and the full-accuracy timesteps [s].
+        elapsed_s: wall time of the diagnosis [s].
+        base_params: the mechanism parameters the model starts from.
+        max_effects: the most effects the selection could add (0: no candidate tried).
+    """
+
+    series: list[Series]
+    noise: NoiseEstimate
+    baseline: Fit
+    final: Fit
+    rounds: list[Round]
+    found: list[Found]
+    before: list[np.ndarray]
+    after: list[np.ndarray]
+    dt_error_before: float
+    dt_error_after: float
+    ambiguity: list[list[dict]]
+    margin: float
+    fit_dt: float
+    fine_dt: float
+    elapsed_s: float = 0.0
+    base_params: Params = PAPER
+    max_effects: int = 4
+
+    @property
+    def sigma(self) -> float:
+        return self.noise.sigma
+
+    def _rmse(self, preds) -> float:
+        r = np.concatenate([p - s.theta for p, s in zip(preds, self.series)])
+        return float(np.sqrt(np.nanmean(r**2)))
+
+    @property
+    def rmse_before(self) -> float:
+        """[rad] over all samples."""
+        return self._rmse(self.before)
+
+    @property
+    def rmse_after(self) -> float:
+        """[rad] over all samples."""
+        return self._rmse(self.after)
+
+    @property
+    def explained(self) -> bool:
+        """The model with the effects found is within ``EXPLAINED_RATIO`` of the noise."""
+        return self.rmse_after <= EXPLAINED_RATIO * self.sigma
+
+    @property
+    def effects(self) -> list[fx.Effect]:
+        return list(self.final.effects)
+
+    def excess_left(self) -> float:
+        """Share of the RMS residual above the noise that the effects found leave:
+        sqrt(max(RMSE_after² − σ², 0)) / sqrt(max(RMSE_before² − σ², 0))."""
+        s2 = self.sigma**2
+        before = math.sqrt(max(self.rmse_before**2 - s2, 0.0))
+        after = math.sqrt(max(self.rmse_after**2 - s2, 0.0))
+        return after / before if before > 0 else 0.0
+
+    def last_ranking(self) -> list[Ranked]:
+        return self.rounds[-1].ranking if self.rounds else []
+
+    def best_candidate(self) -> Ranked | None:
+        """The best-scoring candidate of the last round (what would come next)."""
+        ranked = [r for r in self.last_ranking() if r.fit is not None]
+        return ranked[0] if ranked else None
+
+    def verdict(self) -> str:
+        """One paragraph: what was found and whether it explains the data."""
+        deg = math.degrees
+        nb, na, sg = deg(self.rmse_before), deg(self.rmse_after), deg(self.sigma)
+        found = ", ".join(str(e) for e in self.effects)
+        if self.explained and not self.effects:
+            return (f"The baseline model explains the data to within the noise (RMSE {nb:.4f} deg, noise {sg:.4f} deg): "
+                    "no effect is needed.")
+        if self.explained:
+            return (f"Found {found}. The RMSE drops from {nb:.4f} deg to {na:.4f} deg, "
+                    f"{na / sg:.2f} x the noise ({sg:.4f} deg): the updated model explains the data.")
+        if not self.rounds:
+            return (f"No candidate was tried (at most {self.max_effects} effects asked for): the baseline leaves "
+                    f"the RMSE at {nb:.4f} deg, {nb / sg:.1f} x the noise ({sg:.4f} deg); "
+                    f"{100 * self.excess_left():.0f} % of the residual above the noise is left unexplained.")
+        best = self.best_candidate()
+        if self.effects:
+            head = (f"No set of catalogue effects explains the data. The best, {found}, brings the RMSE from "
+                    f"{nb:.4f} deg to {na:.4f} deg, still {na / sg:.1f} x the noise ({sg:.4f} deg)")
+        else:
+            head = (f"No candidate of the catalogue explains the data: the RMSE stays at {nb:.4f} deg, "
+                    f"{nb / sg:.1f} x the noise ({sg:.4f} deg)")
+        if best is not None and not self.effects:
+            rm = deg(best.fit.rmse * self.sigma)
+            head += (f". The best candidate, {best.cand} (dBIC {best.delta_bic:+.1f}, short of the "
+                     f"-{self.margin:g} needed), would bring it to {rm:.4f} deg")
+        return head + f"; {100 * self.excess_left():.0f} % of the residual above the noise is left unexplained."
+
+    def to_json(self) -> dict:
+        """diagnosis.json (CONVENTIONS §8), with extra keys that explain it."""
+        deg = math.degrees
+        effects = []
+        for i, (e, x) in enumerate(zip(self.final.effects, self.found)):
+            entry = {
+                "name": e.name, "where": e.where, "params": dict(e.values),
+                "stderr": dict(self.final.stderr[i]), "ci95": dict(self.final.ci95[i]),
+                "delta_bic": x.delta_bic, "delta_bic_final": -x.delta_bic_final if x.delta_bic_final is not None else None,
+                "round": x.round + 1, "spec": str(e),
+            }
+            amb = self.ambiguity[i] if i < len(self.ambiguity) else []
+            if amb:
+                entry["ambiguous_with"] = amb
+            effects.append(entry)
+        candidates = []
+        for rank, r in enumerate(self.last_ranking(), 1):
+            f = r.fit
+            candidates.append({
+                "rank": rank, "name": r.cand.name, "where": r.cand.where, "delta_bic": r.delta_bic,
+                "params": dict(f.effects[-1].values) if f else dict(r.screen.values),
+                "rmse_deg": deg(f.rmse * self.sigma) if f else None,
+                "scored_by": "fit" if f else "screen",
+            })
+        return {
+            "effects": effects,
+            "rmse_before_deg": deg(self.rmse_before),
+            "rmse_after_deg": deg(self.rmse_after),
+            "noise_deg": deg(self.sigma),
+            "candidates": candidates,
+            "explained": self.explained,
+            "verdict": self.verdict(),
+            "excess_residual_left": self.excess_left(),
+            "criterion": {"score": "BIC = n ln(RSS/n) + k ln n", "margin": self.margin,
+                          "accept": f"dBIC <= -{self.margin:g}",
+                          "explained": f"rmse_after <= {EXPLAINED_RATIO:g} x noise"},
+            "noise_estimator": self.noise.method,
+            "experiments": [
+                {"name": s.name, "source": s.source, "n": s.n,
+                 "theta0_measured_deg": deg(float(s.theta[0])),
+                 "theta0_before_deg": deg(self.baseline.theta0[k]), "theta0_after_deg": deg(self.final.theta0[k]),
+                 "before": disagreement(s, self.before[k], self.sigma),
+                 "after": disagreement(s, self.after[k], self.sigma)}
+                for k, s in enumerate(self.series)
+            ],
+            "rounds": [
+                {"base": rd.base.label(), "seconds": rd.seconds,
+                 "accepted": str(rd.accepted.cand) if rd.accepted else None,
+                 "ranking": [{"candidate": str(r.cand), "delta_bic": r.delta_bic,
+                              "scored_by": "fit" if r.fit else "screen"} for r in rd.ranking]}
+                for rd in self.rounds
+            ],
+            "timestep": {"fit_s": self.fit_dt, "fine_s": self.fine_dt,
+                         "fit_vs_fine_rms_over_noise": {"before": self.dt_error_before, "after": self.dt_error_after},
+                         "final_fit_s": self.final.dt},
+            "elapsed_s": self.elapsed_s,
+            "updated_model": "platform_updated.xml",
+        }

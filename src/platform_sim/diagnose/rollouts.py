@@ -1,0 +1,230 @@
+"""Model → rollouts: the measured runs simulated on MuJoCo models with any set of
+effects, batched, through :mod:`platform_sim.simulation`'s rollout machinery (its one
+post-processing and its one divergence check)."""
+
+from __future__ import annotations
+
+import math
+import os
+from functools import lru_cache
+from typing import NamedTuple, Sequence
+
+import mujoco
+import numpy as np
+from mujoco import rollout as mj_rollout
+
+from .. import effects as fx
+from .. import mjcf, simulation
+from ..params import PAPER, Params
+from .candidates import dynamic, effect_key
+from .runs import Series
+
+
+def build_spec(p: Params, effects: Sequence[fx.Effect], dt: float | None = None) -> mujoco.MjSpec:
+    """The mechanism's spec (:func:`platform_sim.mjcf.load_spec`) with ``effects``, on
+    timestep dt [s] (None: the MJCF's).
+
+    The timestep is set before the effects are applied, since some derive their
+    constraint stiffness from it (``solref`` = 2 timesteps).
+    """
+    spec = mjcf.load_spec(p)
+    if dt is not None:
+        spec.option.timestep = dt
+    for e in effects:
+        e.modify_spec(spec, p)
+    return spec
+
+
+@lru_cache(maxsize=1)
+def fine_timestep() -> float:
+    """The MJCF's own timestep [s]: the full-accuracy model (read from the spec; nothing
+    is compiled)."""
+    return float(mjcf.load_spec(PAPER).option.timestep)
+
+
+class SampleGrid:
+    """Where one series' samples fall on the simulation step grid.
+
+    Attributes:
+        nstep: steps (= sensor rows) that cover the series.
+        lo, hi, w: each sample lies between rows lo and hi, at weight w from lo
+            (linear interpolation; w = 0 on a step).
+        ctrl: the motor command at each step [N], shape (nstep,): the zero-order hold of
+            the sample that is at or before the step.
+    """
+
+    def __init__(self, s: Series, dt: float):
+        pos = s.t / dt
+        self.nstep = int(math.ceil(pos[-1] - 1e-6)) + 1
+        lo = np.clip(np.floor(pos + 1e-6).astype(int), 0, self.nstep - 1)
+        self.lo = lo
+        self.hi = np.minimum(lo + 1, self.nstep - 1)
+        self.w = np.clip(pos - lo, 0.0, 1.0)
+        self.w[self.w < 1e-6] = 0.0
+        t_steps = dt * np.arange(self.nstep)
+        idx = np.searchsorted(s.t, t_steps + 1e-9 * dt, side="right") - 1
+        self.ctrl = s.force[np.clip(idx, 0, s.n - 1)]
+
+    def sample(self, rows: np.ndarray) -> np.ndarray:
+        """A per-step quantity, shape (≥ nstep,), at the sample times, shape (n,)."""
+        return (1 - self.w) * rows[self.lo] + self.w * rows[self.hi]
+
+
+class Job(NamedTuple):
+    """One trajectory to simulate: a set of effects on one run from one initial angle."""
+
+    effects: Sequence[fx.Effect]
+    run: int
+    theta0: float
+
+
+class _Pending(NamedTuple):
+    job: int
+    key: tuple
+    model: mujoco.MjModel
+    run: int
+    theta0: float
+    params: Params
+
+
+def _signature(model: mujoco.MjModel) -> tuple:
+    """Everything that sizes mjData: models with equal signatures share data objects."""
+    return (
+        model.nq, model.nv, model.nu, model.na, model.nbody, model.njnt, model.ngeom,
+        model.nsite, model.ntendon, model.neq, model.nsensordata, model.nbuffer, model.narena,
+        mujoco.mj_stateSize(model, simulation.FULL),
+    )
+
+
+class Simulator:
+    """Runs the measured experiments on MuJoCo models with any set of effects, batched.
+
+    Models are built once per (effects, parameters, timestep) and kept; runs are kept by
+    (effects, timestep, run, θ0), so that the finite-difference columns that change one
+    run's θ0 only re-run that run. Every call rolls the runs it needs out in one
+    ``mujoco.rollout`` call per model structure and run length (effects that add bodies
+    or actuator states change the structure; short runs are not padded to long ones).
+
+    Args:
+        series: the measured runs.
+        nthread: rollout threads (default: the CPU count).
+    """
+
+    def __init__(self, series: Sequence[Series], nthread: int | None = None):
+        self.series = list(series)
+        self.nthread = max(1, nthread or os.cpu_count() or 1)
+        self._models: dict = {}
+        self._states: dict = {}
+        self._runs: dict = {}
+        self._datas: dict = {}
+        self._grids: dict = {}
+        self._pool = mj_rollout.Rollout(nthread=self.nthread if self.nthread > 1 else 0)
+        self.n_rollouts = 0
+        self.n_steps = 0
+
+    def close(self) -> None:
+        self._pool.close()
+
+    def model(self, effects: Sequence[fx.Effect], p: Params, dt: float) -> mujoco.MjModel:
+        """The compiled model with the (non-sensor) effects, on timestep dt [s]."""
+        dyn = dynamic(effects)
+        key = (tuple(effect_key(e) for e in dyn), p, dt)
+        m = self._models.get(key)
+        if m is None:
+            m = build_spec(p, dyn, dt).compile()
+            if len(self._models) > 4000:
+                self._models.clear()
+            self._models[key] = m
+        return m
+
+    def grid(self, k: int, dt: float) -> SampleGrid:
+        g = self._grids.get((k, dt))
+        if g is None:
+            g = self._grids[(k, dt)] = SampleGrid(self.series[k], dt)
+        return g
+
+    def _state(self, model, sig, p, theta0):
+        key = (sig, p, theta0)
+        s = self._states.get(key)
+        if s is None:
+            s = simulation.initial_state(model, theta0, p)
+            if len(self._states) > 20000:
+                self._states.clear()
+            self._states[key] = s
+        return s
+
+    def true_theta(self, jobs: Sequence[Job], dt: float) -> list[np.ndarray]:
+        """θ of the mechanism (before any sensor effect) at each run's sample times.
+
+        Args:
+            jobs: the trajectories.
+            dt: timestep [s].
+
+        Returns:
+            One array of shape (n_k,) per job [rad]; NaN from where the run diverged.
+        """
+        out: list = [None] * len(jobs)
+        todo: dict[tuple, list[_Pending]] = {}
+        for j, (effs, k, th0) in enumerate(jobs):
+            p = self.series[k].params
+            model = self.model(effs, p, dt)
+            key = (tuple(effect_key(e) for e in dynamic(effs)), dt, k, float(th0))
+            hit = self._runs.get(key)
+            if hit is not None:
+                out[j] = hit
+                continue
+            # One rollout call per structure and run length: no steps are wasted padding
+            # short runs to the longest.
+            sig = _signature(model)
+            todo.setdefault((sig, self.grid(k, model.opt.timestep).nstep), []).append(
+                _Pending(j, key, model, k, float(th0), p))
+        for (sig, _), items in todo.items():
+            # Identical runs asked twice in one call are simulated once.
+            uniq: dict[tuple, _Pending] = {}
+            for it in items:
+                uniq.setdefault(it.key, it)
+            for key, theta in zip(uniq, self._rollout(sig, list(uniq.values()))):
+                if len(self._runs) > 50000:
+                    self._runs.clear()
+                self._runs[key] = theta
+            for it in items:
+                out[it.job] = self._runs[it.key]
+        return out
+
+    def _rollout(self, sig, batch: Sequence[_Pending]) -> list[np.ndarray]:
+        model0 = batch[0].model
+        dt = model0.opt.timestep
+        grids = [self.grid(b.run, dt) for b in batch]
+        nstep = max(g.nstep for g in grids)
+        states0 = np.stack([self._state(b.model, sig, b.params, b.theta0) for b in batch])
+        ctrl = np.empty((len(batch), nstep, model0.nu))
+        for b, g in enumerate(grids):
+            ctrl[b, : g.nstep, 0] = g.ctrl
+            ctrl[b, g.nstep :, 0] = g.ctrl[-1]
+        datas = self._datas.get(sig)
+        if datas is None:
+            datas = self._datas[sig] = [mujoco.MjData(model0) for _ in range(self.nthread)]
+        # Trial parameters the optimizer will reject can make a run unstable; such runs
+        # are caught by the divergence check below, so MuJoCo's warnings are only kept.
+        with simulation.collect_warnings():
+            runs, _ = simulation.rollout_runs([b.model for b in batch], states0, ctrl,
+                                              datas if self.nthread > 1 else datas[0], self._pool)
+        self.n_rollouts += len(batch)
+        self.n_steps += len(batch) * nstep
+        out = []
+        for run, g in zip(runs, grids):
+            run = run.until(g.nstep)
+            theta = g.sample(run.theta)
+            first = simulation.first_divergence(run)
+            if first is not None:
+                theta = theta.copy()
+                theta[g.hi >= first] = np.nan
+            out.append(theta)
+        return out
+
+
+def predict(sim: Simulator, effects: Sequence[fx.Effect], theta0: Sequence[float], dt: float) -> list[np.ndarray]:
+    """The measured θ [rad] of every run of ``sim`` with ``effects`` from ``theta0`` on
+    timestep dt [s]: the mechanism's θ through the sensor effects (:func:`effects.measure`)."""
+    th = sim.true_theta([Job(effects, k, theta0[k]) for k in range(len(sim.series))], dt)
+    return [fx.measure(x, effects) for x in th]

@@ -1,0 +1,109 @@
+"""CSV → runs: measurements checked (by :func:`platform_sim.data.check`, the one
+validator) and turned into the :class:`Series` the workflow simulates."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .. import data
+from ..errors import InputError
+from ..kinematics import LoopClosureError, check_closes
+from ..params import PAPER, Params
+
+MAX_SAMPLES = 50_000
+"""Most samples (all runs together) one diagnosis takes: its work grows with them (every
+fit rolls every run out some hundred times per candidate), and at this size it already
+takes minutes on two cores. Longer logs are refused with this number in the message: cut
+them to the interesting part, or resample them."""
+THETA_REACH = math.pi / 2
+"""|θ| beyond which a sample is no pose of the mechanism [rad]: the platform would lie
+past vertical on its column (the loop's closed form is periodic in θ and would accept it)."""
+
+
+@dataclass
+class Series:
+    """One measured run, ready to simulate.
+
+    Attributes:
+        name: experiment name (from the file's ``name`` metadata, else its file name).
+        t: sample times [s], shape (n,), t[0] = 0.
+        theta: measured θ [rad], shape (n,).
+        force: commanded force at each sample [N], shape (n,); held until the next.
+        params: the mechanism's parameters for this run (gravity from the metadata).
+        source: where it came from (file path), for messages.
+    """
+
+    name: str
+    t: np.ndarray
+    theta: np.ndarray
+    force: np.ndarray
+    params: Params
+    source: str = ""
+
+    @property
+    def n(self) -> int:
+        return len(self.t)
+
+    def head(self, t_max: float) -> "Series":
+        """The samples with t ≤ t_max [s] (at least ``data.MIN_SAMPLES``)."""
+        n = max(int(np.searchsorted(self.t, t_max, side="right")), min(data.MIN_SAMPLES, self.n))
+        return Series(self.name, self.t[:n], self.theta[:n], self.force[:n], self.params, self.source)
+
+
+def _as_measurement(m, k: int) -> data.Measurement:
+    if isinstance(m, data.Measurement):
+        return m
+    try:
+        return data.Measurement(m.t, m.theta, getattr(m, "force", None), metadata=dict(getattr(m, "metadata", {}) or {}))
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise InputError(f"diagnose: measurement #{k} is not t, theta and force columns ({exc})") from None
+
+
+def prepare(measurements: Sequence, base: Params = PAPER) -> list[Series]:
+    """Turns measurements into :class:`Series`.
+
+    Args:
+        measurements: :class:`platform_sim.data.Measurement` s (or objects with ``t``,
+            ``theta``, ``force`` and ``metadata``).
+        base: the mechanism's parameters; a run's ``gravity`` metadata replaces g.
+
+    Raises:
+        InputError: no measurement, more than ``MAX_SAMPLES`` samples, a measurement
+            :func:`platform_sim.data.check` refuses, or a sample beyond the mechanism's
+            reach (``THETA_REACH``).
+    """
+    if not measurements:
+        raise InputError("diagnose: no measurement given")
+    ms = [_as_measurement(m, k) for k, m in enumerate(measurements)]
+    total = sum(m.n for m in ms)
+    if total > MAX_SAMPLES:
+        raise InputError(f"diagnose: {total} samples, more than the {MAX_SAMPLES} one diagnosis takes "
+                         "(cut the runs to the part that matters, or resample them)")
+    out: list[Series] = []
+    seen: dict[str, int] = {}
+    for k, m in enumerate(ms):
+        src = str(m.path) if m.path is not None else f"#{k}"
+        data.check(m, src)
+        name = m.name
+        if name in seen:
+            seen[name] += 1
+            name = f"{name}_{seen[name]}"
+        else:
+            seen[name] = 0
+        far = np.abs(m.theta) > THETA_REACH
+        if np.any(far):
+            i = int(np.argmax(far))
+            raise InputError(f"{src}: sample {i} (t = {m.t[i]:g} s): theta = {math.degrees(m.theta[i]):g} deg is no "
+                             f"pose of the mechanism (|theta| <= {math.degrees(THETA_REACH):g} deg)")
+        p = base if m.gravity is None else base.replace(g=m.gravity)
+        try:
+            check_closes(float(m.theta[0]), p)
+        except LoopClosureError as exc:
+            raise InputError(f"{src}: the first sample, theta = {math.degrees(m.theta[0]):g} deg, is outside the "
+                             f"mechanism ({exc})") from None
+        out.append(Series(name, m.t, m.theta, m.force, p, src))
+    return out

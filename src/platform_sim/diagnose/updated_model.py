@@ -1,0 +1,144 @@
+"""The updated model: ``platform_updated.xml``, the MJCF with the effects found, written
+at full precision with public API only, and its replay on the measured runs."""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from .. import effects as fx
+from .. import simulation
+from .candidates import dynamic
+from .result import Diagnosis
+from .rollouts import SampleGrid, build_spec
+
+REPLAY_TOL = 1e-9
+"""The updated MJCF, reloaded from its file, must reproduce the fitted run to this [rad]."""
+
+_SPEC_ELEMENT = {"body": "body", "joint": "joint", "geom": "geom", "site": "site", "fixed": "tendon",
+                 "spatial": "tendon", "general": "actuator", "motor": "actuator", "connect": "equality",
+                 "weld": "equality"}
+"""MJCF tag → the MjSpec finder of that element by name."""
+_SPEC_ATTRIBUTE = {"diaginertia": "inertia", "solreffriction": "solref_friction",
+                   "solimpfriction": "solimp_friction", "solreflimit": "solref_limit", "solimplimit": "solimp_limit"}
+"""MJCF attribute → MjSpec attribute, where the names differ."""
+
+
+def updated_spec(d: Diagnosis) -> mujoco.MjSpec:
+    """The MJCF model with the effects found (full-accuracy timestep).
+
+    Sensor effects do not change the model; every effect found is also recorded in the
+    custom text field ``platform_sim_effects`` as spec strings, so that a reader can
+    apply them.
+    """
+    spec = build_spec(d.base_params, dynamic(d.effects))
+    text = "; ".join(str(e) for e in d.effects) or "none"
+    spec.add_text(name="platform_sim_effects", data=text)
+    return spec
+
+
+def _numbers(text: str) -> np.ndarray | None:
+    try:
+        return np.array([float(x) for x in text.split()])
+    except ValueError:
+        return None
+
+
+def _fmt(x: float) -> str:
+    x = float(x)
+    return str(int(x)) if x.is_integer() and abs(x) < 1e16 else repr(x)
+
+
+def _full(element: ET.Element, source) -> None:
+    """Rewrites every numeric attribute of ``element`` that ``source`` (an MjSpec element
+    or the option) holds, with the shortest repr that reads back as the same double. A
+    number is replaced only where the written one is the spec's rounded to the 6
+    significant digits MjSpec.to_xml uses, so no attribute is ever changed in meaning."""
+    for attr, text in element.attrib.items():
+        if attr == "name":
+            continue
+        written = _numbers(text)
+        value = getattr(source, _SPEC_ATTRIBUTE.get(attr, attr), None)
+        if written is None or value is None or isinstance(value, str):
+            continue
+        try:
+            exact = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+        except (TypeError, ValueError):
+            continue
+        if exact.size < written.size:
+            continue
+        exact = exact[: written.size]
+        if np.allclose(written, exact, rtol=1e-5, atol=0.0):
+            element.set(attr, " ".join(_fmt(x) for x in exact))
+
+
+def full_precision_xml(spec: mujoco.MjSpec) -> str:
+    """``spec.to_xml()`` with its numbers at full double precision.
+
+    MjSpec.to_xml writes 6 significant digits, too few for the loop to close to 1e-9 m
+    and for the fitted values to survive. MuJoCo's public API has no precision setting
+    (its own tests use a private setter); the workaround, here and only here: every named
+    element of the written XML (bodies and their inertials, joints, geoms, sites,
+    tendons, actuators, equalities, and the option) gets its numbers back from the spec
+    they were written from.
+    """
+    root = ET.fromstring(spec.to_xml())
+    for option in root.iter("option"):
+        _full(option, spec.option)
+    for element in root.iter():
+        finder = _SPEC_ELEMENT.get(element.tag)
+        name = element.get("name")
+        if finder is None or not name:
+            continue
+        source = getattr(spec, finder)(name)
+        if source is None:
+            continue
+        _full(element, source)
+        if element.tag == "body":
+            for inertial in element.findall("inertial"):
+                _full(inertial, _Inertial(source))
+    return ET.tostring(root, encoding="unicode") + "\n"
+
+
+class _Inertial:
+    """A body's inertial attributes under their MJCF names."""
+
+    def __init__(self, body):
+        self.pos, self.quat, self.mass, self.inertia = body.ipos, body.iquat, body.mass, body.inertia
+
+
+def model_xml(d: Diagnosis) -> str:
+    """platform_updated.xml: the spec with the effects found, at full float precision."""
+    return full_precision_xml(updated_spec(d))
+
+
+def replay(xml_path: str | Path, d: Diagnosis) -> list[np.ndarray]:
+    """Runs the updated MJCF, loaded from its file, on every measured run with the fitted
+    θ0 and the measured force (zero-order hold), and applies the sensor effects.
+
+    Independent of the fits' simulator: plain :func:`simulation.rollout_batch`.
+
+    Returns:
+        Per run, the measured θ at the sample times [rad].
+    """
+    model = mujoco.MjModel.from_xml_path(str(xml_path))
+    out = []
+    for k, s in enumerate(d.series):
+        g = SampleGrid(s, model.opt.timestep)
+        state = simulation.initial_state(model, d.final.theta0[k], s.params)
+        (run,) = simulation.rollout_batch(model, state[None], [g.ctrl], g.nstep, nthread=1)
+        out.append(fx.measure(g.sample(run.theta), d.effects))
+    return out
+
+
+def replay_error(xml_path: str | Path, d: Diagnosis) -> float:
+    """Largest |replayed − fitted| measured θ over all runs [rad] (inf if it diverges)."""
+    try:
+        rep = replay(xml_path, d)
+    except simulation.SimulationError:
+        return math.inf
+    return max(float(np.nanmax(np.abs(a - b))) for a, b in zip(rep, d.after))
