@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import os
 import re
+from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Sequence
@@ -140,11 +141,32 @@ def _parse_number(text: str, where: _Where, line: int, column: str, index: int) 
     return value
 
 
-def read_csv(path: str | os.PathLike) -> Measurement:
-    """Reads and checks one measurement file (CONVENTIONS §6).
+def _columns(header: list[str], where: _Where, line: int) -> tuple[list[str], dict[str, int], str]:
+    """(the known columns present, their indices, the θ column) of a checked header."""
+    for i, name in enumerate(header, start=1):
+        if not name:
+            raise where.error(line, "empty column name in the header", "", i)
+        if name in header[: i - 1]:
+            raise where.error(line, f"the column appears twice (also column {header.index(name) + 1})", name, i)
+    if "t" not in header:
+        raise where.error(line, f"missing column (the header has: {','.join(header)})", "t")
+    if "theta" in header and "theta_deg" in header:
+        raise where.error(line, "both 'theta' [rad] and 'theta_deg' [deg] given; keep one", "theta_deg",
+                          header.index("theta_deg") + 1)
+    theta_col = "theta" if "theta" in header else "theta_deg" if "theta_deg" in header else None
+    if theta_col is None:
+        raise where.error(line, f"missing column, or 'theta_deg' (the header has: {','.join(header)})", "theta")
+    wanted = [c for c in _KNOWN_COLUMNS if c in header]
+    return wanted, {c: header.index(c) for c in wanted}, theta_col
+
+
+def read_csv(path: str | os.PathLike, max_samples: int | None = None) -> Measurement:
+    """Reads and checks one measurement file (CONVENTIONS §6), line by line.
 
     Args:
         path: the CSV file.
+        max_samples: refuse a file with more samples than this (None: no limit but
+            ``MAX_FILE_BYTES``); reading stops at the first sample too many.
 
     Returns:
         The :class:`Measurement`, θ in radians (``theta_deg`` is converted).
@@ -153,18 +175,19 @@ def read_csv(path: str | os.PathLike) -> Measurement:
         InputError: one line naming file, line and column: an unreadable or empty file,
             no header, a missing, empty or repeated column, a row with the wrong number
             of fields, a non-number, NaN or inf, time not starting at 0 or not strictly
-            increasing, fewer than ``MIN_SAMPLES`` samples, |θ| > 2π in ``theta``
-            (degrees?) or > 360 in ``theta_deg``, a ``gravity`` that is not a number, or
-            a file larger than ``MAX_FILE_BYTES``.
+            increasing, fewer than ``MIN_SAMPLES`` samples (or more than max_samples),
+            |θ| > 2π in ``theta`` (degrees?) or > 360 in ``theta_deg``, a ``gravity``
+            that is not a number, or a file larger than ``MAX_FILE_BYTES``.
     """
     path = Path(path)
     where = _Where(path)
     try:
         size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
+        if size > MAX_FILE_BYTES and path.is_file():
             raise where.error(None, f"{size / 2**20:.0f} MiB, larger than the {MAX_FILE_BYTES / 2**20:.0f} MiB "
                                     "a measurement file may have")
-        text = path.read_text(encoding="utf-8-sig")
+        with open(path, encoding="utf-8-sig") as fh:
+            return _parse(fh, path, where, max_samples)
     except UnicodeDecodeError as exc:
         raise where.error(None, f"not a text file ({exc.reason})") from None
     except IsADirectoryError:
@@ -173,18 +196,19 @@ def read_csv(path: str | os.PathLike) -> Measurement:
         raise where.error(None, "too large to read into memory") from None
     except OSError as exc:
         raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    lines = text.splitlines()
-    if not any(line.strip() for line in lines):
-        raise where.error(1, "empty file")
 
+
+def _parse(lines: Iterable[str], path: Path, where: _Where, max_samples: int | None) -> Measurement:
     metadata: dict[str, str] = {}
     header: list[str] | None = None
-    header_line = 0
-    rows: list[tuple[int, list[str]]] = []
+    header_line = last_line = lineno = 0
+    values: dict[str, array] = {}
+    prev_t = None
     for lineno, raw in enumerate(lines, start=1):
         line = raw.strip()
         if not line:
             continue
+        last_line = lineno
         if line.startswith("#"):
             m = _KEY_RE.match(line)
             if m:
@@ -204,34 +228,15 @@ def read_csv(path: str | os.PathLike) -> Measurement:
         fields = [f.strip() for f in line.split(",")]
         if header is None:
             header, header_line = fields, lineno
+            wanted, idx, theta_col = _columns(header, where, header_line)
+            values = {c: array("d") for c in wanted}
             continue
-        rows.append((lineno, fields))
-
-    if header is None:
-        raise where.error(len(lines), "no header line (expected e.g. 't,theta,force')")
-    for i, name in enumerate(header, start=1):
-        if not name:
-            raise where.error(header_line, "empty column name in the header", "", i)
-        if name in header[: i - 1]:
-            raise where.error(header_line, f"the column appears twice (also column {header.index(name) + 1})", name, i)
-    if "t" not in header:
-        raise where.error(header_line, f"missing column (the header has: {','.join(header)})", "t")
-    if "theta" in header and "theta_deg" in header:
-        raise where.error(header_line, "both 'theta' [rad] and 'theta_deg' [deg] given; keep one", "theta_deg",
-                          header.index("theta_deg") + 1)
-    theta_col = "theta" if "theta" in header else "theta_deg" if "theta_deg" in header else None
-    if theta_col is None:
-        raise where.error(header_line, f"missing column, or 'theta_deg' (the header has: {','.join(header)})", "theta")
-    wanted = [c for c in _KNOWN_COLUMNS if c in header]
-    idx = {c: header.index(c) for c in wanted}
-
-    values: dict[str, list[float]] = {c: [] for c in wanted}
-    prev_t = None
-    for lineno, fields in rows:
         if len(fields) != len(header):
             k = min(len(fields), len(header))  # the first column that is missing or extra
             col = header[k] if len(fields) < len(header) else "(extra)"
             raise where.error(lineno, f"{len(fields)} fields, but the header has {len(header)}", col, k + 1)
+        if max_samples is not None and len(values["t"]) >= max_samples:
+            raise where.error(lineno, f"too many samples: at most {max_samples} can be taken here", "t", idx["t"] + 1)
         for c in wanted:
             v = _parse_number(fields[idx[c]], where, lineno, c, idx[c] + 1)
             if c == "t":
@@ -248,10 +253,14 @@ def read_csv(path: str | os.PathLike) -> Measurement:
             elif c == "theta_deg" and abs(v) > math.degrees(THETA_MAX):
                 raise where.error(lineno, f"|theta_deg| = {abs(v):g} > 360: not an angle in degrees", c, idx[c] + 1)
             values[c].append(v)
+    if not last_line:
+        raise where.error(1, "empty file")
+    if header is None:
+        raise where.error(lineno, "no header line (expected e.g. 't,theta,force')")
     n = len(values["t"])
     if n < MIN_SAMPLES:
-        last = rows[-1][0] if rows else header_line
-        raise where.error(last, f"only {n} sample{'' if n == 1 else 's'}, need at least {MIN_SAMPLES}", "t", idx["t"] + 1)
+        raise where.error(last_line, f"only {n} sample{'' if n == 1 else 's'}, need at least {MIN_SAMPLES}", "t",
+                          idx["t"] + 1)
     theta = np.asarray(values[theta_col])
     if theta_col == "theta_deg":
         theta = np.radians(theta)
@@ -265,8 +274,14 @@ def read_csv(path: str | os.PathLike) -> Measurement:
     )
 
 
-def read_dataset(paths: str | os.PathLike | Iterable[str | os.PathLike]) -> list[Measurement]:
+def read_dataset(paths: str | os.PathLike | Iterable[str | os.PathLike], max_samples: int | None = None
+                 ) -> list[Measurement]:
     """Reads a data set: CSV files, and folders whose ``*.csv`` files it reads in name order.
+
+    Args:
+        paths: files and folders.
+        max_samples: the most samples of all files together (None: no limit); reading
+            stops at the first sample too many.
 
     Raises:
         InputError: a path that does not exist, a folder without CSV files, no files at
@@ -287,7 +302,10 @@ def read_dataset(paths: str | os.PathLike | Iterable[str | os.PathLike]) -> list
             raise InputError(f"{p}: no such file or folder")
     if not files:
         raise InputError("no measurement files given")
-    data = [read_csv(f) for f in files]
+    data = []
+    for f in files:
+        left = None if max_samples is None else max(max_samples - sum(m.n for m in data), 0)
+        data.append(read_csv(f, left))
     seen: dict[str, Path] = {}
     for m in data:
         if m.name in seen:

@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from .. import data
-from ..diagnose import MARGIN, diagnose
+from ..diagnose import MARGIN, MAX_SAMPLES, diagnose
 from ..diagnose import report
 from ..errors import InputError
 
@@ -31,7 +31,7 @@ def run(args) -> int:
     if args.max_effects < 0:
         raise InputError(f"--max-effects must be >= 0, got {args.max_effects}")
     report.check_out(args.out)
-    measurements = data.read_dataset(args.paths)
+    measurements = data.read_dataset(args.paths, max_samples=MAX_SAMPLES)
 
     def progress(msg: str) -> None:
         if not args.quiet:

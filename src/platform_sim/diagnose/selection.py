@@ -23,7 +23,7 @@ from ..errors import InputError
 from ..kinematics import LoopClosureError
 from .candidates import LAG_MIN_STEPS, Candidate, catalogue, make_clipped
 from .fit import Fit, evaluate, fit
-from .noise import estimate_noise
+from .noise import NOISE_FLOOR, estimate_noise
 from .problem import Problem
 from .rollouts import Simulator, fine_timestep, predict
 from .runs import Series
@@ -144,6 +144,10 @@ class Workflow:
         self.max_effects = int(max_effects)
         self.noise = estimate_noise(self.series)
         self.sigma = self.noise.sigma
+        if self.sigma <= NOISE_FLOOR:
+            raise InputError(f"diagnose: theta shows no measurement noise (its estimate is at the floor, "
+                             f"{NOISE_FLOOR:g} rad): the scores and the verdict are relative to the noise, so "
+                             "noise-free data cannot be diagnosed (simulated data: give them --noise-deg)")
         self.sim = Simulator(self.series, nthread=nthread)
         short = [s.head(SHORT_HORIZON) for s in self.series]
         self.has_short = any(a.n < 0.8 * b.n for a, b in zip(short, self.series))
@@ -178,7 +182,23 @@ class Workflow:
         return fit(pb, pb.to_z(values, theta0), max_iters=max_iters)
 
     def fit_baseline(self) -> Fit:
-        return self.refit([], [], [float(s.theta[0]) for s in self.series], self.fit_dt)
+        """The model without effects, each run's θ0 fitted.
+
+        Raises:
+            InputError: a run on which the model diverges from its first sample under
+                the measured force, on the fit timestep and on the fine one.
+        """
+        theta0 = [float(s.theta[0]) for s in self.series]
+        for dt in (self.fit_dt, self.fine_dt):
+            bad = [k for k, th in enumerate(predict(self.sim, [], theta0, dt)) if not np.all(np.isfinite(th))]
+            if not bad:
+                break
+        else:
+            s = self.series[bad[0]]
+            raise InputError(f"{s.source}: the MuJoCo model diverges under the measured force (|force| up to "
+                             f"{float(np.max(np.abs(s.force))):g} N): no model can be fitted to this run "
+                             "(is the force in N?)")
+        return self.refit([], [], theta0, self.fit_dt)
 
     def predictions(self, f: Fit, dt: float | None = None) -> list[np.ndarray]:
         """The model's measured θ per run [rad] (on the fit's timestep unless dt is given)."""
