@@ -275,9 +275,20 @@ def demo_out(tmp_path_factory):
     from platform_sim.cli import main
 
     out = tmp_path_factory.mktemp("diagnose") / "out"
+    # An earlier diagnosis of other runs, and a file of the user's, in the same folder.
+    out.mkdir()
+    for name in ("experiment_old_run.png", "mechanism_old_run.png", "notes.txt"):
+        (out / name).write_text("earlier")
     code = main(["diagnose", str(DEMO), "--out", str(out), "--no-render", "--quiet"])
     assert code == 0
     return out
+
+
+def test_a_second_diagnosis_in_one_folder_replaces_the_first(demo_out):
+    names = sorted(p.name for p in demo_out.iterdir())
+    assert names == sorted(["candidates.png", "diagnosis.json", "notes.txt", "platform_updated.xml", "report.md"]
+                           + [f"experiment_{m.name}.png" for m in data.read_dataset(DEMO)])
+    assert not any(p.name.startswith(".") for p in demo_out.parent.iterdir())
 
 
 def test_demo_data_set_is_diagnosed(demo_out):

@@ -1,0 +1,103 @@
+"""The command-line contract of ``diagnose`` (CONVENTIONS §8) on the inputs that once
+broke it: each ends with exit 0 or 2, at most one line on stderr, no traceback and
+nothing half-written."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from platform_sim import data
+from platform_sim.diagnose import MAX_SAMPLES
+
+RNG = np.random.default_rng(0)
+N = 300
+
+
+def csv(path, theta, force=0.0, column="theta", n=None):
+    n = len(theta) if n is None else n
+    theta = np.broadcast_to(theta, (n,))
+    force = np.broadcast_to(force, (n,))
+    rows = "".join(f"{i / 1000!r},{th!r},{f!r}\n" for i, (th, f) in enumerate(zip(theta.tolist(), force.tolist())))
+    path.write_text(f"t,{column},force\n" + rows)
+    return path
+
+
+def noisy(n=N, start=-0.2269):
+    return start + 3e-4 * RNG.normal(size=n)
+
+
+def leftovers(folder, inputs):
+    return sorted(p.name for p in folder.iterdir() if p.name not in inputs)
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda p: csv(p, np.full(N, 6.0)), "is no pose of the mechanism"),
+    (lambda p: csv(p, np.full(N, 1000.0), column="theta_deg"), "in.csv:2: column 'theta_deg' (2): |theta_deg| = 1000"),
+    (lambda p: csv(p, np.full(N, -0.2269)), "no measurement noise"),
+    (lambda p: csv(p, noisy(), force=1e9), "diverges under the measured force (|force| up to 1e+09 N)"),
+    (lambda p: csv(p, noisy(MAX_SAMPLES + 1)), f"in.csv:{MAX_SAMPLES + 2}: column 't' (1): too many samples"),
+], ids=["theta 6 rad", "theta_deg 1000", "constant noise-free", "1e9 N", "too many samples"])
+def test_bad_data_is_one_line_exit_2_and_leaves_nothing(cli, tmp_path, make, message):
+    make(tmp_path / "in.csv")
+    code, _, err = cli("diagnose", tmp_path / "in.csv", "--out", tmp_path / "out", "--no-render", "--quiet")
+    assert code == 2 and err.count("\n") == 1 and "Traceback" not in err
+    assert message in err
+    assert leftovers(tmp_path, {"in.csv"}) == []
+
+
+@pytest.mark.parametrize("setup, out, message", [
+    (lambda p: (p / "file").write_text("x"), "file", "is a file, not a folder"),
+    (lambda p: (p / "file").write_text("x"), "file/sub", "is a file, not a folder"),
+    (lambda p: None, "/dev/null", "is under /dev"),
+    (lambda p: None, "/dev/full", "is under /dev"),
+], ids=["a file", "under a file", "/dev/null", "/dev/full"])
+def test_out_is_checked_before_the_work(cli, tmp_path, setup, out, message):
+    setup(tmp_path)
+    csv(tmp_path / "in.csv", noisy())
+    target = out if out.startswith("/") else tmp_path / out
+    code, _, err = cli("diagnose", tmp_path / "in.csv", "--out", target, "--quiet")
+    assert code == 2 and err.count("\n") == 1 and message in err
+    assert leftovers(tmp_path, {"in.csv", "file"}) == []
+
+
+def test_a_file_too_large_is_refused_before_it_is_read(cli, tmp_path, monkeypatch):
+    csv(tmp_path / "in.csv", noisy())
+    monkeypatch.setattr(data, "MAX_FILE_BYTES", 1000)
+    code, _, err = cli("diagnose", tmp_path / "in.csv", "--out", tmp_path / "out")
+    assert code == 2 and err.count("\n") == 1 and "a measurement file may have" in err
+
+
+def test_memory_error_while_reading_is_one_line(cli, tmp_path, monkeypatch):
+    csv(tmp_path / "in.csv", noisy())
+
+    def boom(*args):
+        raise MemoryError
+
+    monkeypatch.setattr(data, "_parse", boom)
+    code, _, err = cli("diagnose", tmp_path / "in.csv", "--out", tmp_path / "out")
+    assert code == 2 and err.count("\n") == 1 and "too large to read into memory" in err
+    assert leftovers(tmp_path, {"in.csv"}) == []
+
+
+def test_max_effects_0_says_none_was_tried(cli, tmp_path):
+    t = np.arange(N) / 1000
+    csv(tmp_path / "in.csv", -0.2269 + 0.5 * t**2 + 3e-4 * RNG.normal(size=N))  # not the model's fall
+    code, out, err = cli("diagnose", tmp_path / "in.csv", "--out", tmp_path / "out", "--max-effects", "0",
+                         "--no-render", "--quiet")
+    assert code == 0 and err == ""
+    j = json.loads((tmp_path / "out" / "diagnosis.json").read_text())
+    assert j["effects"] == [] and j["candidates"] == [] and j["explained"] is False
+    assert j["verdict"].startswith("No candidate was tried") and "No candidate was tried" in out
+
+
+def test_exactly_ten_samples_are_diagnosed(cli, tmp_path):
+    csv(tmp_path / "in.csv", noisy(10))
+    code, _, err = cli("diagnose", tmp_path / "in.csv", "--out", tmp_path / "out", "--max-effects", "1",
+                       "--no-render", "--quiet")
+    assert code == 0 and err == ""
+    j = json.loads((tmp_path / "out" / "diagnosis.json").read_text())
+    assert len(j["experiments"][0]["before"]["phases"]) > 0 and math.isfinite(j["rmse_before_deg"])

@@ -1,0 +1,221 @@
+"""Unit tests of diagnose's internals: the codecs, the intervals, BIC, the timestep
+ladder, the residual shares and the screening grid (the end-to-end tests are in
+test_diagnose.py)."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from diagnose_fixtures import series_of, still_series, swing_series  # noqa: F401  (fixtures)
+
+from platform_sim import diagnose as dg
+from platform_sim import effects as fx
+from platform_sim.diagnose import codecs, residuals, timestep
+from platform_sim.diagnose.screening import screen
+from platform_sim.diagnose.selection import Workflow
+
+CANDIDATES = dg.catalogue()
+
+
+# ---------------------------------------------------------------------------------------
+# codecs
+
+
+@pytest.mark.parametrize("cand", CANDIDATES, ids=str)
+def test_codec_round_trip(cand, swing_series):
+    cd = codecs.codec(cand, swing_series, 1e-3)
+    lo, hi = cd.z_bounds()
+    for values in dg.screen_grid(cand, swing_series, 1e-3):
+        z = cd.encode(values)
+        assert np.all(z >= lo - 1e-12) and np.all(z <= hi + 1e-12)
+        back = cd.decode(z)
+        for name, v in values.items():
+            assert back[name] == pytest.approx(v, rel=1e-12, abs=1e-15 * abs(cd.scales).max()), name
+
+
+def test_payload_codec_is_mass_and_moments():
+    cand = dg.Candidate("payload")
+    cd = codecs.codec(cand, series_of(np.full(20, -0.2)), 1e-3)
+    sm, sx, sy = cd.scales
+    z = cd.encode({"mass": 0.03, "x": 0.008, "y": -0.012})
+    np.testing.assert_allclose(z, [0.03 / sm, 0.03 * 0.008 / (sm * sx), -0.03 * 0.012 / (sm * sy)], rtol=1e-14)
+
+
+# ---------------------------------------------------------------------------------------
+# intervals: s² (JᵀJ)⁻¹
+
+
+def test_covariance_of_a_linear_fit_is_the_known_one():
+    # y = A x + e, e ~ N(0, σ²): the least-squares estimate has covariance σ² (AᵀA)⁻¹.
+    # Its estimate from one fit (s² from the residual) must match it within the
+    # scatter of s² (~ sqrt(2 / (n - k)) = 3 %), and the estimates' spread over many
+    # draws must match it too.
+    rng = np.random.default_rng(7)
+    n, sigma = 2000, 0.3
+    t = np.linspace(0, 1, n)
+    A = np.stack([np.ones(n), t, np.sin(5 * t)], axis=1)
+    x_true = np.array([1.0, -2.0, 0.5])
+    known = sigma**2 * np.linalg.inv(A.T @ A)
+    draws = []
+    for i in range(400):
+        y = A @ x_true + sigma * rng.normal(size=n)
+        x, *_ = np.linalg.lstsq(A, y, rcond=None)
+        draws.append(x)
+        if i == 0:
+            cz = dg.covariance(A, A @ x - y)
+            assert cz.determined.all()
+            np.testing.assert_allclose(cz.cov, known, rtol=0.1, atol=0.1 * np.abs(known).max())
+            np.testing.assert_allclose(np.diag(cz.cov), np.diag(known), rtol=0.1)
+    np.testing.assert_allclose(np.cov(np.array(draws).T), known, rtol=0.25, atol=0.15 * np.abs(known).max())
+
+
+def test_covariance_marks_what_the_data_do_not_determine():
+    # Columns 0 and 1 are the same: only their sum is determined; column 2 is free of them.
+    rng = np.random.default_rng(3)
+    n = 500
+    t = np.linspace(0, 1, n)
+    A = np.stack([t, t, np.cos(3 * t)], axis=1)
+    cz = dg.covariance(A, 0.1 * rng.normal(size=n))
+    assert list(cz.determined) == [False, False, True]
+    # Column 2's variance is that of the determined problem with the pair merged: σ² [(BᵀB)⁻¹]₂₂.
+    B = A[:, 1:]
+    assert float(cz.cov[2, 2]) == pytest.approx(0.01 * np.linalg.inv(B.T @ B)[1, 1], rel=0.2)
+
+
+@pytest.mark.parametrize("J", [np.zeros((50, 2)), np.ones((2, 3)), np.full((50, 2), np.nan)], ids=["zero", "n<=k", "nan"])
+def test_covariance_refuses_what_has_none(J):
+    assert dg.covariance(J, np.ones(J.shape[0])) is None
+
+
+# ---------------------------------------------------------------------------------------
+# BIC
+
+
+@pytest.mark.parametrize("rss, n, k, expected", [(100.0, 100, 0, 0.0), (50.0, 100, 2, 100 * math.log(0.5) + 2 * math.log(100))])
+def test_bic_formula(rss, n, k, expected):
+    assert dg.bic(rss, n, k) == pytest.approx(expected, rel=1e-14, abs=1e-12)
+
+
+def test_bic_picks_the_true_polynomial_degree():
+    rng = np.random.default_rng(11)
+    n = 400
+    t = np.linspace(-1, 1, n)
+    y = 0.5 - t + 2 * t**2 + 0.05 * rng.normal(size=n)
+    scores = []
+    for deg in range(6):
+        A = np.vander(t, deg + 1)
+        x, *_ = np.linalg.lstsq(A, y, rcond=None)
+        r = y - A @ x
+        scores.append(dg.bic(float(r @ r), n, deg + 1))
+    assert int(np.argmin(scores)) == 2
+    assert scores[1] - scores[2] > dg.MARGIN  # the quadratic term is needed by far
+
+
+# ---------------------------------------------------------------------------------------
+# the timestep ladder
+
+
+@pytest.mark.parametrize("fit_dt, ladder", [
+    (1e-3, [1e-3, 5e-4, 2e-4, 1e-4]),
+    (5e-4, [5e-4, 2.5e-4, 1e-4]),
+    (2e-4, [2e-4, 1e-4]),
+    (1e-4, [1e-4]),
+])
+def test_ladder(fit_dt, ladder):
+    np.testing.assert_allclose(timestep.ladder(fit_dt, 1e-4), ladder, rtol=1e-12)
+
+
+@pytest.mark.parametrize("rate, fit_dt", [(1000.0, 1e-3), (333.0, 1 / 333.0 / 4), (500.0, 1e-3), (1e4, 1e-4), (2e4, 1e-4)])
+def test_fit_timestep_divides_the_sample_interval(rate, fit_dt):
+    s = series_of(np.full(20, -0.2), rate=rate)
+    assert timestep.fit_timestep(s, 1e-3, 1e-4) == pytest.approx(fit_dt, rel=1e-9)
+
+
+@pytest.mark.parametrize("n", [100, 600, 10_000])
+def test_timestep_tolerance_moves_bic_by_the_budget(n):
+    # n samples each off by ε (in σ̂) move RSS by n ε² = DT_BIC_BUDGET.
+    assert n * timestep.tolerance(n) ** 2 == pytest.approx(timestep.DT_BIC_BUDGET, rel=1e-12)
+
+
+# ---------------------------------------------------------------------------------------
+# the disagreement shares
+
+
+T = np.linspace(0.0, 0.3, 301)
+SPEED = np.cos(40 * T)
+NOISE = np.random.default_rng(5).normal(size=T.size)
+
+
+@pytest.mark.parametrize("r, key", [
+    (np.full(T.size, 2e-3), "offset"),
+    (1e-3 * (T - T.mean()), "trend"),
+    (1e-3 * SPEED, "speed"),
+])
+def test_shares_name_the_shape_of_the_residual(r, key):
+    shares = residuals.residual_shares(r, T, SPEED)
+    assert shares[key] == pytest.approx(1.0, abs=0.02)
+    assert sum(shares.values()) == pytest.approx(1.0, abs=0.02)
+
+
+def test_white_residual_has_no_shape():
+    shares = residuals.residual_shares(1e-3 * NOISE, T, SPEED)
+    assert max(shares.values()) < 0.05
+
+
+@pytest.mark.parametrize("r", [np.zeros(T.size), np.ones(3)], ids=["zero", "too short"])
+def test_shares_of_nothing_are_zero(r):
+    assert residuals.residual_shares(r, T[: r.size], SPEED[: r.size]) == {"offset": 0.0, "trend": 0.0, "speed": 0.0}
+
+
+def test_disagreement_of_a_diverged_run_is_reported_not_raised(swing_series):
+    (s,) = swing_series
+    d = dg.disagreement(s, np.full(s.n, np.nan), 1e-4)
+    assert d["rmse_deg"] == math.inf and "diverged" in d["description"]
+
+
+# ---------------------------------------------------------------------------------------
+# the screening grid
+
+
+def test_end_stop_has_no_grid_on_a_run_that_does_not_move(still_series):
+    assert dg.screen_grid(dg.Candidate("end_stop", "column_pivot"), still_series, 1e-3) == []
+
+
+def test_a_candidate_without_grid_is_left_out_of_the_screening(still_series):
+    # Exactly 10 samples of a platform that barely moves: end_stop has no grid point.
+    # The screening ranks the others instead of failing (it raised KeyError once).
+    cands = [dg.Candidate("end_stop", "column_pivot"), dg.Candidate("sensor_bias")]
+    with Workflow(still_series, cands=cands) as wf:
+        base = wf.fit_baseline()
+        got = screen(cands, base, wf.series, wf.sim_short, wf.sigma, wf.steps)
+    assert [sc.cand.name for sc in got] == ["sensor_bias"]
+
+
+def test_sensor_chain_is_one():
+    e = fx.make_effect("sensor_bias", offset=0.01)
+    th = np.array([0.1, -0.2])
+    np.testing.assert_array_equal(fx.measure(th, [e, fx.make_effect("payload", mass=0.01, x=0, y=0)]), th + 0.01)
+
+
+def test_importing_diagnose_compiles_no_model():
+    # Every `platform-sim --help` imports the diagnose command; it must not compile MuJoCo.
+    code = (
+        "import mujoco\n"
+        "n = [0]\n"
+        "def counted(f):\n"
+        "    def g(*a, **k):\n"
+        "        n[0] += 1\n"
+        "        return f(*a, **k)\n"
+        "    return g\n"
+        "mujoco.MjSpec.compile = counted(mujoco.MjSpec.compile)\n"
+        "for name in ('from_xml_string', 'from_xml_path', 'from_binary_path'):\n"
+        "    setattr(mujoco.MjModel, name, staticmethod(counted(getattr(mujoco.MjModel, name))))\n"
+        "import platform_sim.diagnose, platform_sim.commands.diagnose\n"
+        "print(n[0])\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "0"
