@@ -10,8 +10,12 @@ sweep over every catalogue effect at random (seeded) magnitudes is ``-m slow``.
 
 from __future__ import annotations
 
+import contextlib
+import importlib
+import io
 import json
 import math
+import re
 import zlib
 from functools import lru_cache
 from pathlib import Path
@@ -279,8 +283,11 @@ def demo_out(tmp_path_factory):
     out.mkdir()
     for name in ("experiment_old_run.png", "mechanism_old_run.png", "notes.txt"):
         (out / name).write_text("earlier")
-    code = main(["diagnose", str(DEMO), "--out", str(out), "--no-render", "--quiet"])
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
+        code = main(["diagnose", str(DEMO), "--out", str(out), "--no-render"])
     assert code == 0
+    (out.parent / "printed.txt").write_text(printed.getvalue())
     return out
 
 
@@ -289,6 +296,31 @@ def test_a_second_diagnosis_in_one_folder_replaces_the_first(demo_out):
     assert names == sorted(["candidates.png", "diagnosis.json", "notes.txt", "platform_updated.xml", "report.md"]
                            + [f"experiment_{m.name}.png" for m in data.read_dataset(DEMO)])
     assert not any(p.name.startswith(".") for p in demo_out.parent.iterdir())
+
+
+_TIME = re.compile(r"\(\d+\.\d s\)")
+CONSTANT_HOMES = ["platform_sim.data"] + [f"platform_sim.diagnose.{m}" for m in (
+    "runs", "noise", "timestep", "selection", "residuals", "fit", "updated_model")]
+
+
+def test_diagnose_md_quotes_its_commands(demo_out):
+    """Every line docs/diagnose.md quotes in a ``text`` block is a line of the demo
+    diagnosis (what it prints, round times aside, and its report.md) or of the saved
+    benchmark output; every `NAME` = value it writes is the code's constant."""
+    doc = (ROOT / "docs" / "diagnose.md").read_text(encoding="utf-8")
+    quoted = [ln.strip() for b in re.findall(r"```text\n(.*?)```", doc, flags=re.S) for ln in b.splitlines() if ln.strip()]
+    assert len(quoted) >= 15
+    said = (demo_out.parent / "printed.txt").read_text() + (demo_out / "report.md").read_text()
+    said += (ROOT / "validation" / "benchmarks" / "bench_diagnose.out.txt").read_text()
+    lines = {_TIME.sub("(T)", ln.strip()) for ln in said.splitlines()}
+    missing = [ln for ln in quoted if _TIME.sub("(T)", ln) not in lines]
+    assert not missing, missing
+    constants = re.findall(r"`([A-Z][A-Z0-9_]+)` = ([0-9.e+-]+)", doc)
+    assert len(constants) >= 10
+    for name, value in constants:
+        homes = [importlib.import_module(m) for m in CONSTANT_HOMES]
+        (actual,) = [getattr(h, name) for h in homes if hasattr(h, name)][:1] or [None]
+        assert actual is not None and float(value) == pytest.approx(float(actual), rel=1e-12), name
 
 
 def test_demo_data_set_is_diagnosed(demo_out):

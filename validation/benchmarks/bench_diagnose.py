@@ -1,36 +1,38 @@
-"""Speed of ``platform-sim diagnose`` (issue 5, item 6): prints figures, asserts nothing.
+"""Speed and memory of ``platform-sim diagnose``: prints figures, asserts nothing.
 
 1. The demo data set (validation/data: fall, push, pull; one hidden effect) against the
    full catalogue, end to end as a user runs it (a subprocess, imports and outputs
-   included). Goal: <= 60 s on the 2-core development machine.
+   included), ``--repeat`` times: minimum and median. Goal: <= 60 s on the 2-core
+   development machine.
 2. The library call alone on the demo set and on a two-effect set (payload + dry
    friction), with the time of each forward-selection round.
-3. One candidate fit (coulomb_friction@column_pivot on the demo set, 1 ms step, same
-   start) through mujoco.sysid's own residual pipeline (ModelSequences +
-   build_residual_fn; θ0 held at the first sample, since that pipeline cannot fit
-   initial states) against this project's residual (θ0 fitted, batched, cached); both
-   optimized by sysid.optimize(optimizer="mujoco").
+3. One candidate fit (coulomb_friction@column_pivot on the demo set, 1 ms step, start
+   2e-4 N m; ``diagnose.fit``, i.e. ``mujoco.minimize.least_squares``).
+4. A 1e6-row CSV (1000 s at 1 kHz): reading it (``data.read_csv``), and ``diagnose`` on
+   it, which refuses it after ``diagnose.MAX_SAMPLES`` rows: wall time and peak memory
+   (resident set) of each, as a subprocess.
 
-Usage: python validation/benchmarks/bench_diagnose.py [--skip-cli] [--skip-sysid]
+Usage: python validation/benchmarks/bench_diagnose.py [--skip-cli] [--repeat N] [--save]
+(``--save`` also writes the output to bench_diagnose.out.txt beside this script, the
+file docs/diagnose.md quotes.)
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import math
-import os
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
-from absl import logging as absl_logging
-
-from platform_sim import PAPER, data, simulation
+from platform_sim import data
 from platform_sim import diagnose as dg
 from platform_sim import effects as fx
 from platform_sim.commands.simulate import make_measurement
@@ -40,6 +42,7 @@ from bench_baseline import machine  # noqa: E402  (this folder is on sys.path wh
 
 ROOT = Path(__file__).resolve().parents[2]
 DEMO = ROOT / "validation" / "data"
+SAVED = Path(__file__).with_name("bench_diagnose.out.txt")
 
 
 def two_effect_set() -> list:
@@ -53,8 +56,7 @@ def two_effect_set() -> list:
 
 
 def library(label: str, ms) -> None:
-    lines = []
-    d = dg.diagnose(ms, progress=lines.append)
+    d = dg.diagnose(ms)
     print(f"{label}: {d.elapsed_s:.1f} s, found {[str(e) for e in d.effects] or 'nothing'}, "
           f"RMSE {math.degrees(d.rmse_before):.4f} -> {math.degrees(d.rmse_after):.4f} deg "
           f"(noise {math.degrees(d.sigma):.4f} deg)")
@@ -64,87 +66,89 @@ def library(label: str, ms) -> None:
               f"{'added ' + str(rd.accepted.cand) if rd.accepted else 'nothing added'}")
 
 
-def sysid_pipeline(series: list, level0: float, dt: float) -> tuple[float, float, int]:
-    """(seconds, fitted level, parameter sets): coulomb_friction@column_pivot through
-    sysid's ModelSequences residual, θ0 held at each run's first sample."""
-    from mujoco import sysid
-
-    spec = dg.build_spec(PAPER, [], dt)
-    calls = [0]
-
-    def modifier(s: mujoco.MjSpec, p) -> None:
-        # What the registry's coulomb_friction does, as an assignment (sysid re-applies
-        # modifiers to the same spec at every evaluation).
-        j = s.joint("column_pivot")
-        j.frictionloss = float(p.value[0])
-        j.solref_friction = [2 * dt, 1.0]
-        j.solimp_friction = [fx.FRICTION_IMPEDANCE, fx.FRICTION_IMPEDANCE, 0.001, 0.5, 2.0]
-
-    params = sysid.ParameterDict()
-    params.add(sysid.Parameter("level", level0, 0.0, 0.02, modifier=modifier))
-    model = spec.compile()
-    states, controls, sensors = [], [], []
-    for s in series:
-        states.append(simulation.initial_state(model, float(s.theta[0]), PAPER))
-        controls.append(sysid.TimeSeries.from_control_names(s.t, s.force[:, None], model))
-        sensors.append(sysid.TimeSeries.from_names(s.t, s.theta[:, None], model, names=["theta"]))
-    seqs = sysid.ModelSequences("platform", spec, [s.name for s in series], states, controls, sensors,
-                                allow_missing_sensors=True)
-    inner = sysid.build_residual_fn(models_sequences=[seqs],
-                                    enabled_observations=[("theta", sysid.SignalType.MjSensor)])
-
-    def residual_fn(x, p, **kw):
-        calls[0] += 1 if np.ndim(x) == 1 else np.shape(x)[1]
-        return inner(x, p, **kw)
-
-    t = time.perf_counter()
-    opt, _ = sysid.optimize(params, residual_fn, optimizer="mujoco", verbose=False, max_iters=40,
-                            output=open(os.devnull, "w"))
-    return time.perf_counter() - t, float(opt.as_vector()[0]), calls[0]
-
-
-def own_pipeline(series: list, level0: float, dt: float) -> tuple[float, float, int, list[float]]:
+def one_fit(series: list, level0: float, dt: float) -> None:
     sim = dg.Simulator(series)
-    sigma = dg.estimate_noise(series).sigma
-    pb = dg.Problem(sim, [dg.Candidate("coulomb_friction", "column_pivot")], sigma, dt)
-    t = time.perf_counter()
-    f = dg.fit(pb, pb.to_z([{"level": level0}], [float(s.theta[0]) for s in series]))
-    sec = time.perf_counter() - t
-    sim.close()
-    return sec, f.effects[0].values["level"], f.nfev, f.theta0
+    try:
+        sigma = dg.estimate_noise(series).sigma
+        pb = dg.Problem(sim, [dg.Candidate("coulomb_friction", "column_pivot")], sigma, dt)
+        t = time.perf_counter()
+        f = dg.fit(pb, pb.to_z([{"level": level0}], [float(s.theta[0]) for s in series]))
+        sec = time.perf_counter() - t
+    finally:
+        sim.close()
+    print(f"one fit, coulomb_friction@column_pivot on the demo set, {dt:g} s step, start {level0:g} N m: "
+          f"{sec:.2f} s, {f.nfev} parameter sets, level {f.effects[0].values['level']:.4g} "
+          f"+- {f.stderr[0]['level']:.2g} N m, converged {f.converged}")
+
+
+def timed(argv: list[str]) -> tuple[float, float, int, str]:
+    """(wall time [s], peak resident memory [MiB], exit code, last stderr line) of a subprocess."""
+    code = ("import resource, subprocess, sys, time\n"
+            "t = time.perf_counter()\n"
+            "p = subprocess.run(sys.argv[1:], capture_output=True, text=True)\n"
+            "wall = time.perf_counter() - t\n"
+            "rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024\n"
+            "print(wall, rss, p.returncode, (p.stderr.strip().splitlines() or [''])[-1], sep='\\t')\n")
+    out = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, check=True).stdout
+    wall, rss, rc, err = out.rstrip("\n").split("\t")
+    return float(wall), float(rss), int(rc), err
+
+
+def big_file(folder: Path) -> None:
+    path = folder / "big.csv"
+    n = 1_000_000
+    rng = np.random.default_rng(0)
+    theta = -0.2269 + 3e-4 * rng.normal(size=n)
+    with open(path, "w") as fh:
+        fh.write("t,theta,force\n")
+        fh.writelines(f"{i / 1000:.3f},{th:.6f},0.2\n" for i, th in enumerate(theta.tolist()))
+    read = [sys.executable, "-c", f"from platform_sim import data; data.read_csv({str(path)!r})"]
+    wall, rss, rc, _ = timed(read)
+    print(f"1e6-row CSV ({path.stat().st_size / 2**20:.0f} MiB): data.read_csv {wall:.1f} s, peak {rss:.0f} MiB")
+    wall, rss, rc, err = timed([sys.executable, "-m", "platform_sim", "diagnose", str(path), "--out",
+                                str(folder / "out"), "--quiet"])
+    print(f"1e6-row CSV: platform-sim diagnose exits {rc} after {wall:.1f} s, peak {rss:.0f} MiB: {err}"
+          .replace(str(folder) + "/", ""))
+
+
+def run(args) -> None:
+    print(f"machine: {machine()}")
+    print(f"date: {time.strftime('%Y-%m-%d %H:%M')}")
+    if not args.skip_cli:
+        walls = []
+        for _ in range(args.repeat):
+            with tempfile.TemporaryDirectory() as out:
+                t = time.perf_counter()
+                subprocess.run([sys.executable, "-m", "platform_sim", "diagnose", str(DEMO), "--out", out, "--quiet"],
+                               check=True, stdout=subprocess.DEVNULL)
+                walls.append(time.perf_counter() - t)
+        print(f"platform-sim diagnose validation/data (3 runs, {len(dg.catalogue())} candidates), end to end, "
+              f"{len(walls)} runs: min {min(walls):.1f} s, median {statistics.median(walls):.1f} s (goal <= 60 s)")
+    library("library, demo set (1 hidden effect)", data.read_dataset(DEMO))
+    library("library, two-effect set (payload + coulomb_friction@column_pivot)", two_effect_set())
+    one_fit(dg.prepare(data.read_dataset(DEMO)), 2e-4, 1e-3)
+    with tempfile.TemporaryDirectory() as folder:
+        big_file(Path(folder))
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--skip-cli", action="store_true")
-    ap.add_argument("--skip-sysid", action="store_true")
+    ap.add_argument("--repeat", type=int, default=3, help="end-to-end runs (default 3)")
+    ap.add_argument("--save", action="store_true", help=f"also write the output to {SAVED.name}")
     args = ap.parse_args()
-    absl_logging.set_verbosity(absl_logging.ERROR)  # sysid warns that only theta is measured
-    print(f"machine: {machine()}")
-    print(f"date: {time.strftime('%Y-%m-%d %H:%M')}")
+    buf = io.StringIO()
 
-    if not args.skip_cli:
-        with tempfile.TemporaryDirectory() as out:
-            t = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "platform_sim", "diagnose", str(DEMO), "--out", out, "--quiet"],
-                           check=True, stdout=subprocess.DEVNULL)
-            wall = time.perf_counter() - t
-        print(f"platform-sim diagnose validation/data (3 runs, {len(dg.catalogue())} candidates), end to end: "
-              f"{wall:.1f} s (goal <= 60 s)")
+    class Tee(io.TextIOBase):
+        def write(self, s):
+            sys.__stdout__.write(s)
+            sys.__stdout__.flush()
+            return buf.write(s)
 
-    library("library, demo set (1 hidden effect)", data.read_dataset(DEMO))
-    library("library, two-effect set (payload + coulomb_friction@column_pivot)", two_effect_set())
-
-    if not args.skip_sysid:
-        series = dg.prepare(data.read_dataset(DEMO))
-        sec_s, lev_s, calls_s = sysid_pipeline(series, 2e-4, 1e-3)
-        sec_o, lev_o, nfev_o, th0 = own_pipeline(series, 2e-4, 1e-3)
-        print("one fit, coulomb_friction@column_pivot on the demo set, 1 ms step, start 2e-4 N m (true 3e-4):")
-        print(f"    sysid ModelSequences residual (theta0 held): {sec_s:.2f} s, {calls_s} parameter sets, "
-              f"level {lev_s:.4g} N m")
-        print(f"    diagnose.Problem residual (theta0 fitted):   {sec_o:.2f} s, {nfev_o} parameter sets, "
-              f"level {lev_o:.4g} N m, theta0 - first sample = "
-              + ", ".join(f"{math.degrees(a - float(s.theta[0])):+.4f}" for a, s in zip(th0, series)) + " deg")
+    with contextlib.redirect_stdout(Tee()):
+        run(args)
+    if args.save:
+        SAVED.write_text(buf.getvalue())
 
 
 if __name__ == "__main__":
