@@ -585,18 +585,9 @@ register(
 
 
 def measure(theta: np.ndarray, effects) -> np.ndarray:
-    """The sensor-effect chain: the measured θ [rad] given the true θ [rad], after every
-    sensor effect in ``effects``, in order (the others change the mechanism, not the
-    measurement, and are skipped). The one definition of the chain: the sensor model
-    (:class:`platform_sim.sensor.Sensor`) and ``diagnose`` both call it.
-
-    Args:
-        theta: true θ [rad], any shape.
-        effects: catalogue effects, any kind.
-
-    Returns:
-        The measured θ [rad], θ's shape (θ itself, as a float array, if no sensor effect).
-    """
+    """The sensor-effect chain, its one definition (``Sensor.read`` and ``diagnose`` call
+    it): the measured θ [rad] from the true θ [rad] (any shape), through every sensor
+    effect in ``effects`` in order; the other effects change the mechanism and are skipped."""
     out = np.asarray(theta, dtype=float)
     for effect in effects:
         if effect.kind.is_sensor:
