@@ -58,7 +58,7 @@ def _as_measurement(m, k: int) -> data.Measurement:
     if isinstance(m, data.Measurement):
         return m
     try:
-        return data.Measurement(m.t, m.theta, getattr(m, "force", None), metadata=dict(getattr(m, "metadata", {}) or {}))
+        return data.Measurement(m.t, m.theta, m.force, metadata=dict(m.metadata or {}))
     except (AttributeError, TypeError, ValueError) as exc:
         raise InputError(f"diagnose: measurement #{k} is not t, theta and force columns ({exc})") from None
 
