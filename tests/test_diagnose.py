@@ -10,8 +10,12 @@ sweep over every catalogue effect at random (seeded) magnitudes is ``-m slow``.
 
 from __future__ import annotations
 
+import contextlib
+import importlib
+import io
 import json
 import math
+import re
 import zlib
 from functools import lru_cache
 from pathlib import Path
@@ -22,7 +26,7 @@ import pytest
 
 from platform_sim import PAPER, data, simulation
 from platform_sim import diagnose as dg
-from platform_sim import diagnose_report
+from platform_sim.diagnose.updated_model import REPLAY_TOL
 from platform_sim import effects as fx
 from platform_sim.commands.simulate import make_measurement
 from platform_sim.sensor import Sensor
@@ -120,13 +124,13 @@ def test_batched_simulator_matches_simulate_on_the_fine_step(mj_model):
     sim = dg.Simulator(series)
     try:
         theta0 = [float(s.theta[0]) for s in series]
-        got = sim.true_theta([((), k, theta0[k]) for k in range(3)], sim.fine_dt)
+        got = sim.true_theta([dg.Job((), k, theta0[k]) for k in range(3)], dg.fine_timestep())
         for k, s in enumerate(series):
             run = simulation.simulate(mj_model, theta0[k], float(s.force[0]), p=PAPER, t_end=float(s.t[-1]))
             ref = run.theta[np.round(s.t / mj_model.opt.timestep).astype(int)]
             assert np.max(np.abs(got[k] - ref)) < 1e-12
         # The fits' 1 ms step: far below the noise (here ~1e-5 of it).
-        coarse = sim.true_theta([((), k, theta0[k]) for k in range(3)], 1e-3)
+        coarse = sim.true_theta([dg.Job((), k, theta0[k]) for k in range(3)], 1e-3)
         err = max(float(np.max(np.abs(a - b))) for a, b in zip(coarse, got))
         assert math.degrees(err) < 1e-3 * NOISE_DEG
     finally:
@@ -275,9 +279,48 @@ def demo_out(tmp_path_factory):
     from platform_sim.cli import main
 
     out = tmp_path_factory.mktemp("diagnose") / "out"
-    code = main(["diagnose", str(DEMO), "--out", str(out), "--no-render", "--quiet"])
+    # An earlier diagnosis of other runs, and a file of the user's, in the same folder.
+    out.mkdir()
+    for name in ("experiment_old_run.png", "mechanism_old_run.png", "notes.txt"):
+        (out / name).write_text("earlier")
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
+        code = main(["diagnose", str(DEMO), "--out", str(out), "--no-render"])
     assert code == 0
+    (out.parent / "printed.txt").write_text(printed.getvalue())
     return out
+
+
+def test_a_second_diagnosis_in_one_folder_replaces_the_first(demo_out):
+    names = sorted(p.name for p in demo_out.iterdir())
+    assert names == sorted(["candidates.png", "diagnosis.json", "notes.txt", "platform_updated.xml", "report.md"]
+                           + [f"experiment_{m.name}.png" for m in data.read_dataset(DEMO)])
+    assert not any(p.name.startswith(".") for p in demo_out.parent.iterdir())
+
+
+_TIME = re.compile(r"\(\d+\.\d s\)")
+CONSTANT_HOMES = ["platform_sim.data"] + [f"platform_sim.diagnose.{m}" for m in (
+    "runs", "noise", "timestep", "selection", "residuals", "fit", "updated_model")]
+
+
+def test_diagnose_md_quotes_its_commands(demo_out):
+    """Every line docs/diagnose.md quotes in a ``text`` block is a line of the demo
+    diagnosis (what it prints, round times aside, and its report.md) or of the saved
+    benchmark output; every `NAME` = value it writes is the code's constant."""
+    doc = (ROOT / "docs" / "diagnose.md").read_text(encoding="utf-8")
+    quoted = [ln.strip() for b in re.findall(r"```text\n(.*?)```", doc, flags=re.S) for ln in b.splitlines() if ln.strip()]
+    assert len(quoted) >= 15
+    said = (demo_out.parent / "printed.txt").read_text() + (demo_out / "report.md").read_text()
+    said += (ROOT / "validation" / "benchmarks" / "bench_diagnose.out.txt").read_text()
+    lines = {_TIME.sub("(T)", ln.strip()) for ln in said.splitlines()}
+    missing = [ln for ln in quoted if _TIME.sub("(T)", ln) not in lines]
+    assert not missing, missing
+    constants = re.findall(r"`([A-Z][A-Z0-9_]+)` = ([0-9.e+-]+)", doc)
+    assert len(constants) >= 10
+    for name, value in constants:
+        homes = [importlib.import_module(m) for m in CONSTANT_HOMES]
+        (actual,) = [getattr(h, name) for h in homes if hasattr(h, name)][:1] or [None]
+        assert actual is not None and float(value) == pytest.approx(float(actual), rel=1e-12), name
 
 
 def test_demo_data_set_is_diagnosed(demo_out):
@@ -296,8 +339,7 @@ def test_demo_data_set_is_diagnosed(demo_out):
     # The last round ranks every candidate left, best first; none passes the margin.
     c = j["candidates"]
     assert len(c) == len(dg.catalogue()) - 1
-    assert [x["delta_bic"] for x in c if x["scored_by"] == "fit"] == sorted(
-        x["delta_bic"] for x in c if x["scored_by"] == "fit")
+    assert [x["delta_bic"] for x in c] == sorted(x["delta_bic"] for x in c)
     assert all(x["delta_bic"] > -dg.MARGIN for x in c)
     for name in ["report.md", "candidates.png"] + [f"experiment_{m.name}.png" for m in data.read_dataset(DEMO)]:
         assert (demo_out / name).stat().st_size > 0, name
@@ -325,7 +367,7 @@ def test_updated_model_loads_and_reproduces_the_fitted_run(demo_out):
         sq += float(np.sum((pred - m.theta) ** 2))
         n += m.n
     assert math.degrees(math.sqrt(sq / n)) == pytest.approx(j["rmse_after_deg"], rel=1e-9)
-    assert j["updated_model_replay_max_abs_rad"] <= diagnose_report.REPLAY_TOL
+    assert j["updated_model_replay_max_abs_rad"] <= REPLAY_TOL
 
 
 @pytest.mark.parametrize(

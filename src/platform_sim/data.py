@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import os
 import re
+from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Sequence
@@ -37,6 +38,9 @@ THETA_MAX = 2 * math.pi
 """|θ| above which a ``theta`` column must be in degrees, not radians [rad]."""
 T0_TOL = 1e-9
 """How far from 0 the first time stamp may be [s] ("starting at 0")."""
+MAX_FILE_BYTES = 256 * 2**20
+"""Largest measurement file read [bytes] (256 MiB, ~8 million rows of t,theta,force):
+a larger one is refused before it is read, instead of running out of memory."""
 
 _KEY_RE = re.compile(r"^#\s*([A-Za-z_][A-Za-z0-9_]*)\s*:\s?(.*)$")
 _KNOWN_COLUMNS = ("t", "theta", "theta_deg", "force", "S")
@@ -137,11 +141,32 @@ def _parse_number(text: str, where: _Where, line: int, column: str, index: int) 
     return value
 
 
-def read_csv(path: str | os.PathLike) -> Measurement:
-    """Reads and checks one measurement file (CONVENTIONS §6).
+def _columns(header: list[str], where: _Where, line: int) -> tuple[list[str], dict[str, int], str]:
+    """(the known columns present, their indices, the θ column) of a checked header."""
+    for i, name in enumerate(header, start=1):
+        if not name:
+            raise where.error(line, "empty column name in the header", "", i)
+        if name in header[: i - 1]:
+            raise where.error(line, f"the column appears twice (also column {header.index(name) + 1})", name, i)
+    if "t" not in header:
+        raise where.error(line, f"missing column (the header has: {','.join(header)})", "t")
+    if "theta" in header and "theta_deg" in header:
+        raise where.error(line, "both 'theta' [rad] and 'theta_deg' [deg] given; keep one", "theta_deg",
+                          header.index("theta_deg") + 1)
+    theta_col = "theta" if "theta" in header else "theta_deg" if "theta_deg" in header else None
+    if theta_col is None:
+        raise where.error(line, f"missing column, or 'theta_deg' (the header has: {','.join(header)})", "theta")
+    wanted = [c for c in _KNOWN_COLUMNS if c in header]
+    return wanted, {c: header.index(c) for c in wanted}, theta_col
+
+
+def read_csv(path: str | os.PathLike, max_samples: int | None = None) -> Measurement:
+    """Reads and checks one measurement file (CONVENTIONS §6), line by line.
 
     Args:
         path: the CSV file.
+        max_samples: refuse a file with more samples than this (None: no limit but
+            ``MAX_FILE_BYTES``); reading stops at the first sample too many.
 
     Returns:
         The :class:`Measurement`, θ in radians (``theta_deg`` is converted).
@@ -150,31 +175,40 @@ def read_csv(path: str | os.PathLike) -> Measurement:
         InputError: one line naming file, line and column: an unreadable or empty file,
             no header, a missing, empty or repeated column, a row with the wrong number
             of fields, a non-number, NaN or inf, time not starting at 0 or not strictly
-            increasing, fewer than 10 samples, |θ| > 2π in ``theta`` (degrees?), or a
-            ``gravity`` that is not a number.
+            increasing, fewer than ``MIN_SAMPLES`` samples (or more than max_samples),
+            |θ| > 2π in ``theta`` (degrees?) or > 360 in ``theta_deg``, a ``gravity``
+            that is not a number, or a file larger than ``MAX_FILE_BYTES``.
     """
     path = Path(path)
     where = _Where(path)
     try:
-        text = path.read_text(encoding="utf-8-sig")
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES and path.is_file():
+            raise where.error(None, f"{size / 2**20:.0f} MiB, larger than the {MAX_FILE_BYTES / 2**20:.0f} MiB "
+                                    "a measurement file may have")
+        with open(path, encoding="utf-8-sig") as fh:
+            return _parse(fh, path, where, max_samples)
     except UnicodeDecodeError as exc:
         raise where.error(None, f"not a text file ({exc.reason})") from None
     except IsADirectoryError:
         raise where.error(None, "is a folder, not a CSV file") from None
+    except MemoryError:
+        raise where.error(None, "too large to read into memory") from None
     except OSError as exc:
         raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    lines = text.splitlines()
-    if not any(line.strip() for line in lines):
-        raise where.error(1, "empty file")
 
+
+def _parse(lines: Iterable[str], path: Path, where: _Where, max_samples: int | None) -> Measurement:
     metadata: dict[str, str] = {}
     header: list[str] | None = None
-    header_line = 0
-    rows: list[tuple[int, list[str]]] = []
+    header_line = last_line = lineno = 0
+    values: dict[str, array] = {}
+    prev_t = None
     for lineno, raw in enumerate(lines, start=1):
         line = raw.strip()
         if not line:
             continue
+        last_line = lineno
         if line.startswith("#"):
             m = _KEY_RE.match(line)
             if m:
@@ -194,34 +228,15 @@ def read_csv(path: str | os.PathLike) -> Measurement:
         fields = [f.strip() for f in line.split(",")]
         if header is None:
             header, header_line = fields, lineno
+            wanted, idx, theta_col = _columns(header, where, header_line)
+            values = {c: array("d") for c in wanted}
             continue
-        rows.append((lineno, fields))
-
-    if header is None:
-        raise where.error(len(lines), "no header line (expected e.g. 't,theta,force')")
-    for i, name in enumerate(header, start=1):
-        if not name:
-            raise where.error(header_line, "empty column name in the header", "", i)
-        if name in header[: i - 1]:
-            raise where.error(header_line, f"the column appears twice (also column {header.index(name) + 1})", name, i)
-    if "t" not in header:
-        raise where.error(header_line, f"missing column (the header has: {','.join(header)})", "t")
-    if "theta" in header and "theta_deg" in header:
-        raise where.error(header_line, "both 'theta' [rad] and 'theta_deg' [deg] given; keep one", "theta_deg",
-                          header.index("theta_deg") + 1)
-    theta_col = "theta" if "theta" in header else "theta_deg" if "theta_deg" in header else None
-    if theta_col is None:
-        raise where.error(header_line, f"missing column, or 'theta_deg' (the header has: {','.join(header)})", "theta")
-    wanted = [c for c in _KNOWN_COLUMNS if c in header]
-    idx = {c: header.index(c) for c in wanted}
-
-    values: dict[str, list[float]] = {c: [] for c in wanted}
-    prev_t = None
-    for lineno, fields in rows:
         if len(fields) != len(header):
             k = min(len(fields), len(header))  # the first column that is missing or extra
             col = header[k] if len(fields) < len(header) else "(extra)"
             raise where.error(lineno, f"{len(fields)} fields, but the header has {len(header)}", col, k + 1)
+        if max_samples is not None and len(values["t"]) >= max_samples:
+            raise where.error(lineno, f"too many samples: at most {max_samples} can be taken here", "t", idx["t"] + 1)
         for c in wanted:
             v = _parse_number(fields[idx[c]], where, lineno, c, idx[c] + 1)
             if c == "t":
@@ -235,11 +250,17 @@ def read_csv(path: str | os.PathLike) -> Measurement:
                     lineno, f"|theta| = {abs(v):g} > 2 pi: theta is in radians (use 'theta_deg' for degrees)",
                     c, idx[c] + 1,
                 )
+            elif c == "theta_deg" and abs(v) > math.degrees(THETA_MAX):
+                raise where.error(lineno, f"|theta_deg| = {abs(v):g} > 360: not an angle in degrees", c, idx[c] + 1)
             values[c].append(v)
+    if not last_line:
+        raise where.error(1, "empty file")
+    if header is None:
+        raise where.error(lineno, "no header line (expected e.g. 't,theta,force')")
     n = len(values["t"])
     if n < MIN_SAMPLES:
-        last = rows[-1][0] if rows else header_line
-        raise where.error(last, f"only {n} sample{'' if n == 1 else 's'}, need at least {MIN_SAMPLES}", "t", idx["t"] + 1)
+        raise where.error(last_line, f"only {n} sample{'' if n == 1 else 's'}, need at least {MIN_SAMPLES}", "t",
+                          idx["t"] + 1)
     theta = np.asarray(values[theta_col])
     if theta_col == "theta_deg":
         theta = np.radians(theta)
@@ -253,8 +274,14 @@ def read_csv(path: str | os.PathLike) -> Measurement:
     )
 
 
-def read_dataset(paths: str | os.PathLike | Iterable[str | os.PathLike]) -> list[Measurement]:
+def read_dataset(paths: str | os.PathLike | Iterable[str | os.PathLike], max_samples: int | None = None
+                 ) -> list[Measurement]:
     """Reads a data set: CSV files, and folders whose ``*.csv`` files it reads in name order.
+
+    Args:
+        paths: files and folders.
+        max_samples: the most samples of all files together (None: no limit); reading
+            stops at the first sample too many.
 
     Raises:
         InputError: a path that does not exist, a folder without CSV files, no files at
@@ -275,7 +302,10 @@ def read_dataset(paths: str | os.PathLike | Iterable[str | os.PathLike]) -> list
             raise InputError(f"{p}: no such file or folder")
     if not files:
         raise InputError("no measurement files given")
-    data = [read_csv(f) for f in files]
+    data = []
+    for f in files:
+        left = None if max_samples is None else max(max_samples - sum(m.n for m in data), 0)
+        data.append(read_csv(f, left))
     seen: dict[str, Path] = {}
     for m in data:
         if m.name in seen:
@@ -294,9 +324,21 @@ def _fmt(x: float) -> str:
 
 
 def check(m: Measurement, label: str = "measurement") -> None:
-    """Raises InputError if ``m`` is not something :func:`read_csv` would accept."""
+    """The one validator of measurements: raises InputError if ``m`` is not something
+    :func:`read_csv` would accept (CONVENTIONS §6). ``diagnose`` checks its input with it,
+    ``simulate`` its output (through :func:`write_csv`).
+
+    Args:
+        m: the measurement.
+        label: what to call it in the message (its file).
+
+    Raises:
+        InputError: fewer than ``MIN_SAMPLES`` samples, a NaN or inf, time not starting
+            at 0 or not strictly increasing, |θ| > 2π, a ``gravity`` metadata that is not
+            a finite number >= 0 [m/s²], or metadata that would not read back.
+    """
     if m.n < MIN_SAMPLES:
-        raise InputError(f"{label}: only {m.n} samples, need at least {MIN_SAMPLES}")
+        raise InputError(f"{label}: only {m.n} sample{'' if m.n == 1 else 's'}, need at least {MIN_SAMPLES}")
     cols = {"t": m.t, "theta": m.theta, "force": m.force, **({"S": m.S} if m.S is not None else {})}
     for name, arr in cols.items():
         if not np.all(np.isfinite(arr)):
@@ -306,7 +348,15 @@ def check(m: Measurement, label: str = "measurement") -> None:
     if np.any(np.diff(m.t) <= 0):
         raise InputError(f"{label}: time not increasing at sample {int(np.argmax(np.diff(m.t) <= 0)) + 1}")
     if np.any(np.abs(m.theta) > THETA_MAX):
-        raise InputError(f"{label}: |theta| > 2 pi rad")
+        raise InputError(f"{label}: |theta| > 2 pi rad at sample {int(np.argmax(np.abs(m.theta) > THETA_MAX))}")
+    g = m.metadata.get("gravity")
+    if g is not None:
+        try:
+            ok = math.isfinite(float(g)) and float(g) >= 0
+        except ValueError:
+            ok = False
+        if not ok:
+            raise InputError(f"{label}: metadata gravity must be a finite number >= 0 [m/s^2], got {g!r}")
     for key, value in m.metadata.items():
         if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", key):
             raise InputError(f"{label}: metadata key {key!r} is not a word")
