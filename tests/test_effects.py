@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from platform_sim import analytic, effects, experiments, mjcf
+from platform_sim import analytic, effects, experiments, mjcf, rig_effects
 from platform_sim.errors import InputError
 from platform_sim.params import PAPER
 
@@ -51,6 +51,8 @@ CASES = {
     ("end_stop", "column_pivot"): "end_stop@column_pivot:lower=-0.24,upper=0.24",
 }
 NONSMOOTH = {"coulomb_friction", "end_stop"}
+SECTION_7 = [c for c in effects.candidates() if c[0] not in rig_effects.SECTION_7B]
+"""The §7 catalogue; the §7b effects are tested in test_rig_effects.py."""
 EXPERIMENTS = tuple(e.name for e in experiments.standard_experiments())
 """All eleven standard runs (fall, with loads, push/pull with gravity and friction off/on)."""
 STOP_T_END = 0.3
@@ -84,7 +86,7 @@ def _compare(spec: str, exp_name: str) -> tuple[float, float]:
 
 
 def test_cases_cover_the_catalogue():
-    assert set(CASES) == set(effects.candidates())
+    assert set(CASES) == set(SECTION_7)
     assert {name for name, _ in CASES} == {
         "coulomb_friction", "viscous_friction", "payload", "actuator_gain", "actuator_offset",
         "actuator_lag", "sensor_bias", "base_tilt", "end_stop",
@@ -139,7 +141,7 @@ def test_effects_compose():
 
 
 def test_candidates_are_every_effect_at_every_joint():
-    cands = effects.candidates()
+    cands = SECTION_7
     assert len(cands) == len(set(cands)) == 15
     assert [w for n, w in cands if n == "coulomb_friction"] == list(effects.JOINTS)
     assert [w for n, w in cands if n == "end_stop"] == ["column_pivot"]
@@ -171,7 +173,8 @@ def test_slide_units_are_forces():
      "(one of column_pivot, motor_pivot, shaft_slide, shaft_pin)"),
     ("stiction@column_pivot:level=1e-4",
      "bad effect 'stiction@column_pivot:level=1e-4': unknown effect 'stiction' (known: coulomb_friction, "
-     "viscous_friction, payload, actuator_gain, actuator_offset, actuator_lag, sensor_bias, base_tilt, end_stop)"),
+     "viscous_friction, payload, actuator_gain, actuator_offset, actuator_lag, sensor_bias, base_tilt, end_stop, "
+     "stribeck_friction, joint_stiffness, sensor_scale, sensor_delay)"),
     ("coulomb_friction@column_pivot:lvl=1e-4",
      "bad effect 'coulomb_friction@column_pivot:lvl=1e-4': effect coulomb_friction has no parameter 'lvl' "
      "(it has: level)"),

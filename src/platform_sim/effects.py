@@ -115,7 +115,7 @@ class EffectKind:
         joints: the joints it can sit at; () for effects that have no joint.
         spec_fn: ``(spec, params, where, values) -> None``, edits the MjSpec.
         analytic_fn: ``(model, where, values) -> analytic.Model``.
-        measure_fn: ``(theta, where, values) -> theta``, for sensor effects.
+        measure_fn: ``(theta, where, values, t) -> theta``, for sensor effects.
         joint_params: parameters that differ at a joint (units of a force at
             ``shaft_slide``), keyed by joint.
         validate: ``(values) -> None``, raises InputError for values that are each in
@@ -187,9 +187,9 @@ class Effect:
         """Returns the analytic model with this effect added."""
         return self.kind.analytic_fn(model, self.where, dict(self.values))
 
-    def measure(self, theta: np.ndarray) -> np.ndarray:
+    def measure(self, theta: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:
         """The measured θ given the true θ [rad]: :func:`measure` with this effect alone."""
-        return measure(theta, (self,))
+        return measure(theta, (self,), t)
 
     def __str__(self) -> str:
         where = f"@{self.where}" if self.where else ""
@@ -497,7 +497,7 @@ def _no_analytic(model, where, v):
     return model
 
 
-def _bias_measure(theta, where, v):
+def _bias_measure(theta, where, v, t=None):
     return theta + v["offset"]
 
 
@@ -584,21 +584,21 @@ register(
 )
 
 
-def measure(theta: np.ndarray, effects) -> np.ndarray:
+def measure(theta: np.ndarray, effects, t: np.ndarray | None = None) -> np.ndarray:
     """The sensor-effect chain: the measured θ [rad] given the true θ [rad], after every
-    sensor effect in ``effects``, in order (the others change the mechanism, not the
-    measurement, and are skipped). The one definition of the chain: the sensor model
-    (:class:`platform_sim.sensor.Sensor`) and ``diagnose`` both call it.
+    sensor effect in ``effects``, in order but ``sensor_bias`` last (so a scale acts on the
+    true θ, §7b); the others change the mechanism and are skipped. The one definition of
+    the chain: the sensor model (:class:`platform_sim.sensor.Sensor`) and ``diagnose`` call it.
 
     Args:
-        theta: true θ [rad], any shape.
+        theta: true θ [rad], any shape; samples along the last axis.
         effects: catalogue effects, any kind.
+        t: the sample times [s], shape (θ's last axis,); only ``sensor_delay`` needs them.
 
     Returns:
         The measured θ [rad], θ's shape (θ itself, as a float array, if no sensor effect).
     """
     out = np.asarray(theta, dtype=float)
-    for effect in effects:
-        if effect.kind.is_sensor:
-            out = effect.kind.measure_fn(out, effect.where, dict(effect.values))
+    for effect in sorted((e for e in effects if e.kind.is_sensor), key=lambda e: e.name == "sensor_bias"):
+        out = effect.kind.measure_fn(out, effect.where, dict(effect.values), t)
     return out

@@ -6,7 +6,8 @@ reads it at its rate, t_k = k / rate, and turns the true angle into the measured
     θ_meas(t_k) = Q(θ_true(t_k) + sensor effects + n_k),   n_k ~ N(0, noise²),
 
 where Q rounds to a multiple of the quantum (the encoder or ADC step, the last stage)
-and the sensor effects are those of the catalogue (``sensor_bias``). The noise comes
+and the sensor effects are those of the catalogue (``sensor_bias``, ``sensor_scale``,
+``sensor_delay``). The noise comes
 from ``numpy.random.default_rng(seed)``: the same seed gives the same samples.
 """
 
@@ -115,7 +116,10 @@ class Sensor:
         """The sample times of a run that ends at t_last [s]."""
         return sample_times(t_last, self.rate)
 
-    def read(self, theta_true: np.ndarray, effects: Iterable = ()) -> np.ndarray:
-        """The measured θ [rad] from the true θ at the sample times (see module doc)."""
+    def read(self, theta_true: np.ndarray, effects: Iterable = (), t: np.ndarray | None = None) -> np.ndarray:
+        """The measured θ [rad] from the true θ at the sample times t [s] (default: this
+        sensor's t_k = k / rate; see module doc)."""
         rng = np.random.default_rng(self.seed)
-        return quantize(add_noise(fx.measure(theta_true, effects), self.noise, rng), self.quantum)
+        theta_true = np.asarray(theta_true, dtype=float)
+        t = np.arange(theta_true.shape[-1]) / self.rate if t is None else t
+        return quantize(add_noise(fx.measure(theta_true, effects, t), self.noise, rng), self.quantum)

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from typing import Iterable, Mapping, NamedTuple, Sequence
 
 from .. import effects as fx
+from ..rig_effects import SECTION_7B
 from .runs import Series
 
 
@@ -35,9 +36,14 @@ class Candidate:
         return f"{self.name}@{self.where}" if self.where else self.name
 
 
+NOT_YET_TRIED = frozenset(SECTION_7B)
+"""The §7b effects: in the registry, but not yet candidates (issue 11's verdict work adds
+them; trying them now would change every diagnosis and its run time)."""
+
+
 def catalogue() -> list[Candidate]:
-    """Every effect of the registry at every joint it applies to."""
-    return [Candidate(n, w) for n, w in fx.candidates()]
+    """Every effect of the registry at every joint it applies to, but ``NOT_YET_TRIED``."""
+    return [Candidate(n, w) for n, w in fx.candidates() if n not in NOT_YET_TRIED]
 
 
 def dynamic(effects: Iterable[fx.Effect]) -> tuple[fx.Effect, ...]:

@@ -1,0 +1,268 @@
+"""The effects of CONVENTIONS §7b, registered into :data:`platform_sim.effects.REGISTRY`.
+
+Importing :mod:`platform_sim` imports this module, so the registry holds them wherever
+:mod:`platform_sim.effects` is usable (``effects`` itself does not import this module).
+
+How each effect is built (MuJoCo | analytic model); q_j is the joint's absolute value
+(θ, α, θ − α, S) and J_j = ∂q̇_j/∂θ̇ its Jacobian (:func:`analytic.joint_rate_jacobians`):
+
+- ``joint_stiffness@J:stiffness,rest`` — the engine's own spring: ``stiffness`` of the
+  joint (of the ``shaft_pin`` fixed tendon, whose length is θ − α) += stiffness, with the
+  relaxed value ``springref`` (the tendon's ``springlength``). The joints' ``ref`` makes
+  qpos absolute, and ``springref`` is a qpos value, so ``rest`` is written as given.
+  Springs at one joint add: k₁(q − r₁) + k₂(q − r₂) = (k₁ + k₂)(q − r̄) | the generalized
+  force −stiffness (q_j − rest) J_j, a term of ``Model.extra_torque``.
+- ``stribeck_friction@J:static,kinetic,speed`` — see :data:`STRIBECK_DOC`.
+- ``sensor_scale:factor`` — no change to either model; measured θ = factor · θ.
+- ``sensor_delay:delay`` — no change to either model; measured θ(t) = θ(t − delay),
+  θ(t₀) before t₀ + delay, linearly interpolated between the given samples (exact for a
+  delay that is a whole number of sample intervals).
+
+The sensor chain (:func:`effects.measure`) applies ``sensor_bias`` after the other sensor
+effects, whatever the order given: measured θ = factor · θ(t − delay) + offset (§7b).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import analytic, kinematics
+from . import effects as fx
+from .effects import EffectKind, ParamInfo
+from .errors import InputError
+from .params import PAPER
+
+SECTION_7B = ("stribeck_friction", "joint_stiffness", "sensor_scale", "sensor_delay")
+"""The names this module registers."""
+
+_KIN0 = kinematics.evaluate(0.0, PAPER)
+REST_NEUTRAL = {
+    w: float(f"{q:.6g}")
+    for w, q in (("column_pivot", 0.0), ("motor_pivot", float(_KIN0.alpha)), ("shaft_pin", -float(_KIN0.alpha)),
+                 ("shaft_slide", float(_KIN0.S)))
+}
+"""Each joint's absolute value at the level platform (θ = 0, Table 1) to the 6 digits of a
+spec string: the neutral ``rest`` (any rest is neutral at zero stiffness)."""
+
+
+def joint_value(where: str, theta, kin: kinematics.Kinematics):
+    """q_j, the absolute value across joint ``where`` [rad, m at shaft_slide] (MuJoCo's
+    qpos; the pin tendon's length θ − α)."""
+    return {"column_pivot": theta, "motor_pivot": kin.alpha, "shaft_pin": theta - kin.alpha,
+            "shaft_slide": kin.S}[where]
+
+
+# ---------------------------------------------------------------------------------------
+# stribeck_friction
+
+
+@dataclass(frozen=True)
+class StribeckDecay:
+    """The part of Stribeck friction above the static level's Coulomb law, for
+    ``analytic.Model.extra_torque``: +(static − kinetic)(1 − exp(−(v/speed)²)) sgn(θ̇) |J_j|
+    with v = J_j θ̇. With ``Model.coulomb`` holding ``static`` it makes the sliding
+    friction −level(v) sgn(v) J_j of §7b; it vanishes at θ̇ = 0 (smoothly: ~θ̇²), so the
+    exact stick/slip law of ``coulomb`` (stick while |load| ≤ static |J_j|) is untouched.
+
+    Attributes:
+        where: the joint.  drop: static − kinetic [N m, N].  speed: [rad/s, m/s].
+    """
+
+    where: str
+    drop: float
+    speed: float
+
+    def __call__(self, t, theta, dtheta, kin) -> float:
+        jac = analytic.joint_rate_jacobians(kin)[self.where]
+        v = jac * dtheta
+        return self.drop * -np.expm1(-((v / self.speed) ** 2)) * np.sign(dtheta) * np.abs(jac)
+
+
+def _stribeck_validate(v) -> None:
+    if not v["kinetic"] <= v["static"]:
+        raise InputError(
+            f"effect stribeck_friction: need kinetic <= static, got kinetic = {v['kinetic']:g} > "
+            f"static = {v['static']:g}"
+        )
+
+
+def _stribeck_analytic(model, where, v):
+    model = dataclasses.replace(model, coulomb=(*model.coulomb, (where, v["static"])))
+    if v["static"] > v["kinetic"]:
+        decay = StribeckDecay(where, v["static"] - v["kinetic"], v["speed"])
+        model = dataclasses.replace(model, extra_torque=(*model.extra_torque, decay))
+    return model
+
+
+
+def _describe(spec, effect_name: str, where: str | None, text: str) -> None:
+    """Records in the MJCF (a custom text element) what represents an effect there."""
+    label = f"{effect_name}@{where}" if where else effect_name
+    n = sum(1 for t in spec.texts if t.name.startswith(label))
+    spec.add_text(name=f"{label}_{n}", data=text)
+
+
+def _stribeck_spec(spec, params, where, v) -> None:
+    # MuJoCo 4.0.1 has no velocity-dependent dry friction that its RK4 step resolves:
+    # frictionloss is one level, and the LuGre friction of a passive dcmotor (its
+    # bristle state) deviated from the ideal law by 0.02° to 15°, erratically with the
+    # bristle stiffness. The kinetic level is what the runs feel once sliding; the
+    # excess (static − kinetic) exp(−(v/speed)²) of the slow phases is not represented.
+    fx.REGISTRY["coulomb_friction"].spec_fn(spec, params, where, {"level": v["kinetic"]})
+    _describe(spec, "stribeck_friction", where,
+              f"static={v['static']!r} kinetic={v['kinetic']!r} speed={v['speed']!r}: represented by "
+              f"frictionloss += kinetic on {where}; the excess (static - kinetic) exp(-(v/speed)^2) "
+              "is not represented (MuJoCo has no velocity-dependent dry friction)")
+
+fx.register(
+    EffectKind(
+        name="stribeck_friction",
+        doc="dry friction falling from static at rest to kinetic in motion",
+        params=(
+            ParamInfo("static", "N m", 0.0, 0.02, 3e-4, doc="friction torque at rest"),
+            ParamInfo("kinetic", "N m", 0.0, 0.02, 2e-4, doc="friction torque in fast motion"),
+            ParamInfo("speed", "rad/s", 0.0, 10.0, 0.1, open_lower=True, neutral=0.1,
+                      doc="Stribeck speed of the fall from static to kinetic"),
+        ),
+        joints=fx.JOINTS,
+        spec_fn=_stribeck_spec,
+        analytic_fn=_stribeck_analytic,
+        joint_params={"shaft_slide": (
+            ParamInfo("static", "N", 0.0, 0.5, 0.015, doc="friction force at rest"),
+            ParamInfo("kinetic", "N", 0.0, 0.5, 0.01, doc="friction force in fast motion"),
+            ParamInfo("speed", "m/s", 0.0, 0.3, 0.003, open_lower=True, neutral=0.003,
+                      doc="Stribeck speed of the fall from static to kinetic"),
+        )},
+        validate=_stribeck_validate,
+    )
+)
+
+
+
+# ---------------------------------------------------------------------------------------
+# joint_stiffness
+
+
+@dataclass(frozen=True)
+class JointSpring:
+    """Generalized force of a spring across a joint, for ``analytic.Model.extra_torque``.
+
+    Attributes:
+        where: the joint.  stiffness: [N m/rad, N/m].  rest: relaxed q_j [rad, m].
+    """
+
+    where: str
+    stiffness: float
+    rest: float
+
+    def __call__(self, t, theta, dtheta, kin) -> float:
+        """−k (q_j − rest) ∂q_j/∂θ [N m]."""
+        jac = analytic.joint_rate_jacobians(kin)[self.where]
+        return -self.stiffness * (joint_value(self.where, theta, kin) - self.rest) * jac
+
+
+def _spring_spec(spec, params, where, v) -> None:
+    el = fx._element(spec, where)
+    k_old = float(el.stiffness[0])
+    if where == "shaft_pin":
+        rest_old = float(el.springlength[0])
+    else:
+        rest_old = float(el.springref)
+    k = k_old + v["stiffness"]
+    rest = (k_old * rest_old + v["stiffness"] * v["rest"]) / k if k > 0 else v["rest"]
+    stiffness = np.array(el.stiffness, dtype=float)
+    stiffness[0] = k
+    el.stiffness = stiffness
+    if where == "shaft_pin":
+        # springlength −1 means "from qpos_spring" to the compiler (XML reference,
+        # tendon/springlength): a rest of exactly −1 rad is moved by one ulp.
+        if rest == -1.0:
+            rest = math.nextafter(-1.0, 0.0)
+        el.springlength = [rest, rest]
+    else:
+        el.springref = rest
+    _describe(spec, "joint_stiffness", where,
+              f"stiffness={v['stiffness']!r} rest={v['rest']!r}: represented by the "
+              + ("tendon's stiffness and springlength" if where == "shaft_pin" else "joint's stiffness and springref"))
+
+
+def _spring_analytic(model, where, v):
+    spring = JointSpring(where, v["stiffness"], v["rest"])
+    return dataclasses.replace(model, extra_torque=(*model.extra_torque, spring))
+
+
+def _rest_info(where: str) -> ParamInfo:
+    if where == "shaft_slide":
+        return ParamInfo("rest", "m", 0.0, 0.2, 0.005, neutral=REST_NEUTRAL[where],
+                         doc="shaft length S at which the spring is relaxed")
+    return ParamInfo("rest", "rad", -math.pi, math.pi, 0.125, neutral=REST_NEUTRAL[where],
+                     doc="absolute joint angle at which the spring is relaxed")
+
+
+# A 0.01 N m/rad spring at the column pivot gives ~2e-3 N m at 13°, a tenth of the
+# gravity torque; at the slide S' ~ 0.03 m/rad makes 10 N/m about 1e-2 N m/rad.
+_ROT_STIFFNESS = ParamInfo("stiffness", "N m/rad", 0.0, 1.0, 0.005, doc="spring stiffness")
+_SLIDE_STIFFNESS = ParamInfo("stiffness", "N/m", 0.0, 1000.0, 5.0, doc="spring stiffness")
+
+fx.register(
+    EffectKind(
+        name="joint_stiffness",
+        doc="a spring across the joint: -stiffness (q - rest)",
+        params=(_ROT_STIFFNESS, _rest_info("column_pivot")),
+        joints=fx.JOINTS,
+        spec_fn=_spring_spec,
+        analytic_fn=_spring_analytic,
+        joint_params={w: (_SLIDE_STIFFNESS if w == "shaft_slide" else _ROT_STIFFNESS, _rest_info(w))
+                      for w in fx.JOINTS},
+    )
+)
+
+
+# ---------------------------------------------------------------------------------------
+# sensor_scale, sensor_delay: the measurement only
+
+
+def _scale_measure(theta, where, v, t=None):
+    return v["factor"] * theta
+
+
+def _delay_measure(theta, where, v, t=None):
+    if v["delay"] == 0:
+        return theta
+    if t is None:
+        raise ValueError("sensor_delay needs the sample times (effects.measure(..., t=...))")
+    t = np.asarray(t, dtype=float)
+    if t.shape != np.shape(theta)[-1:]:
+        raise ValueError(f"sensor_delay: {t.shape[0]} sample times for {np.shape(theta)[-1]} samples")
+    # np.interp holds the first sample before t[0] + delay: θ(t0) until the delay has passed.
+    shifted = t - v["delay"]
+    return np.apply_along_axis(lambda x: np.interp(shifted, t, x), -1, theta)
+
+
+fx.register(
+    EffectKind(
+        name="sensor_scale",
+        doc="measured theta = factor * true theta",
+        params=(ParamInfo("factor", "-", 0.5, 1.5, 0.02, neutral=1.0, doc="angle scale factor"),),
+        joints=(),
+        spec_fn=fx._no_spec,
+        analytic_fn=fx._no_analytic,
+        measure_fn=_scale_measure,
+    )
+)
+
+fx.register(
+    EffectKind(
+        name="sensor_delay",
+        doc="measured theta(t) = true theta(t - delay); theta(0) before t = delay",
+        params=(ParamInfo("delay", "s", 0.0, 0.1, 0.002, doc="measurement delay"),),
+        joints=(),
+        spec_fn=fx._no_spec,
+        analytic_fn=fx._no_analytic,
+        measure_fn=_delay_measure,
+    )
+)
