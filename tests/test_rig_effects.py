@@ -1,0 +1,353 @@
+"""The effects of CONVENTIONS §7b (:mod:`platform_sim.rig_effects`): each in MuJoCo against
+the analytic model on the standard experiments fall, push and pull, plus closed-form checks
+of the spring and of the friction law, the sensor effects on known signals, the CLI.
+
+Tolerances (max |θ_MuJoCo − θ_analytic| over every 0.1 ms sample):
+- ``joint_stiffness``: 1e-4°, as the smooth §7 effects (measured: ≤ 8.1e-8°).
+- ``stribeck_friction``: MuJoCo has no velocity-dependent dry friction, and represents it
+  by ``frictionloss`` = kinetic (see :mod:`platform_sim.rig_effects`); the analytic model
+  is the exact §7b law. Two checks: MuJoCo agrees with the analytic model of what it
+  represents (Coulomb at the kinetic level) within dry friction's 1e-2°, and with the
+  exact law within ``STRIBECK_TOL_DEG`` = 0.1° (measured: ≤ 6.3e-2° for the cases below,
+  where the static excess is half the kinetic level and speed = 0.1 rad/s; the gap grows
+  with (static − kinetic) · speed).
+The full effect × joint × experiment grid is ``-m slow``; the default suite runs one case
+per effect.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from platform_sim import analytic, effects, experiments, kinematics, linearize, mjcf, rig_effects, simulation
+from platform_sim.commands import simulate as sim
+from platform_sim.diagnose.candidates import NOT_YET_TRIED, catalogue
+from platform_sim.errors import InputError
+from platform_sim.params import PAPER
+from platform_sim.sensor import Sensor
+
+SMOOTH_TOL_DEG = 1e-4
+NONSMOOTH_TOL_DEG = 1e-2
+STRIBECK_TOL_DEG = 0.1
+VISIBLE_DEG = 0.1
+"""Each effect must move θ by at least this much on some run [deg]."""
+
+CASES = {
+    ("stribeck_friction", "column_pivot"): "stribeck_friction@column_pivot:static=3e-4,kinetic=2e-4,speed=0.1",
+    ("stribeck_friction", "motor_pivot"): "stribeck_friction@motor_pivot:static=4.5e-4,kinetic=3e-4,speed=0.1",
+    ("stribeck_friction", "shaft_pin"): "stribeck_friction@shaft_pin:static=3e-4,kinetic=2e-4,speed=0.1",
+    ("stribeck_friction", "shaft_slide"): "stribeck_friction@shaft_slide:static=0.015,kinetic=0.01,speed=0.003",
+    ("joint_stiffness", "column_pivot"): "joint_stiffness@column_pivot:stiffness=0.01,rest=0.1",
+    ("joint_stiffness", "motor_pivot"): "joint_stiffness@motor_pivot:stiffness=0.02,rest=1.3",
+    ("joint_stiffness", "shaft_pin"): "joint_stiffness@shaft_pin:stiffness=0.01,rest=-1.1",
+    ("joint_stiffness", "shaft_slide"): "joint_stiffness@shaft_slide:stiffness=10,rest=0.06",
+}
+EXPERIMENTS = ("fall", "push_gravity_friction", "pull_gravity_friction")
+DEFAULT = {("stribeck_friction", "motor_pivot", "push_gravity_friction"), ("joint_stiffness", "shaft_pin", "fall")}
+"""The default suite's share of the grid: one case per effect."""
+
+
+def _grid():
+    for (name, where), spec in CASES.items():
+        for exp in EXPERIMENTS:
+            marks = () if (name, where, exp) in DEFAULT else (pytest.mark.slow,)
+            yield pytest.param(spec, exp, marks=marks, id=f"{name}@{where}-{exp}")
+
+
+def _exp(name: str) -> experiments.Experiment:
+    return {e.name: e for e in experiments.standard_experiments()}[name]
+
+
+def _max_deg(a, b) -> float:
+    n = min(len(a), len(b))
+    return float(np.degrees(np.max(np.abs(np.asarray(a[:n]) - np.asarray(b[:n])))))
+
+
+@functools.lru_cache(maxsize=None)
+def _compare(spec: str, exp_name: str) -> dict[str, float]:
+    """Deviations [deg]: MuJoCo − analytic with the effect ("dev"), MuJoCo with − without
+    ("size"), and for Stribeck friction MuJoCo − analytic Coulomb at the kinetic level
+    ("represented")."""
+    effect = effects.parse_effect(spec)
+    exp = _exp(exp_name)
+    mj = experiments.run_mujoco(exp, effects=[effect])
+    an = experiments.run_analytic(exp, mj.t, effects=[effect])
+    base = experiments.run_mujoco(exp)
+    out = {"dev": _max_deg(mj.theta, an.theta), "size": _max_deg(mj.theta, base.theta)}
+    if effect.name == "stribeck_friction":
+        level = effects.make_effect("coulomb_friction", effect.where, level=effect.values["kinetic"])
+        out["represented"] = _max_deg(mj.theta, experiments.run_analytic(exp, mj.t, effects=[level]).theta)
+    return out
+
+
+def test_cases_cover_the_joints():
+    assert {name for name, _ in CASES} == {"stribeck_friction", "joint_stiffness"}
+    for name in ("stribeck_friction", "joint_stiffness"):
+        assert {w for n, w in CASES if n == name} == set(effects.JOINTS)
+
+
+@pytest.mark.parametrize("spec,exp_name", list(_grid()))
+def test_mujoco_agrees_with_analytic(spec, exp_name):
+    r = _compare(spec, exp_name)
+    assert r["size"] >= VISIBLE_DEG, f"{spec} on {exp_name} moves theta by only {r['size']:.3g} deg"
+    if spec.startswith("stribeck_friction"):
+        assert r["represented"] <= NONSMOOTH_TOL_DEG, f"{spec} on {exp_name}: {r['represented']:.3g} deg"
+        assert r["dev"] <= STRIBECK_TOL_DEG, f"{spec} on {exp_name}: {r['dev']:.3g} deg"
+    else:
+        assert r["dev"] <= SMOOTH_TOL_DEG, f"{spec} on {exp_name}: {r['dev']:.3g} deg"
+
+
+def test_effects_compose():
+    """Two springs at one joint (MuJoCo merges them into one), Stribeck friction and the
+    sensor effects at once: the models agree, and the sensor chain acts on both alike."""
+    fx = [effects.parse_effect(s) for s in (
+        "joint_stiffness@shaft_pin:stiffness=0.01,rest=-1.1", "joint_stiffness@shaft_pin:stiffness=0.02,rest=-1.3",
+        "joint_stiffness@column_pivot:stiffness=0.005,rest=-0.1", "sensor_scale:factor=1.05", "sensor_delay:delay=0.002",
+        "sensor_bias:offset=0.01")]
+    exp = _exp("pull_gravity_friction")
+    mj = experiments.run_mujoco(exp, effects=fx)
+    an = experiments.run_analytic(exp, mj.t, effects=fx)
+    assert _max_deg(effects.measure(mj.theta, fx, mj.t), effects.measure(an.theta, fx, an.t)) <= SMOOTH_TOL_DEG
+    assert _max_deg(mj.theta, experiments.run_mujoco(exp).theta) > 1.0
+
+
+# ---------------------------------------------------------------------------------------
+# joint_stiffness: the spring in MuJoCo and in closed form
+
+
+def _spring_force(where: str, theta0: float, stiffness: float, offset: float) -> np.ndarray:
+    """MuJoCo's qfrc_spring per dof at θ0, rest = the joint's absolute value there + offset."""
+    kin = kinematics.evaluate(theta0, PAPER)
+    rest = float(rig_effects.joint_value(where, theta0, kin)) + offset
+    e = effects.make_effect("joint_stiffness", where, stiffness=stiffness, rest=rest)
+    model = mjcf.build_model(PAPER, effects=[e])
+    data = simulation.assemble(model, theta0, PAPER)
+    return np.array([data.qfrc_spring[model.joint(j).dofadr[0]] for j in ("column_pivot", "motor_pivot",
+                                                                           "shaft_slide")])
+
+
+@pytest.mark.parametrize("where,sign", [
+    ("column_pivot", (1, 0, 0)), ("motor_pivot", (0, 1, 0)), ("shaft_slide", (0, 0, 1)), ("shaft_pin", (1, -1, 0))])
+@pytest.mark.parametrize("theta0_deg", [-13.0, 7.0])
+def test_spring_is_relaxed_at_rest(where, sign, theta0_deg):
+    """``rest`` is the joint's absolute value (the joints' ``ref`` makes qpos absolute): no
+    spring force there, and k·δ on the joint's dofs (the pin tendon's θ − α) δ before it."""
+    theta0 = math.radians(theta0_deg)
+    # (the pin tendon's length θ − α is rounded: 1 ulp of 1.5 rad is 2e-18 N m at k = 0.01)
+    np.testing.assert_allclose(_spring_force(where, theta0, 0.01, 0.0), 0.0, rtol=0, atol=1e-17)
+    delta = 1e-3
+    np.testing.assert_allclose(_spring_force(where, theta0, 0.01, delta), 0.01 * delta * np.array(sign),
+                               rtol=1e-9, atol=1e-18)
+
+
+@pytest.mark.parametrize("where,stiffness", [
+    ("column_pivot", 0.01), ("motor_pivot", 0.03), ("shaft_pin", 0.01), ("shaft_slide", 10.0)])
+def test_spring_oscillates_at_the_linearized_frequency(where, stiffness):
+    """Gravity and friction off, F = 0, the spring relaxed at θ = 0: a small swing about
+    θ = 0 at ω = |∂q/∂θ| sqrt(k / M(0)), M from ``linearize`` (the generalized inertia)."""
+    rest = float(rig_effects.joint_value(where, 0.0, kinematics.evaluate(0.0, PAPER)))
+    e = effects.make_effect("joint_stiffness", where, stiffness=stiffness, rest=rest)
+    exp = experiments.Experiment("swing", math.radians(0.5), gravity=False, friction=False, t_end=2.0)
+    tr = experiments.run_mujoco(exp, effects=[e])
+    up = np.flatnonzero((tr.theta[:-1] < 0) & (tr.theta[1:] >= 0))
+    t_up = tr.t[up] - tr.theta[up] * (tr.t[up + 1] - tr.t[up]) / (tr.theta[up + 1] - tr.theta[up])
+    assert len(t_up) >= 3
+    omega = 2 * math.pi / np.mean(np.diff(t_up))
+    M = linearize.linearize(0.0, analytic.Model(params=PAPER.without_gravity().without_friction())).M
+    jac = float(analytic.joint_rate_jacobians(kinematics.evaluate(0.0, PAPER))[where])
+    assert omega == pytest.approx(abs(jac) * math.sqrt(stiffness / M), rel=1e-3)
+    # energy conservation: the turning points lie symmetric about rest in the joint's value
+    dq = rig_effects.joint_value(where, tr.theta, kinematics.evaluate(tr.theta, PAPER)) - rest
+    assert dq.max() == pytest.approx(-dq.min(), rel=1e-5)
+
+
+def test_spring_is_written_into_the_mjcf():
+    specs = ["joint_stiffness@motor_pivot:stiffness=0.02,rest=1.3", "joint_stiffness@shaft_pin:stiffness=0.01,rest=-1.1",
+             "joint_stiffness@shaft_pin:stiffness=0.03,rest=-1.3"]
+    spec = mjcf.load_spec(PAPER, effects=[effects.parse_effect(s) for s in specs])
+    m = spec.compile()
+    assert m.jnt_stiffness[m.joint("motor_pivot").id] == 0.02 and m.qpos_spring[m.joint("motor_pivot").qposadr[0]] == 1.3
+    pin = m.tendon("shaft_pin").id
+    assert m.tendon_stiffness[pin] == pytest.approx(0.04, rel=1e-15)
+    np.testing.assert_allclose(m.tendon_lengthspring[pin], [(0.01 * -1.1 + 0.03 * -1.3) / 0.04] * 2, rtol=1e-15)
+    xml = spec.to_xml()
+    assert "joint_stiffness@shaft_pin_1" in xml and 'springref="1.3"' in xml
+
+
+# ---------------------------------------------------------------------------------------
+# stribeck_friction: the exact law of the analytic model
+
+
+def _load_at(theta0: float, where: str) -> float:
+    """The gravity load on joint ``where`` at rest at θ0 [N m or N]: |∂U/∂θ| / |∂q/∂θ|."""
+    kin = kinematics.evaluate(theta0, PAPER)
+    jac = float(analytic.joint_rate_jacobians(kin)[where])
+    return abs(float(analytic.terms(theta0, analytic.Model()).dU)) / abs(jac)
+
+
+@pytest.mark.parametrize("where", effects.JOINTS)
+def test_stribeck_sticks_below_static_and_breaks_away_above(where):
+    """The §7b law: at rest the joint holds while the load stays below ``static``, even
+    when the load exceeds ``kinetic``."""
+    theta0, load = -experiments.THETA_LIMIT, _load_at(-experiments.THETA_LIMIT, where)
+    exp = experiments.Experiment("hold", theta0, t_end=0.2)
+
+    def run(static):
+        e = effects.make_effect("stribeck_friction", where, static=static, kinetic=0.5 * load,
+                                speed=effects.param_infos("stribeck_friction", where)[2].scale)
+        return experiments.run_analytic(exp, np.linspace(0, 0.2, 201), effects=[e])
+
+    held, slides = run(1.01 * load), run(0.99 * load)
+    assert np.all(held.theta == theta0) and np.all(held.extra["dtheta"] == 0.0)
+    assert slides.theta[-1] - theta0 > math.radians(1.0)
+
+
+@pytest.mark.parametrize("where", effects.JOINTS)
+def test_stribeck_at_vanishing_speed_is_coulomb_at_kinetic(where):
+    """speed → 0: past the break-away the level is ``kinetic`` at once."""
+    spec = CASES[("stribeck_friction", where)]
+    e = effects.parse_effect(spec)
+    fast = effects.make_effect(e.name, where, **{**e.values, "speed": 1e-7 * e.values["speed"]})
+    level = effects.make_effect("coulomb_friction", where, level=e.values["kinetic"])
+    exp = _exp("push_gravity_friction")
+    t = np.linspace(0, 0.1, 101)
+    a = experiments.run_analytic(exp, t, effects=[fast])
+    b = experiments.run_analytic(exp, t, effects=[level])
+    assert _max_deg(a.theta, b.theta) <= 1e-6
+    assert _max_deg(experiments.run_analytic(exp, t, effects=[e]).theta, b.theta) > 1e-3
+
+
+def test_stribeck_is_described_in_the_mjcf():
+    e = effects.parse_effect(CASES[("stribeck_friction", "shaft_pin")])
+    spec = mjcf.load_spec(PAPER, effects=[e])
+    m = spec.compile()
+    assert m.tendon_frictionloss[m.tendon("shaft_pin").id] == 2e-4
+    assert "stribeck_friction@shaft_pin_0" in spec.to_xml() and "frictionloss += kinetic" in spec.to_xml()
+
+
+# ---------------------------------------------------------------------------------------
+# sensor_scale, sensor_delay: the measurement only
+
+
+def test_sensor_effects_leave_both_models_alone():
+    for spec in ("sensor_scale:factor=1.05", "sensor_delay:delay=0.003"):
+        e = effects.parse_effect(spec)
+        assert e.modify_analytic(analytic.Model()) == analytic.Model()
+        a, b = mjcf.build_model(PAPER), mjcf.build_model(PAPER, effects=[e])
+        assert (a.nq, a.nu, a.na, a.ntext) == (b.nq, b.nu, b.na, b.ntext)
+
+
+def test_sensor_scale_and_bias_in_either_order():
+    theta = np.array([0.1, -0.2, 0.3])
+    scale, bias = effects.parse_effect("sensor_scale:factor=1.05"), effects.parse_effect("sensor_bias:offset=0.01")
+    for order in ([scale, bias], [bias, scale]):
+        np.testing.assert_array_equal(effects.measure(theta, order), 1.05 * theta + 0.01)
+
+
+@pytest.mark.parametrize("delay,rate", [(0.003, 1000.0), (0.0025, 1000.0), (0.0, 500.0)])
+def test_sensor_delay_on_a_ramp(delay, rate):
+    """θ = a + b t is linear between any samples: θ(t − delay) exactly, θ(0) before t = delay."""
+    t = np.arange(50) / rate
+    theta = 0.2 - 3.0 * t
+    e = effects.make_effect("sensor_delay", delay=delay)
+    want = np.where(t < delay, theta[0], 0.2 - 3.0 * (t - delay))
+    np.testing.assert_allclose(e.measure(theta, t), want, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(Sensor(rate=rate).read(theta, [e]), want, rtol=0, atol=1e-15)
+
+
+def test_sensor_delay_of_whole_samples_is_a_shift():
+    rng = np.random.default_rng(3)
+    theta, t = rng.normal(size=(2, 40)), np.arange(40) * 1e-3
+    out = effects.measure(theta, [effects.make_effect("sensor_delay", delay=0.004)], t)
+    # exact up to the rounding of t − delay against the sample times
+    np.testing.assert_allclose(out[:, 4:], theta[:, :-4], rtol=0, atol=1e-13)
+    np.testing.assert_array_equal(out[:, :4], np.repeat(theta[:, :1], 4, axis=1))
+    with pytest.raises(ValueError, match="sample times"):
+        effects.measure(theta, [effects.make_effect("sensor_delay", delay=0.004)])
+
+
+def test_simulated_measurement_is_delayed_and_scaled():
+    fx = [effects.parse_effect("sensor_delay:delay=0.005"), effects.parse_effect("sensor_scale:factor=0.95")]
+    plain = sim.make_measurement("analytic", -experiments.THETA_LIMIT, t_end=0.1)
+    m = sim.make_measurement("analytic", -experiments.THETA_LIMIT, t_end=0.1, effects=fx)
+    np.testing.assert_array_equal(m.t, plain.t)
+    np.testing.assert_allclose(m.theta[5:], 0.95 * plain.theta[:-5], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(m.theta[:5], 0.95 * plain.theta[0], rtol=0, atol=1e-15)
+
+
+# ---------------------------------------------------------------------------------------
+# the registry, the CLI and diagnose
+
+
+@pytest.mark.parametrize("name", rig_effects.SECTION_7B)
+def test_registered_with_units_bounds_and_neutral(name):
+    kind = effects.REGISTRY[name]
+    for where in kind.joints or (None,):
+        infos = kind.params_at(where)
+        assert all(p.unit and p.lower <= p.neutral <= p.upper for p in infos)
+        e = effects.make_effect(name, where, **kind.neutral(where))
+        assert effects.parse_effect(str(e)) == e
+
+
+def test_diagnose_does_not_try_them_yet():
+    assert NOT_YET_TRIED == set(rig_effects.SECTION_7B)
+    assert not {c.name for c in catalogue()} & NOT_YET_TRIED
+    assert len(catalogue()) == len(effects.candidates()) - 2 * len(effects.JOINTS) - 2
+
+
+ALL_SPECS = [CASES[("stribeck_friction", "shaft_slide")], CASES[("joint_stiffness", "motor_pivot")],
+             "sensor_scale:factor=1.02", "sensor_delay:delay=0.002"]
+
+
+@pytest.mark.parametrize("model", ["mujoco", "analytic"])
+def test_simulate_accepts_them(cli, tmp_path, model):
+    from platform_sim import data
+
+    out = tmp_path / "m.csv"
+    code, _, err = cli("simulate", "--model", model, "--theta0-deg", "-13", "--force", "0.2",
+                       *sum((["--effect", s] for s in ALL_SPECS), []), "--out", out)
+    assert code == 0, err
+    notes = data.read_csv(out).metadata["notes"]
+    listed = notes.split("effects: ", 1)[1].split("; ")
+    assert [effects.parse_effect(s) for s in listed] == [effects.parse_effect(s) for s in ALL_SPECS]
+
+
+def test_render_accepts_them(cli, tmp_path):
+    ok, reason = __import__("platform_sim.render", fromlist=["available"]).available()
+    if not ok:
+        pytest.skip(f"no offscreen OpenGL here: {reason}")
+    out = tmp_path / "p.png"
+    code, _, err = cli("render", "--theta-deg", "5", *sum((["--effect", s] for s in ALL_SPECS), []),
+                       "--width", "160", "--height", "120", "--out", out)
+    assert code == 0 and out.stat().st_size > 0, err
+
+
+@pytest.mark.parametrize("spec,message", [
+    ("stribeck_friction@column_pivot:static=1e-4,kinetic=2e-4,speed=0.1",
+     "need kinetic <= static, got kinetic = 0.0002 > static = 0.0001"),
+    ("stribeck_friction@column_pivot:static=3e-4,kinetic=2e-4,speed=0",
+     "speed = 0 rad/s is not physical (need > 0 and <= 10)"),
+    ("stribeck_friction@shaft_slide:static=0.01,kinetic=0.01,speed=1",
+     "speed = 1 m/s is not physical (need > 0 and <= 0.3)"),
+    ("stribeck_friction:static=3e-4,kinetic=2e-4,speed=0.1", "effect stribeck_friction needs a joint"),
+    ("joint_stiffness@motor_pivot:stiffness=-0.01,rest=1.2",
+     "stiffness = -0.01 N m/rad is not physical (need >= 0 and <= 1)"),
+    ("joint_stiffness@shaft_slide:stiffness=10", "missing parameter(s) rest"),
+    ("joint_stiffness@shaft_slide:stiffness=10,rest=-0.05", "rest = -0.05 m is not physical (need >= 0 and <= 0.2)"),
+    ("sensor_scale:factor=-1", "factor = -1 is not physical (need >= 0.5 and <= 1.5)"),
+    ("sensor_scale@column_pivot:factor=1.1", "effect sensor_scale takes no joint, got @column_pivot"),
+    ("sensor_delay:delay=-0.001", "delay = -0.001 s is not physical (need >= 0 and <= 0.1)"),
+    ("sensor_delay:delay=inf", "delay must be a finite number, got inf"),
+])
+def test_bad_values_get_one_line(cli, tmp_path, spec, message):
+    with pytest.raises(InputError) as info:
+        effects.parse_effect(spec)
+    assert message in str(info.value) and "\n" not in str(info.value)
+    code, out, err = cli("simulate", "--theta0-deg", "-13", "--effect", spec, "--out", tmp_path / "x.csv")
+    assert code == 2 and message in err and err.count("\n") == 1 and "Traceback" not in err
+    assert not (tmp_path / "x.csv").exists()
