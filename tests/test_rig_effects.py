@@ -7,10 +7,12 @@ Tolerances (max |θ_MuJoCo − θ_analytic| over every 0.1 ms sample):
 - ``stribeck_friction``: MuJoCo has no velocity-dependent dry friction, and represents it
   by ``frictionloss`` = kinetic (see :mod:`platform_sim.rig_effects`); the analytic model
   is the exact §7b law. Two checks: MuJoCo agrees with the analytic model of what it
-  represents (Coulomb at the kinetic level) within dry friction's 1e-2°, and with the
-  exact law within ``STRIBECK_TOL_DEG`` = 0.1° (measured: ≤ 6.3e-2° for the cases below,
-  where the static excess is half the kinetic level and speed = 0.1 rad/s; the gap grows
-  with (static − kinetic) · speed).
+  represents (Coulomb at the kinetic level) within dry friction's 1e-2° (measured:
+  ≤ 7.1e-8°, the runs slide one way), and with the exact law within ``STRIBECK_TOL_DEG``
+  = 0.05°: the effect of the excess MuJoCo leaves out (measured: ≤ 4.1e-2° for the cases
+  below, where the static excess is half the kinetic level and speed = 0.1 rad/s; it
+  grows with (static − kinetic) and speed). Where the excess decides sticking, MuJoCo
+  is qualitatively wrong (see the module doc); that is not tested here as agreement.
 The full effect × joint × experiment grid is ``-m slow``; the default suite runs one case
 per effect.
 """
@@ -33,7 +35,7 @@ from platform_sim.sensor import Sensor
 
 SMOOTH_TOL_DEG = 1e-4
 NONSMOOTH_TOL_DEG = 1e-2
-STRIBECK_TOL_DEG = 0.1
+STRIBECK_TOL_DEG = 0.05
 VISIBLE_DEG = 0.1
 """Each effect must move θ by at least this much on some run [deg]."""
 

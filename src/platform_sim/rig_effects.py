@@ -12,7 +12,24 @@ How each effect is built (MuJoCo | analytic model); q_j is the joint's absolute 
   qpos absolute, and ``springref`` is a qpos value, so ``rest`` is written as given.
   Springs at one joint add: k₁(q − r₁) + k₂(q − r₂) = (k₁ + k₂)(q − r̄) | the generalized
   force −stiffness (q_j − rest) J_j, a term of ``Model.extra_torque``.
-- ``stribeck_friction@J:static,kinetic,speed`` — see :data:`STRIBECK_DOC`.
+- ``stribeck_friction@J:static,kinetic,speed`` — ``frictionloss`` += kinetic on the joint
+  (the pin tendon), hard as ``coulomb_friction``'s; the excess (static − kinetic)
+  exp(−(v/speed)²) of the slow phases is not represented | exact: ``Model.coulomb`` holds
+  ``static`` (stick while |load| ≤ static |J_j|, slide off beyond), and
+  :class:`StribeckDecay` in ``Model.extra_torque`` gives back
+  (static − kinetic)(1 − exp(−(v/speed)²)) while sliding, so the level is §7b's.
+  MuJoCo 4.0.1 has no velocity-dependent dry friction that its RK4 step at 0.1 ms resolves:
+  ``frictionloss`` is one level; the velocity-dependent passive elements (damping,
+  polynomial damping, the saturated back-EMF of a passive ``dcmotor``) only grow with
+  speed or are unbounded; the LuGre friction of a passive ``dcmotor`` (a bristle state
+  whose steady level is this law) was measured 0.02° to 15° off the exact law on fall,
+  push and pull, erratically with the bristle stiffness (10 to 1000 N m/rad), and
+  diverged with a hard ``frictionloss`` beside it. Measured consequences of the
+  representation: on the standard runs, which slide one way, ≤ 4.1e-2° for static =
+  1.5 kinetic and speed = 0.1 rad/s (tests/test_rig_effects.py); a platform held at −13°
+  by a static level above its gravity load and a kinetic level below it stays put in the
+  analytic model and falls 12° to 14° in MuJoCo; a swing with velocity reversals ends
+  0.18° to 0.44° apart. A MuJoCo fit therefore sees only ``kinetic``.
 - ``sensor_scale:factor`` — no change to either model; measured θ = factor · θ.
 - ``sensor_delay:delay`` — no change to either model; measured θ(t) = θ(t − delay),
   θ(t₀) before t₀ + delay, linearly interpolated between the given samples (exact for a
@@ -107,11 +124,8 @@ def _describe(spec, effect_name: str, where: str | None, text: str) -> None:
 
 
 def _stribeck_spec(spec, params, where, v) -> None:
-    # MuJoCo 4.0.1 has no velocity-dependent dry friction that its RK4 step resolves:
-    # frictionloss is one level, and the LuGre friction of a passive dcmotor (its
-    # bristle state) deviated from the ideal law by 0.02° to 15°, erratically with the
-    # bristle stiffness. The kinetic level is what the runs feel once sliding; the
-    # excess (static − kinetic) exp(−(v/speed)²) of the slow phases is not represented.
+    # MuJoCo lacks velocity-dependent dry friction (module doc): the kinetic level is what
+    # the runs feel once sliding; the excess of the slow phases is left out, and said so.
     fx.REGISTRY["coulomb_friction"].spec_fn(spec, params, where, {"level": v["kinetic"]})
     _describe(spec, "stribeck_friction", where,
               f"static={v['static']!r} kinetic={v['kinetic']!r} speed={v['speed']!r}: represented by "
