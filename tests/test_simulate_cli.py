@@ -128,7 +128,8 @@ def test_sensor_bias_shifts_theta0(cli, tmp_path):
 @pytest.mark.parametrize("argv,message", [
     (["--theta0-deg", "0", "--effect", "stiction:level=1"],
      "error: bad effect 'stiction:level=1': unknown effect 'stiction' (known: coulomb_friction, viscous_friction, "
-     "payload, actuator_gain, actuator_offset, actuator_lag, sensor_bias, base_tilt, end_stop)"),
+     "payload, actuator_gain, actuator_offset, actuator_lag, sensor_bias, base_tilt, end_stop, stribeck_friction, "
+     "joint_stiffness, sensor_scale, sensor_delay)"),
     (["--theta0-deg", "0", "--effect", "coulomb_friction@elbow:level=1e-4"],
      "error: bad effect 'coulomb_friction@elbow:level=1e-4': effect coulomb_friction: unknown joint 'elbow' "
      "(one of column_pivot, motor_pivot, shaft_slide, shaft_pin)"),
