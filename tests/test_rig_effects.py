@@ -105,12 +105,12 @@ def test_mujoco_agrees_with_analytic(spec, exp_name):
 
 
 def test_effects_compose():
-    """Two springs at one joint (MuJoCo merges them into one), Stribeck friction and the
-    sensor effects at once: the models agree, and the sensor chain acts on both alike."""
+    """Two springs at one joint (MuJoCo merges them into one), a third at another joint and
+    the three sensor effects at once: the models agree through the one sensor chain."""
     fx = [effects.parse_effect(s) for s in (
         "joint_stiffness@shaft_pin:stiffness=0.01,rest=-1.1", "joint_stiffness@shaft_pin:stiffness=0.02,rest=-1.3",
-        "joint_stiffness@column_pivot:stiffness=0.005,rest=-0.1", "sensor_scale:factor=1.05", "sensor_delay:delay=0.002",
-        "sensor_bias:offset=0.01")]
+        "joint_stiffness@column_pivot:stiffness=0.005,rest=-0.1", "sensor_scale:factor=1.05",
+        "sensor_delay:delay=0.002", "sensor_bias:offset=0.01")]
     exp = _exp("pull_gravity_friction")
     mj = experiments.run_mujoco(exp, effects=fx)
     an = experiments.run_analytic(exp, mj.t, effects=fx)
@@ -169,16 +169,19 @@ def test_spring_oscillates_at_the_linearized_frequency(where, stiffness):
 
 
 def test_spring_is_written_into_the_mjcf():
-    specs = ["joint_stiffness@motor_pivot:stiffness=0.02,rest=1.3", "joint_stiffness@shaft_pin:stiffness=0.01,rest=-1.1",
-             "joint_stiffness@shaft_pin:stiffness=0.03,rest=-1.3"]
+    specs = ["joint_stiffness@motor_pivot:stiffness=0.02,rest=1.3",
+             "joint_stiffness@shaft_pin:stiffness=0.01,rest=-1.1", "joint_stiffness@shaft_pin:stiffness=0.03,rest=-1.3"]
     spec = mjcf.load_spec(PAPER, effects=[effects.parse_effect(s) for s in specs])
     m = spec.compile()
-    assert m.jnt_stiffness[m.joint("motor_pivot").id] == 0.02 and m.qpos_spring[m.joint("motor_pivot").qposadr[0]] == 1.3
+    motor = m.joint("motor_pivot")
+    assert m.jnt_stiffness[motor.id] == 0.02 and m.qpos_spring[motor.qposadr[0]] == 1.3
     pin = m.tendon("shaft_pin").id
     assert m.tendon_stiffness[pin] == pytest.approx(0.04, rel=1e-15)
     np.testing.assert_allclose(m.tendon_lengthspring[pin], [(0.01 * -1.1 + 0.03 * -1.3) / 0.04] * 2, rtol=1e-15)
     xml = spec.to_xml()
-    assert "joint_stiffness@shaft_pin_1" in xml and 'springref="1.3"' in xml
+    assert "joint_stiffness@shaft_pin_1" in xml and 'springref="1.3"' in xml and 'springlength="-1.25"' in xml
+    reread = mujoco.MjModel.from_xml_string(xml)
+    np.testing.assert_array_equal(reread.tendon_lengthspring[pin], m.tendon_lengthspring[pin])
 
 
 # ---------------------------------------------------------------------------------------

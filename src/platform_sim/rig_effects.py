@@ -73,15 +73,22 @@ def joint_value(where: str, theta, kin: kinematics.Kinematics):
             "shaft_slide": kin.S}[where]
 
 
+def _describe(spec, effect_name: str, where: str | None, text: str) -> None:
+    """Records in the MJCF (a custom text element) what represents an effect there."""
+    label = f"{effect_name}@{where}" if where else effect_name
+    n = sum(1 for t in spec.texts if t.name.startswith(label))
+    spec.add_text(name=f"{label}_{n}", data=text)
+
+
 # ---------------------------------------------------------------------------------------
 # stribeck_friction
 
 
 @dataclass(frozen=True)
 class StribeckDecay:
-    """The part of Stribeck friction above the static level's Coulomb law, for
+    """What Stribeck friction gives back of the static level while sliding, for
     ``analytic.Model.extra_torque``: +(static − kinetic)(1 − exp(−(v/speed)²)) sgn(θ̇) |J_j|
-    with v = J_j θ̇. With ``Model.coulomb`` holding ``static`` it makes the sliding
+    [N m] with v = J_j θ̇. With ``Model.coulomb`` holding ``static`` it makes the sliding
     friction −level(v) sgn(v) J_j of §7b; it vanishes at θ̇ = 0 (smoothly: ~θ̇²), so the
     exact stick/slip law of ``coulomb`` (stick while |load| ≤ static |J_j|) is untouched.
 
@@ -115,14 +122,6 @@ def _stribeck_analytic(model, where, v):
     return model
 
 
-
-def _describe(spec, effect_name: str, where: str | None, text: str) -> None:
-    """Records in the MJCF (a custom text element) what represents an effect there."""
-    label = f"{effect_name}@{where}" if where else effect_name
-    n = sum(1 for t in spec.texts if t.name.startswith(label))
-    spec.add_text(name=f"{label}_{n}", data=text)
-
-
 def _stribeck_spec(spec, params, where, v) -> None:
     # MuJoCo lacks velocity-dependent dry friction (module doc): the kinetic level is what
     # the runs feel once sliding; the excess of the slow phases is left out, and said so.
@@ -131,6 +130,7 @@ def _stribeck_spec(spec, params, where, v) -> None:
               f"static={v['static']!r} kinetic={v['kinetic']!r} speed={v['speed']!r}: represented by "
               f"frictionloss += kinetic on {where}; the excess (static - kinetic) exp(-(v/speed)^2) "
               "is not represented (MuJoCo has no velocity-dependent dry friction)")
+
 
 fx.register(
     EffectKind(
@@ -154,7 +154,6 @@ fx.register(
         validate=_stribeck_validate,
     )
 )
-
 
 
 # ---------------------------------------------------------------------------------------
@@ -199,9 +198,9 @@ def _spring_spec(spec, params, where, v) -> None:
         el.springlength = [rest, rest]
     else:
         el.springref = rest
+    carrier = "tendon's stiffness and springlength" if where == "shaft_pin" else "joint's stiffness and springref"
     _describe(spec, "joint_stiffness", where,
-              f"stiffness={v['stiffness']!r} rest={v['rest']!r}: represented by the "
-              + ("tendon's stiffness and springlength" if where == "shaft_pin" else "joint's stiffness and springref"))
+              f"stiffness={v['stiffness']!r} rest={v['rest']!r}: represented by the {carrier}")
 
 
 def _spring_analytic(model, where, v):
