@@ -7,8 +7,8 @@ reads it at its rate, t_k = k / rate, and turns the true angle into the measured
 
 where Q rounds to a multiple of the quantum (the encoder or ADC step, the last stage)
 and the sensor effects are those of the catalogue (``sensor_bias``, ``sensor_scale``,
-``sensor_delay``). The noise comes
-from ``numpy.random.default_rng(seed)``: the same seed gives the same samples.
+``sensor_delay``). The noise comes from ``numpy.random.default_rng(seed)``: the same seed
+gives the same samples.
 """
 
 from __future__ import annotations
