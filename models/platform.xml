@@ -80,7 +80,7 @@
 
         <!-- Shaft: its frame's origin is the tip B = C + S u, so shaft_slide = S; declared
              at S0 with ref S0. Its centre of mass sits S0 behind the tip, at
-             C + (S - S0) u (CONVENTIONS §1). -->
+             C + (S - S0) u (docs/conventions.md §1). -->
         <body name="shaft" pos="0.02955 0 0.058840653463400644">
           <joint name="shaft_slide" type="slide" axis="0 0 1" ref="0.058840653463400644" damping="8.9949e-06"/>
           <!-- Mass m_sh, inertia J_sh22 about its centre of mass. -->

@@ -1,4 +1,4 @@
-"""The command-line contract (CONVENTIONS §8) on every path of validate, simulate, render
+"""The command-line contract (docs/conventions.md §8) on every path of validate, simulate, render
 and linearize: bad input, signals, a closed stdout, devices as ``--out``, bugs.
 
 Each case ends with exit 0 or 2 (1 for a bug: see ``platform_sim.cli``), at most one line
@@ -252,7 +252,7 @@ def _never(*args, **kwargs):
     ("afile/out", "'{tmp}/afile' is not a folder"),
     ("afile/deeper/out", "'{tmp}/afile' is not a folder"),
     ("", "empty path"),
-    ("/proc/out", "cannot write in '/proc'"),
+    ("/proc/out", "is under /proc, not a place for results"),
 ])
 def test_out_is_checked_before_any_work(cli, tmp_path, monkeypatch, argv, patch, where, message):
     monkeypatch.setattr(patch, _never)

@@ -1,4 +1,4 @@
-"""Measured data (CONVENTIONS §6): reading, checking, writing; and the sensor model."""
+"""Measured data (docs/conventions.md §6): reading, checking, writing; and the sensor model."""
 
 from __future__ import annotations
 

@@ -3,7 +3,7 @@ and fitted, no effect on clean data, two effects, ambiguity, no-fit verdict, out
 bad input.
 
 Data are made with the simulate machinery (``make_measurement``: MuJoCo, the sensor model
-of CONVENTIONS §6) at realistic noise (0.02°, 0.005° quantization, 1 kHz) and given to
+of docs/conventions.md §6) at realistic noise (0.02°, 0.005° quantization, 1 kHz) and given to
 the workflow without the effect. The default suite runs a representative subset; the
 sweep over every catalogue effect at random (seeded) magnitudes is ``-m slow``.
 """
@@ -322,6 +322,27 @@ def test_diagnose_md_quotes_its_commands(demo_out):
         homes = [importlib.import_module(m) for m in CONSTANT_HOMES]
         (actual,) = [getattr(h, name) for h in homes if hasattr(h, name)][:1] or [None]
         assert actual is not None and float(value) == pytest.approx(float(actual), rel=1e-12), name
+
+
+def _readme_section(title: str) -> str:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    start = text.index(f"## {title}\n")
+    end = text.find("\n## ", start + 1)
+    return text[start:] if end < 0 else text[start:end]
+
+
+def test_readme_quotes_the_diagnose_commands(demo_out):
+    """README's diagnose walk-through is the demo diagnosis's printed output (round times
+    aside), and its diagnose benchmark block is the saved benchmark output."""
+    walk = re.findall(r"```text\n(.*?)```", _readme_section("Diagnosing measured data"), flags=re.S)
+    printed = {_TIME.sub("(T)", ln.strip()) for ln in (demo_out.parent / "printed.txt").read_text().splitlines()}
+    quoted = [ln.strip() for b in walk for ln in b.splitlines() if ln.strip()]
+    assert len(quoted) >= 4 and all(_TIME.sub("(T)", ln) in printed for ln in quoted), quoted
+    speed = _readme_section("Speed")
+    bench = speed[speed.index("bench_diagnose.py"):]
+    (block,) = re.findall(r"```text\n(.*?)```", bench, flags=re.S)[:1]
+    saved = (ROOT / "validation" / "benchmarks" / "bench_diagnose.out.txt").read_text().splitlines()
+    assert block.splitlines() == [ln for ln in saved if not ln.startswith(" ")]
 
 
 def test_demo_data_set_is_diagnosed(demo_out):

@@ -1,4 +1,4 @@
-"""The command-line contract of ``diagnose`` (CONVENTIONS §8) on the inputs that once
+"""The command-line contract of ``diagnose`` (docs/conventions.md §8) on the inputs that once
 broke it: each ends with exit 0 or 2, at most one line on stderr, no traceback and
 nothing half-written."""
 
@@ -51,10 +51,12 @@ def test_bad_data_is_one_line_exit_2_and_leaves_nothing(cli, tmp_path, make, mes
 
 @pytest.mark.parametrize("setup, out, message", [
     (lambda p: (p / "file").write_text("x"), "file", "is a file, not a folder"),
-    (lambda p: (p / "file").write_text("x"), "file/sub", "is a file, not a folder"),
-    (lambda p: None, "/dev/null", "is under /dev"),
-    (lambda p: None, "/dev/full", "is under /dev"),
-], ids=["a file", "under a file", "/dev/null", "/dev/full"])
+    (lambda p: (p / "file").write_text("x"), "file/sub", "file' is not a folder"),
+    (lambda p: None, "/dev/null", "is a character device, not a folder"),
+    (lambda p: None, "/dev/full", "is a character device, not a folder"),
+    (lambda p: None, "/dev/platform-sim-test", "is under /dev, not a place for results"),
+    (lambda p: None, "/proc/platform-sim-test", "is under /proc, not a place for results"),
+], ids=["a file", "under a file", "/dev/null", "/dev/full", "a new folder under /dev", "under /proc"])
 def test_out_is_checked_before_the_work(cli, tmp_path, setup, out, message):
     setup(tmp_path)
     csv(tmp_path / "in.csv", noisy())

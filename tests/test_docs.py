@@ -63,12 +63,7 @@ def test_help_points_to_the_docs():
     assert (ROOT / "docs/conventions.md").exists() and (ROOT / "docs/effects.md").exists()
 
 
-OTHERS = {"diagnose.md": "docs/diagnose.md is diag's file: its citations change with that branch"}
-
-
-@pytest.mark.parametrize("path", [
-    pytest.param(p, marks=pytest.mark.xfail(reason=OTHERS[p.name], strict=False)) if p.name in OTHERS else p
-    for p in MARKDOWN], ids=lambda p: p.name)
+@pytest.mark.parametrize("path", MARKDOWN, ids=lambda p: p.name)
 def test_no_citation_of_the_unshipped_conventions_file(path):
     assert "CONVENTIONS" not in read(path)
 

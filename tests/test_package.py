@@ -16,10 +16,6 @@ PACKAGE = SRC / "platform_sim"
 MAX_LINES = 700
 """Hard limit of the developers' guide (aim: about 600)."""
 
-# Known violations in files other branches are restructuring (issue 10, part 1 and 2).
-# xfail(strict=False): the check runs and reports, and passes once they are fixed.
-OVER_SIZE = {"platform_sim.diagnose": "diag splits diagnose.py into a package"}
-PRIVATE_USE = {"platform_sim.diagnose_report": "diag replaces _mjPRIVATE__set_xml_precision"}
 
 
 def _module_name(path: Path) -> str:
@@ -115,18 +111,13 @@ def test_no_import_cycle():
     assert not found, f"import cycles: {found}"
 
 
-def _marked(names, known):
-    return [pytest.param(n, marks=pytest.mark.xfail(reason=known[n], strict=False)) if n in known else n
-            for n in names]
-
-
-@pytest.mark.parametrize("module", _marked(MODULES, OVER_SIZE))
+@pytest.mark.parametrize("module", MODULES)
 def test_module_size(module):
     n = len(MODULES[module].read_text(encoding="utf-8").splitlines())
     assert n <= MAX_LINES, f"{module}: {n} lines"
 
 
-@pytest.mark.parametrize("module", _marked(MODULES, PRIVATE_USE))
+@pytest.mark.parametrize("module", MODULES)
 def test_no_private_mujoco_symbol(module):
     text = MODULES[module].read_text(encoding="utf-8")
     assert "_mjPRIVATE" not in text and "ctypes" not in text, module

@@ -1,4 +1,4 @@
-"""The effects of CONVENTIONS §7b (:mod:`platform_sim.rig_effects`): each in MuJoCo against
+"""The effects of docs/conventions.md §7b (:mod:`platform_sim.rig_effects`): each in MuJoCo against
 the analytic model on the standard experiments fall, push and pull, plus closed-form checks
 of the spring and of the friction law, the sensor effects on known signals, the CLI.
 
@@ -208,7 +208,7 @@ def test_stribeck_sticks_below_static_and_breaks_away_above(where):
         return experiments.run_analytic(exp, np.linspace(0, 0.2, 201), effects=[e])
 
     held, slides = run(1.01 * load), run(0.99 * load)
-    assert np.all(held.theta == theta0) and np.all(held.extra["dtheta"] == 0.0)
+    assert np.all(held.theta == theta0) and np.all(held.dtheta == 0.0)
     assert slides.theta[-1] - theta0 > math.radians(1.0)
 
 

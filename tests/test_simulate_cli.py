@@ -1,4 +1,4 @@
-"""``platform-sim simulate`` (CONVENTIONS §8) and the demo data set in validation/data/."""
+"""``platform-sim simulate`` (docs/conventions.md §8) and the demo data set in validation/data/."""
 
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ def _run(cli, tmp_path, *argv, name="m.csv"):
 
 @pytest.mark.parametrize("model", ["mujoco", "analytic"])
 @pytest.mark.parametrize("argv,t_end,theta_deg", [
-    # CONVENTIONS §4 (three-body, exact c2, friction on), given to 1e-6 deg.
+    # docs/conventions.md §4 (three-body, exact c2, friction on), given to 1e-6 deg.
     (("--theta0-deg", "-13", "--force", "0.2"), 0.1, 8.696694),
     (("--theta0-deg", "13", "--force", "-0.2"), 0.1, -7.099081),
     (("--theta0-deg", "-13"), 0.05, -10.937497),

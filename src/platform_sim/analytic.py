@@ -41,7 +41,7 @@ the equation above unchanged:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, Literal, NamedTuple, Sequence, Union
 
 import numpy as np
@@ -138,6 +138,8 @@ class Model:
         payloads: point masses on the platform.
         base_tilt: counter-clockwise rotation of the base [rad]; gravity in base axes is
             −g (sin β, cos β).
+        extra_torque: further generalized forces Q(t, θ, θ̇, kin) [N m], added on the right
+            (the §7b joint springs and Stribeck excess, the moving base's inertial terms).
         viscous: ((joint, coef), ...): viscous friction added at a joint [N m s/rad, or
             N s/m at shaft_slide].
         coulomb: ((joint, level), ...): dry friction at a joint [N m, or N at shaft_slide].
@@ -153,6 +155,7 @@ class Model:
     eq44_sign: Literal[1, -1] = 1
     payloads: tuple[Payload, ...] = ()
     base_tilt: float = 0.0
+    extra_torque: tuple[Callable, ...] = field(default=(), compare=False)
     viscous: tuple[tuple[str, float], ...] = ()
     coulomb: tuple[tuple[str, float], ...] = ()
     actuator_gain: float = 1.0
@@ -287,6 +290,9 @@ def rhs(t: float, y: Sequence[float], model: Model, force: ForceLike = 0.0) -> n
         theta, dtheta = float(y[0]), float(y[1])
         T = terms(theta, model)
         Q = float(T.Q_per_F) * _force_fn(force)(t)
+        if model.extra_torque:
+            kin = kinematics.evaluate(theta, model.effective_params)
+            Q += sum(float(f(t, theta, dtheta, kin)) for f in model.extra_torque)
         ddtheta = (Q - 0.5 * float(T.dM) * dtheta**2 - float(T.dU) - float(T.c_eff) * dtheta) / float(T.M)
         return np.array([dtheta, ddtheta])
     return _Dynamics(model, _force_fn(force)).rhs(t, y)
@@ -330,8 +336,9 @@ class _Dynamics:
         applied = m.actuator_gain * u + m.actuator_offset
         Q = float(T.Q_per_F) * applied - 0.5 * float(T.dM) * dtheta**2 - float(T.dU) - float(T.c_eff) * dtheta
         cap = 0.0
-        if m.coulomb:
+        if m.extra_torque or m.coulomb:
             kin = kinematics.evaluate(theta, m.effective_params)
+            Q += sum(float(f(t, theta, dtheta, kin)) for f in m.extra_torque)
             jac = joint_rate_jacobians(kin)
             cap = sum(level * abs(float(jac[joint])) for joint, level in m.coulomb)
         return float(T.M), Q, cap, du

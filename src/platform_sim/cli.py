@@ -1,4 +1,4 @@
-"""The ``platform-sim`` command line (CONVENTIONS §8). Thin: parse, call, print.
+"""The ``platform-sim`` command line (docs/conventions.md §8). Thin: parse, call, print.
 
 Each subcommand lives in its own module, which provides ``add_arguments(parser)`` and
 ``run(args) -> int``.

@@ -1,4 +1,4 @@
-"""Measured data: the CSV format of CONVENTIONS §6, read, checked and written.
+"""Measured data: the CSV format of docs/conventions.md §6, read, checked and written.
 
 One file holds one experiment; a data set is a list of files or a folder of them::
 
@@ -33,7 +33,7 @@ from .outputs import atomic_file
 MAGIC = "# platform-sim measurement v1"
 """The first line the writer puts in every file (the reader does not require it)."""
 MIN_SAMPLES = 10
-"""Fewest samples an experiment may have (CONVENTIONS §6)."""
+"""Fewest samples an experiment may have (docs/conventions.md §6)."""
 THETA_MAX = 2 * math.pi
 """|θ| above which a ``theta`` column must be in degrees, not radians [rad]."""
 T0_TOL = 1e-9
@@ -161,7 +161,7 @@ def _columns(header: list[str], where: _Where, line: int) -> tuple[list[str], di
 
 
 def read_csv(path: str | os.PathLike, max_samples: int | None = None) -> Measurement:
-    """Reads and checks one measurement file (CONVENTIONS §6), line by line.
+    """Reads and checks one measurement file (docs/conventions.md §6), line by line.
 
     Args:
         path: the CSV file.
@@ -325,7 +325,7 @@ def _fmt(x: float) -> str:
 
 def check(m: Measurement, label: str = "measurement") -> None:
     """The one validator of measurements: raises InputError if ``m`` is not something
-    :func:`read_csv` would accept (CONVENTIONS §6). ``diagnose`` checks its input with it,
+    :func:`read_csv` would accept (docs/conventions.md §6). ``diagnose`` checks its input with it,
     ``simulate`` its output (through :func:`write_csv`).
 
     Args:
@@ -365,7 +365,7 @@ def check(m: Measurement, label: str = "measurement") -> None:
 
 
 def write_csv(path: str | os.PathLike, m: Measurement) -> Path:
-    """Writes ``m`` in the format of CONVENTIONS §6, atomically.
+    """Writes ``m`` in the format of docs/conventions.md §6, atomically.
 
     Columns ``t,theta,force`` (and ``S`` when present); metadata first, ``name``,
     ``gravity`` and ``notes`` (one ``# notes:`` line per line of notes) leading.

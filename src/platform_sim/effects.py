@@ -1,4 +1,4 @@
-"""The effect catalogue of CONVENTIONS §7, as a registry.
+"""The effect catalogue of docs/conventions.md §7, as a registry.
 
 An effect is a small frozen object: its kind (name, allowed joints, parameters with
 units and bounds) and its values. It changes the MuJoCo model through ``MjSpec``
@@ -107,7 +107,7 @@ class EffectKind:
     """A registry entry.
 
     Attributes:
-        name: the vocabulary word of CONVENTIONS §7.
+        name: the vocabulary word of docs/conventions.md §7.
         doc: one line of what it means.
         params: its parameters (at the rotary joints, for effects with a joint).
         joints: the joints it can sit at; () for effects that have no joint.
@@ -241,7 +241,7 @@ def _check_joint(kind: EffectKind, where: str | None) -> None:
 
 
 def parse_effect(text: str) -> Effect:
-    """Parses ``name[@where]:param=value,...`` (CONVENTIONS §7) into a checked Effect.
+    """Parses ``name[@where]:param=value,...`` (docs/conventions.md §7) into a checked Effect.
 
     The checks come in this order: syntax, name, joint, parameter names, values present
     and numeric, values physical, all parameters given.

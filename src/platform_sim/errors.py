@@ -1,4 +1,4 @@
-"""Exceptions the command line turns into exit codes (CONVENTIONS §8).
+"""Exceptions the command line turns into exit codes (docs/conventions.md §8).
 
 Library code that rejects what it was given raises :class:`InputError` or a subclass
 (``kinematics.LoopClosureError``, ``simulation.SimulationError``,

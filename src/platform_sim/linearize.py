@@ -144,6 +144,8 @@ def check_theta(theta_star, model: analytic.Model = analytic.Model()) -> float:
 
 def _check_supported(theta: float, model: analytic.Model) -> None:
     """Rejects the model features that have no linearization about θ* (one line each)."""
+    if model.extra_torque:
+        raise InputError("linearize does not support a model with extra_torque terms (a joint spring or Stribeck friction)")
     if any(level > 0 for _, level in model.coulomb):
         raise InputError("linearize does not support dry (coulomb) friction: it has no derivative at rest")
     if model.has_lag:
@@ -164,7 +166,7 @@ def linearize(theta_star: float, model: analytic.Model = analytic.Model()) -> St
         model: the analytic model: bodies, c2 variant, payloads, base tilt, extra viscous
             friction, actuator gain and offset (applied force = gain · F + offset), end
             stops not touched at θ*; gravity and friction through its params. Dry
-            friction and an actuator lag are not supported.
+            friction, an actuator lag and ``extra_torque`` terms are not supported.
 
     Returns:
         The :class:`StateSpace` about (θ*, θ̇ = 0, F*(θ*)).

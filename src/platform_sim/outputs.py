@@ -116,10 +116,21 @@ def _check_parent(path: Path, option: str) -> None:
     _check_writable(parent, path, option)
 
 
+SYSTEM_TREES = ("/dev", "/proc", "/sys")
+"""Kernel file systems: root may create files there, but results never belong there."""
+
+
 def _nonempty(path: str | os.PathLike, option: str) -> Path:
+    """``path`` as a Path; refuses an empty path and one inside :data:`SYSTEM_TREES`
+    (an existing device is named by the callers' own checks)."""
     if not str(path).strip():
         raise InputError(f"{option}: empty path")
-    return Path(path)
+    path = Path(path)
+    where = Path(os.path.realpath(path))
+    tree = next((t for t in SYSTEM_TREES if Path(t) in where.parents), None)
+    if tree is not None and _special(path) is None:
+        raise InputError(f"{option} {str(path)!r}: is under {tree}, not a place for results")
+    return path
 
 
 def check_out_file(path: str | os.PathLike, option: str = "--out") -> Path:

@@ -36,7 +36,7 @@ import mujoco
 import numpy as np
 
 from . import kinematics, mjcf, simulation
-from .analytic import THETA_STOP
+from .reference import THETA_STOP
 from .errors import InputError
 from .outputs import atomic_file, atomic_path
 from .params import PAPER, Params
@@ -325,7 +325,7 @@ def project(points: np.ndarray, model: mujoco.MjModel, data: mujoco.MjData, widt
 
 
 def mechanism_points(model: mujoco.MjModel, data: mujoco.MjData) -> dict[str, np.ndarray]:
-    """The points of CONVENTIONS §1 in world coordinates [m], each shape (3,).
+    """The points of docs/conventions.md §1 in world coordinates [m], each shape (3,).
 
     O (base origin), A (column pivot), B (the platform's pin; the shaft tip coincides
     when the loop is closed), C (motor body centre of mass), D (motor pivot).

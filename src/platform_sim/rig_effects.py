@@ -1,4 +1,4 @@
-"""The effects of CONVENTIONS §7b, registered into :data:`platform_sim.effects.REGISTRY`.
+"""The effects of docs/conventions.md §7b, registered into :data:`platform_sim.effects.REGISTRY`.
 
 Importing :mod:`platform_sim` imports this module, so the registry holds them wherever
 :mod:`platform_sim.effects` is usable (``effects`` itself does not import this module).

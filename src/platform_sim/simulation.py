@@ -17,7 +17,7 @@ import numpy as np
 from mujoco import rollout
 
 from . import kinematics
-from .analytic import THETA_STOP
+from .reference import THETA_STOP
 from .errors import InputError
 from .params import PAPER, Params
 

@@ -18,6 +18,7 @@ from .data import Measurement
 from .errors import InputError
 from .experiments import Experiment
 from .params import PAPER, Params
+from .reference import THETA_STOP
 from .sensor import Sensor
 
 MODELS = ("mujoco", "analytic", "analytic-1body")
@@ -97,7 +98,7 @@ def check_arguments(model: str, theta0: float, force: float, t_end: float | None
     if not math.isfinite(theta0):
         raise InputError(f"--theta0-deg must be a finite angle, got {math.degrees(theta0)!r}")
     kinematics.check_closes(theta0, PAPER)
-    if t_end is None and abs(theta0) >= analytic.THETA_STOP:
+    if t_end is None and abs(theta0) >= THETA_STOP:
         raise InputError(
             f"--theta0-deg {math.degrees(theta0):g}: the run ends at |theta| = 25 deg; start inside it or give --t-end"
         )

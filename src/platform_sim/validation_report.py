@@ -116,7 +116,7 @@ def report_markdown(report: validation.Report, pictures: dict[str, str] | None =
            "(exact c2, DOP853 at rtol 1e-12), sample by sample on MuJoCo's step grid. Rows marked info measure "
            "the paper's own approximations against the exact analytic model.", ""]
     out += summary_table(report)
-    out += ["", "## Reference values (CONVENTIONS §4)", "", "| quantity | expected | analytic | error | tolerance | result |",
+    out += ["", "## Reference values (docs/conventions.md §4)", "", "| quantity | expected | analytic | error | tolerance | result |",
             "|---|---|---|---|---|---|"]
     for r in m["reference_values"]:
         out.append(f"| {r['quantity']} | {r['expected']:.8g} | {r['got']:.10g} | {r['abs_error']:.2g} | "

@@ -9,11 +9,12 @@ from .. import data
 from ..diagnose import MARGIN, MAX_SAMPLES, diagnose
 from ..diagnose import report
 from ..errors import InputError
+from ..outputs import check_out_dir
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("paths", nargs="+", metavar="PATH",
-                        help="measurement CSV files (CONVENTIONS §6) or folders of them")
+                        help="measurement CSV files (docs/conventions.md §6) or folders of them")
     parser.add_argument("--out", default="diagnose_out", metavar="DIR",
                         help="output folder for diagnosis.json, report.md, figures and platform_updated.xml; "
                              "an earlier diagnosis's files there are replaced (default: %(default)s)")
@@ -30,7 +31,7 @@ def run(args) -> int:
         raise InputError(f"--margin must be a positive number, got {args.margin!r}")
     if args.max_effects < 0:
         raise InputError(f"--max-effects must be >= 0, got {args.max_effects}")
-    report.check_out(args.out)
+    check_out_dir(args.out, "--out")
     measurements = data.read_dataset(args.paths, max_samples=MAX_SAMPLES)
 
     def progress(msg: str) -> None:

@@ -16,7 +16,7 @@ import numpy as np
 
 from .. import effects as effects_mod
 from .. import experiments, render
-from ..analytic import THETA_STOP
+from ..reference import THETA_STOP
 from ..errors import InputError
 from ..outputs import check_out_file
 

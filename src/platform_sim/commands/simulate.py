@@ -1,4 +1,4 @@
-"""``platform-sim simulate``: one experiment, written as a measurement CSV (CONVENTIONS §8).
+"""``platform-sim simulate``: one experiment, written as a measurement CSV (docs/conventions.md §8).
 
     platform-sim simulate --model {mujoco,analytic,analytic-1body} --theta0-deg X
         [--force N] [--t-end S] [--no-gravity] [--no-friction] [--effect SPEC]...
@@ -7,7 +7,7 @@
 
 The platform starts at rest at θ0 with the force F held from t = 0. Without --t-end the
 run ends at |θ| = 25° (or at T_MAX = 5 s). The true θ is sampled by the sensor (:mod:`sensor`)
-and written in the format of CONVENTIONS §6, with the metadata ``name``, ``gravity``
+and written in the format of docs/conventions.md §6, with the metadata ``name``, ``gravity``
 and ``notes`` (the full command line, and the effects). ``--hide-effects`` keeps the
 command line and effects out of the file, for blind test data.
 """
@@ -19,7 +19,7 @@ import math
 import shlex
 
 from .. import effects as fx
-from ..data import write_csv
+from ..data import MIN_SAMPLES, write_csv
 from ..errors import InputError
 from ..outputs import check_out_file
 from ..sensor import Sensor
@@ -40,7 +40,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--no-gravity", action="store_true", help="switch gravity off")
     parser.add_argument("--no-friction", action="store_true", help="switch the viscous friction of Table 1 off")
     parser.add_argument("--effect", action="append", default=[], metavar="SPEC",
-                        help="an effect, name[@where]:param=value,... (repeatable; CONVENTIONS §7)")
+                        help="an effect, name[@where]:param=value,... (repeatable; docs/conventions.md §7)")
     parser.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="sample rate [Hz] (default 1000)")
     parser.add_argument("--noise-deg", type=float, default=0.0, metavar="SIGMA",
                         help="standard deviation of the Gaussian angle noise [deg] (default 0)")
@@ -85,8 +85,8 @@ def run(args: argparse.Namespace) -> int:
         gravity=not args.no_gravity, friction=not args.no_friction, effects=effects, sensor=sensor,
         name=args.name or out.stem, notes=notes,
     )
-    if m.n < 10:
-        raise InputError(f"the run gives only {m.n} samples at {args.rate:g} Hz (need 10): raise --rate or --t-end")
+    if m.n < MIN_SAMPLES:
+        raise InputError(f"the run gives only {m.n} samples at {args.rate:g} Hz (need {MIN_SAMPLES}): raise --rate or --t-end")
     write_csv(out, m)
     print(f"wrote {out}: {m.n} samples, t = 0 .. {m.t[-1]:.4g} s, "
           f"theta {math.degrees(m.theta.min()):.3f} .. {math.degrees(m.theta.max()):.3f} deg")

@@ -1,4 +1,4 @@
-"""The candidates: every effect of the registry (CONVENTIONS §7) at every joint it
+"""The candidates: every effect of the registry (docs/conventions.md §7) at every joint it
 applies to, and the bounds a fit gives their parameters."""
 
 from __future__ import annotations

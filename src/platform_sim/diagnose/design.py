@@ -20,7 +20,7 @@ TELL_APART_T_MAX = 0.5
 
 
 def tell_apart(effects_a: Sequence[fx.Effect], effects_b: Sequence[fx.Effect], base: Params = PAPER) -> dict | None:
-    """The standard experiment (CONVENTIONS §5) on which two fitted models differ most.
+    """The standard experiment (docs/conventions.md §5) on which two fitted models differ most.
 
     Both run from rest until |θ| = 25° (at most ``TELL_APART_T_MAX``) on the full-accuracy
     MuJoCo model; their measured θ is compared over the common samples.

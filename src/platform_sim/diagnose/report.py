@@ -1,4 +1,4 @@
-"""Report: what ``platform-sim diagnose`` writes (CONVENTIONS §8) from a
+"""Report: what ``platform-sim diagnose`` writes (docs/conventions.md §8) from a
 :class:`~platform_sim.diagnose.result.Diagnosis`: diagnosis.json, report.md, PNG figures
 and platform_updated.xml.
 
@@ -312,29 +312,6 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
 
 # ---------------------------------------------------------------------------------------
 # writing
-
-
-def check_out(out_dir: str | Path) -> Path:
-    """Checks, before any computation, that ``out_dir`` can take the outputs.
-
-    Raises:
-        InputError: it is a file (or a device), it lies under /dev, /proc or /sys, or
-            it, or the folder it would be created in, is not writable.
-    """
-    path = Path(out_dir)
-    where = path.resolve()
-    if any(where == Path(p) or Path(p) in where.parents for p in ("/dev", "/proc", "/sys")):
-        raise InputError(f"--out {path}: is under {where.parts[0]}{where.parts[1]}, not a folder for results")
-    if path.exists() and not path.is_dir():
-        raise InputError(f"--out {path}: is a file, not a folder")
-    existing = where
-    while not existing.exists():
-        existing = existing.parent
-    if not existing.is_dir():
-        raise InputError(f"--out {path}: {existing} is a file, not a folder")
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise InputError(f"--out {path}: {existing} is not writable")
-    return path
 
 
 def _stale(folder: Path, written: set[str]) -> list[Path]:

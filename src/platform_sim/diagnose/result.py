@@ -1,4 +1,4 @@
-"""The result: a :class:`Diagnosis`, its verdict and its ``diagnosis.json`` (CONVENTIONS §8)."""
+"""The result: a :class:`Diagnosis`, its verdict and its ``diagnosis.json`` (docs/conventions.md §8)."""
 
 from __future__ import annotations
 
@@ -130,7 +130,7 @@ class Diagnosis:
         return head + f"; {100 * self.excess_left():.0f} % of the residual above the noise is left unexplained."
 
     def to_json(self) -> dict:
-        """diagnosis.json (CONVENTIONS §8), with extra keys that explain it."""
+        """diagnosis.json (docs/conventions.md §8), with extra keys that explain it."""
         deg = math.degrees
         effects = []
         for i, (e, x) in enumerate(zip(self.final.effects, self.found)):
