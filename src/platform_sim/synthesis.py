@@ -9,7 +9,7 @@ diagnose benchmark build their data with it.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple, Sequence
+from typing import Sequence
 
 import numpy as np
 
@@ -20,6 +20,7 @@ from .experiments import Experiment
 from .params import PAPER, Params
 from .reference import THETA_STOP
 from .sensor import Sensor
+from .trace import Trace
 
 MODELS = ("mujoco", "analytic", "analytic-1body")
 T_END_MAX = 60.0
@@ -28,21 +29,13 @@ T_MAX = 5.0
 """Where a run without t_end ends if |θ| never reaches 25° [s] (both models)."""
 
 
-class TrueRun(NamedTuple):
-    """A run before the sensor: θ on the model's own grid.
-
-    Attributes:
-        t: times [s], shape (m,) (MuJoCo: every step).  theta: true θ [rad], shape (m,).
-        sample: θ at any times within the run (exact for the analytic models).
-    """
-
-    t: np.ndarray
-    theta: np.ndarray
-    sample: object
-
-
-def run_model(model: str, exp: Experiment, base: Params = PAPER, effects: Sequence[fx.Effect] = ()) -> TrueRun:
+def run_model(model: str, exp: Experiment, base: Params = PAPER, effects: Sequence[fx.Effect] = ()) -> Trace:
     """Runs one experiment on one model, with the effects (sensor effects aside).
+
+    Returns:
+        θ on the model's own grid (MuJoCo: every step), with ``sol`` giving θ and θ̇ at
+        any times within the run (exact for the analytic models, linear between
+        MuJoCo's steps).
 
     Args:
         model: one of MODELS.
@@ -56,7 +49,8 @@ def run_model(model: str, exp: Experiment, base: Params = PAPER, effects: Sequen
     if model == "mujoco":
         mj = experiments.build_mujoco(exp, base, effects)
         run = simulation.simulate(mj, exp.theta0, exp.force, p=exp.params(base), t_end=exp.t_end, t_max=T_MAX)
-        return TrueRun(run.t, run.theta, lambda ts: np.interp(ts, run.t, run.theta))
+        return Trace(run.t, run.theta, run.dtheta,
+                     sol=lambda ts: np.vstack([np.interp(ts, run.t, run.theta), np.interp(ts, run.t, run.dtheta)]))
     am = experiments.analytic_model(exp, base, bodies=1 if model == "analytic-1body" else 3, effects=effects)
     try:
         with np.errstate(over="raise", invalid="raise", divide="raise"):
@@ -66,7 +60,7 @@ def run_model(model: str, exp: Experiment, base: Params = PAPER, effects: Sequen
         # with simulation.SimulationError, the inputs ask for what the model cannot run.
         raise InputError(f"the {model} model cannot integrate this run ({type(exc).__name__}: "
                          f"{str(exc).splitlines()[0]}; the force may be too large)") from None
-    return TrueRun(tr.t, tr.theta, lambda ts: np.atleast_2d(tr.sol(np.asarray(ts, dtype=float)))[0])
+    return tr
 
 
 def make_measurement(model: str, theta0: float, force: float = 0.0, *, t_end: float | None = None,
@@ -84,7 +78,7 @@ def make_measurement(model: str, theta0: float, force: float = 0.0, *, t_end: fl
     run = run_model(model, exp, base, effects)
     t_last = min(float(run.t[-1]), T_MAX if t_end is None else float(t_end))
     t_s = sensor.times(t_last)
-    theta = sensor.read(run.sample(t_s), effects)
+    theta = sensor.read(np.atleast_2d(run.sol(t_s))[0], effects)
     meta = {"name": name, "gravity": repr(float(p.g))}
     if notes is not None:
         meta["notes"] = notes
