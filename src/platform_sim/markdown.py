@@ -12,6 +12,13 @@ def table(header: Sequence[str], rows: Iterable[Sequence[object]]) -> list[str]:
     return lines
 
 
-def image(caption: str, path: str) -> list[str]:
-    """A figure under its own heading: ``### caption``, the image, a blank line."""
-    return [f"### {caption}", "", f"![{caption}]({path})", ""]
+def image(caption: str, *paths: str, alt: Sequence[str] | None = None) -> list[str]:
+    """A figure under its own heading: ``### caption``, the images (one a line), a blank line.
+
+    Args:
+        caption: the heading.
+        paths: the image files, in order.
+        alt: each image's alt text (one per path); None: the caption for each.
+    """
+    alt = [caption] * len(paths) if alt is None else alt
+    return [f"### {caption}", ""] + [f"![{a}]({p})" for a, p in zip(alt, paths, strict=True)] + [""]

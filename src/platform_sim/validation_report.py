@@ -10,7 +10,7 @@ import json
 import os
 from pathlib import Path
 
-from . import experiments, plots, validation
+from . import experiments, markdown, plots, validation
 from .outputs import staged_dir
 
 FIGURES = {
@@ -64,17 +64,15 @@ def _fmt(x) -> str:
 
 def summary_table(report: validation.Report) -> list[str]:
     """The rows printed to stdout and put in report.md (markdown table)."""
-    lines = ["| experiment | max abs dev [°] | rms dev [°] | tolerance [°] | result |", "|---|---|---|---|---|"]
     k = report.kinematics.row()
-    lines.append(f"| kinematics (α; S: max {k['max_abs_dev_S_m']:.2g} m, tol {k['tolerance_S_m']:g} m) | "
-                 f"{_fmt(k['max_abs_dev_deg'])} | {_fmt(k['rms_dev_deg'])} | {k['tolerance_deg']:g} | "
-                 f"{'pass' if k['pass'] else 'FAIL'} |")
-    for c in report.comparisons:
-        lines.append(f"| {c.name} | {_fmt(c.max_abs_dev_deg)} | {_fmt(c.rms_dev_deg)} | {c.tolerance_deg:g} | "
-                     f"{'pass' if c.passed else 'FAIL'} |")
-    for c in report.informational:
-        lines.append(f"| {c.name} (info) | {_fmt(c.max_abs_dev_deg)} | {_fmt(c.rms_dev_deg)} | — | info |")
-    return lines
+    rows = [(f"kinematics (α; S: max {k['max_abs_dev_S_m']:.2g} m, tol {k['tolerance_S_m']:g} m)",
+             _fmt(k["max_abs_dev_deg"]), _fmt(k["rms_dev_deg"]), f"{k['tolerance_deg']:g}",
+             "pass" if k["pass"] else "FAIL")]
+    rows += [(c.name, _fmt(c.max_abs_dev_deg), _fmt(c.rms_dev_deg), f"{c.tolerance_deg:g}",
+              "pass" if c.passed else "FAIL") for c in report.comparisons]
+    rows += [(f"{c.name} (info)", _fmt(c.max_abs_dev_deg), _fmt(c.rms_dev_deg), "—", "info")
+             for c in report.informational]
+    return markdown.table(("experiment", "max abs dev [°]", "rms dev [°]", "tolerance [°]", "result"), rows)
 
 
 def mechanism_pictures(report: validation.Report, folder: Path) -> tuple[dict[str, str], str | None]:
@@ -116,11 +114,10 @@ def report_markdown(report: validation.Report, pictures: dict[str, str] | None =
            "(exact c2, DOP853 at rtol 1e-12), sample by sample on MuJoCo's step grid. Rows marked info measure "
            "the paper's own approximations against the exact analytic model.", ""]
     out += summary_table(report)
-    out += ["", "## Reference values (docs/conventions.md §4)", "", "| quantity | expected | analytic | error | tolerance | result |",
-            "|---|---|---|---|---|---|"]
-    for r in m["reference_values"]:
-        out.append(f"| {r['quantity']} | {r['expected']:.8g} | {r['got']:.10g} | {r['abs_error']:.2g} | "
-                   f"{r['tolerance']:g} | {'pass' if r['pass'] else 'FAIL'} |")
+    out += ["", "## Reference values (docs/conventions.md §4)", ""]
+    out += markdown.table(("quantity", "expected", "analytic", "error", "tolerance", "result"),
+                          [(r["quantity"], f"{r['expected']:.8g}", f"{r['got']:.10g}", f"{r['abs_error']:.2g}",
+                            f"{r['tolerance']:g}", "pass" if r["pass"] else "FAIL") for r in m["reference_values"]])
     e = m["energy"]
     out += ["", "## Energy", "", e["description"] + ".", "",
             f"- analytic: relative drift {e['analytic']['relative_drift']:.3g} "
@@ -128,12 +125,12 @@ def report_markdown(report: validation.Report, pictures: dict[str, str] | None =
             f"- MuJoCo: relative drift {e['mujoco']['relative_drift']:.3g} (reported, not checked)", "",
             "## Figures", ""]
     for name, caption in FIGURES.items():
-        out += [f"### {caption}", "", f"![{caption}]({name})", ""]
+        out += markdown.image(caption, name)
     out += ["## The mechanism at the start and end of each experiment", ""]
     if no_pictures:
         out += [f"Not rendered: {no_pictures}.", ""]
     for exp_name, png in (pictures or {}).items():
-        out += [f"### {exp_name}", "", f"![{exp_name}: start and end]({png})", ""]
+        out += markdown.image(exp_name, png, alt=[f"{exp_name}: start and end"])
     return "\n".join(out)
 
 

@@ -22,6 +22,7 @@ from typing import NamedTuple
 import numpy as np
 from matplotlib.figure import Figure
 
+from .. import markdown
 from ..errors import CheckFailed, InputError
 from ..outputs import staged_dir
 from .candidates import Candidate, candidate_bounds, dynamic
@@ -183,27 +184,26 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
             f"(criterion for explained: RMSE ≤ {EXPLAINED_RATIO:g} σ̂ = {EXPLAINED_RATIO * j['noise_deg']:.4f}°). "
             f"{d.elapsed_s:.1f} s of computation.", ""]
 
-    out += ["## Data", "", "| run | file | samples | duration [s] | force [N] | θ(0) measured [°] | σ̂ [°] |",
-            "|---|---|---|---|---|---|---|"]
+    rows = []
     for k, s in enumerate(d.series):
         f = np.unique(s.force)
         force = f"{f[0]:g}" if f.size == 1 else f"{f.min():g} … {f.max():g}"
-        out.append(f"| {s.name} | {s.source} | {s.n} | {s.t[-1]:.3f} | {force} | {deg(s.theta[0]):.4f} | "
-                   f"{deg(d.noise.per_series[k]):.4f} |")
+        rows.append((s.name, s.source, s.n, f"{s.t[-1]:.3f}", force, f"{deg(s.theta[0]):.4f}",
+                     f"{deg(d.noise.per_series[k]):.4f}"))
+    out += ["## Data", ""] + markdown.table(
+        ("run", "file", "samples", "duration [s]", "force [N]", "θ(0) measured [°]", "σ̂ [°]"), rows)
     out += ["", f"Noise: {d.noise.method}: σ̂ = {deg(d.sigma):.4f}°. The fourth difference of a smooth run "
             "sampled at 1 kHz is far below the noise, so it is noise with variance 70 σ².", ""]
 
     out += ["## Where the model and the data disagree (baseline model)", "",
             "The MuJoCo baseline (Table 1, no effect), each run's θ(0) fitted (a nuisance parameter: the "
             "first sample is measured like the others, with its noise and any bias; a θ(0) fitted far from it "
-            "is itself a sign that the model is off).", "",
-            "| run | θ(0) fitted − measured [°] | RMSE [°] | × noise | max [°] | lag-1 autocorr. | where and how |",
-            "|---|---|---|---|---|---|---|"]
-    for e in j["experiments"]:
-        b = e["before"]
-        out.append(f"| {e['name']} | {e['theta0_before_deg'] - e['theta0_measured_deg']:+.4f} | {b['rmse_deg']:.4f} | "
-                   f"{b['rmse_over_noise']:.1f} | {b['max_abs_deg']:.4f} | {b['lag1_autocorr']:.2f} | "
-                   f"{b['description']} |")
+            "is itself a sign that the model is off).", ""]
+    out += markdown.table(
+        ("run", "θ(0) fitted − measured [°]", "RMSE [°]", "× noise", "max [°]", "lag-1 autocorr.", "where and how"),
+        [(e["name"], f"{e['theta0_before_deg'] - e['theta0_measured_deg']:+.4f}", f"{e['before']['rmse_deg']:.4f}",
+          f"{e['before']['rmse_over_noise']:.1f}", f"{e['before']['max_abs_deg']:.4f}",
+          f"{e['before']['lag1_autocorr']:.2f}", e["before"]["description"]) for e in j["experiments"]])
     out += ["", "Shares of each run's residual mean square carried by a constant offset, a drift linear in t, and "
             "a term in θ̇ (least squares on 1, t and the model's θ̇); lag-1 autocorrelation ≈ 0 means white "
             "noise, → 1 a systematic residual.", ""]
@@ -213,19 +213,18 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
         out += ["None: " + ("the baseline explains the data." if d.explained else
                             "no candidate beat the unchanged model by the margin."), ""]
     else:
-        out += ["| # | effect | parameter | value | std. error | 95 % interval | ΔBIC when added | ΔBIC in the final model |",
-                "|---|---|---|---|---|---|---|---|"]
+        rows = []
         for i, (e, ent) in enumerate(zip(d.effects, j["effects"]), 1):
             units = _units(e)
             for pn, v in e.values.items():
                 se, ci = ent["stderr"].get(pn), ent["ci95"].get(pn)
                 interval = "not determined by the data" if ci is None else f"{v - ci:.4g} … {v + ci:.4g}"
-                out.append(f"| {i} | {ent['name']}{'@' + ent['where'] if ent['where'] else ''} | {pn} | "
-                           f"{_fmt(v, units.get(pn, ''))} | {_fmt(se)} | {interval} | {ent['delta_bic']:+.1f} | "
-                           f"{_fmt(ent['delta_bic_final'])} |")
-        out.append("")
-        out.append("Spec strings: " + ", ".join(f"`{ent['spec']}`" for ent in j["effects"]))
-        out.append("")
+                rows.append((i, ent["name"] + ("@" + ent["where"] if ent["where"] else ""), pn,
+                             _fmt(v, units.get(pn, "")), _fmt(se), interval, f"{ent['delta_bic']:+.1f}",
+                             _fmt(ent["delta_bic_final"])))
+        out += markdown.table(("#", "effect", "parameter", "value", "std. error", "95 % interval", "ΔBIC when added",
+                               "ΔBIC in the final model"), rows)
+        out += ["", "Spec strings: " + ", ".join(f"`{ent['spec']}`" for ent in j["effects"]), ""]
         for ent in j["effects"]:
             for a in ent.get("ambiguous_with", []):
                 label = a["name"] + ("@" + a["where"] if a["where"] else "")
@@ -241,40 +240,39 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
                 out.append(line)
         out.append("")
 
-    out += ["## RMSE before and after", "",
-            "| run | before [°] | after [°] | after / noise | θ(0) fitted − measured, after [°] | after: where and how |",
-            "|---|---|---|---|---|---|"]
-    for e in j["experiments"]:
-        out.append(f"| {e['name']} | {e['before']['rmse_deg']:.4f} | {e['after']['rmse_deg']:.4f} | "
-                   f"{e['after']['rmse_over_noise']:.2f} | {e['theta0_after_deg'] - e['theta0_measured_deg']:+.4f} | "
-                   f"{e['after']['description']} |")
-    out += [f"| **all** | **{j['rmse_before_deg']:.4f}** | **{j['rmse_after_deg']:.4f}** | "
-            f"**{j['rmse_after_deg'] / j['noise_deg']:.2f}** | | |", ""]
+    rows = [(e["name"], f"{e['before']['rmse_deg']:.4f}", f"{e['after']['rmse_deg']:.4f}",
+             f"{e['after']['rmse_over_noise']:.2f}", f"{e['theta0_after_deg'] - e['theta0_measured_deg']:+.4f}",
+             e["after"]["description"]) for e in j["experiments"]]
+    rows.append(("**all**", f"**{j['rmse_before_deg']:.4f}**", f"**{j['rmse_after_deg']:.4f}**",
+                 f"**{j['rmse_after_deg'] / j['noise_deg']:.2f}**", "", ""))
+    out += ["## RMSE before and after", ""] + markdown.table(
+        ("run", "before [°]", "after [°]", "after / noise", "θ(0) fitted − measured, after [°]",
+         "after: where and how"), rows) + [""]
 
     out += ["## Candidate ranking", ""]
     for i, rd in enumerate(d.rounds):
         acc = f"added **{rd.accepted.cand}**" if rd.accepted else "nothing helps: selection ends"
-        out += [f"### Round {i + 1}: from {rd.base.label()}, {acc} ({rd.seconds:.1f} s)", "",
-                "| rank | candidate | ΔBIC | scored by | fitted values | RMSE [°] |", "|---|---|---|---|---|---|"]
+        rows = []
         for r, rk in enumerate(rd.ranking, 1):
             vals = rk.fit.effects[-1].values if rk.fit else rk.screen.values
             bounds = candidate_bounds(rk.cand, d.series, rk.fit.dt if rk.fit else d.fit_dt)
             txt = ", ".join(f"{k}={v:.4g}" + (" (at its bound)" if _at_bound(v, b) else "")
                             for (k, v), b in zip(vals.items(), bounds))
             rm = f"{deg(rk.fit.rmse * d.sigma):.4f}" if rk.fit else "—"
-            out.append(f"| {r} | {rk.cand} | {rk.delta_bic:+.1f} | {'fit' if rk.fit else 'screen'} | {txt} | {rm} |")
-        out.append("")
+            rows.append((r, rk.cand, f"{rk.delta_bic:+.1f}", "fit" if rk.fit else "screen", txt, rm))
+        out += [f"### Round {i + 1}: from {rd.base.label()}, {acc} ({rd.seconds:.1f} s)", ""] + markdown.table(
+            ("rank", "candidate", "ΔBIC", "scored by", "fitted values", "RMSE [°]"), rows) + [""]
     out += ["ΔBIC is BIC with the candidate added (all effects refitted) minus BIC without it. "
             "`screen`: not fitted, ranked by the best point of its screening grid (an upper bound on its fitted "
             "ΔBIC); a candidate that needs a finer timestep is fitted only when that bound comes near the best.", ""]
 
     out += ["## Figures", ""]
     for name, (_fig, caption) in figs.items():
-        out += [f"### {caption}", "", f"![{caption}]({name})", ""]
+        out += markdown.image(caption, name)
     pictures, why_not = picture
     if pictures:
-        out += ["### The updated mechanism (with the effects found) at the start and end of each run", ""]
-        out += [f"![{p}]({p})" for p in pictures] + [""]
+        out += markdown.image("The updated mechanism (with the effects found) at the start and end of each run",
+                              *pictures, alt=pictures)
     else:
         out += [f"(No picture of the mechanism: {why_not}.)", ""]
 
