@@ -27,14 +27,15 @@ import numpy as np
 import pytest
 
 from platform_sim import analytic, effects, experiments, kinematics, linearize, mjcf, rig_effects, simulation
+from platform_sim import effect_crossval as crossval
 from platform_sim.commands import simulate as sim
 from platform_sim.diagnose.candidates import NOT_YET_TRIED, catalogue
 from platform_sim.errors import InputError
 from platform_sim.params import PAPER
 from platform_sim.sensor import Sensor
 
-SMOOTH_TOL_DEG = 1e-4
-NONSMOOTH_TOL_DEG = 1e-2
+SMOOTH_TOL_DEG = crossval.SMOOTH_TOL_DEG
+NONSMOOTH_TOL_DEG = crossval.NONSMOOTH_TOL_DEG
 STRIBECK_TOL_DEG = 0.05
 VISIBLE_DEG = 0.1
 """Each effect must move θ by at least this much on some run [deg]."""
