@@ -341,7 +341,7 @@ def test_version(cli):
         installed = importlib.metadata.version("platform-sim")
     except importlib.metadata.PackageNotFoundError:
         pytest.skip("platform-sim is not installed: no package metadata to compare")
-    assert installed == platform_sim.__version__  # pyproject.toml and __init__ agree
+    assert installed == platform_sim.__version__  # the metadata reads __init__ (pyproject: dynamic)
 
 
 def test_unknown_experiment_lists_the_standard_ones(cli, tmp_path, capsys):
