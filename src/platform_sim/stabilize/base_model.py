@@ -1,0 +1,198 @@
+"""The MuJoCo model on a moving base: the base's own degrees of freedom, driven exactly.
+
+The variant is built on :func:`platform_sim.mjcf.load_spec` with ``mujoco.MjSpec``. The
+``base`` body gets a vertical slide ``base_z`` (O's displacement z) and then a hinge
+``base_pitch`` about O (ψ, about −y like every hinge, so positive ψ is counter-clockwise
+like θ). θ stays the relative angle of ``column_pivot``; the joints' damping acts on the
+relative rates, as §9 asks.
+
+Why this drive. A mocap base would move the bodies kinematically, but its velocities
+and accelerations would not enter the mechanism's dynamics. Instead each base DOF gets a
+huge armature M_b (:data:`INERTIA_RATIO` times the mechanism's mass, or its inertia about
+O) and an actuator whose force is the computed-torque law
+
+    f = M_b (ctrl − k_p q − k_d q̇) + bias,   ctrl = q̈_ref + k_p q_ref + k_d q̇_ref,
+
+i.e. M_b (q̈_ref + k_p (q_ref − q) + k_d (q̇_ref − q̇)) (a ``general`` actuator: gain M_b,
+affine bias −M_b (k_p q + k_d q̇), plus the mechanism's weight on the slide). The
+mechanism's reaction on the base then changes q̈ by (reaction)/M_b, about 1e-6 of the
+mechanism's own accelerations, and the stiff tracking (:data:`TRACK_HZ`, critically
+damped) keeps that error from integrating into a drift. ctrl is held over each physics
+step and taken at the step's midpoint, the second-order-accurate sample; an impulse
+(a jump of ψ̇ or ż) is spread over the step that contains it. The test
+``tests/test_stabilize_moving_base.py`` measures the resulting θ error against the
+analytic model of :mod:`.moving_base` (about 1e-6° over 0.5 s).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Iterable, NamedTuple
+
+import mujoco
+import numpy as np
+
+from .. import mjcf, simulation
+from ..params import PAPER, Params
+from .disturbances import Disturbance
+
+BASE_JOINTS = ("base_z", "base_pitch")
+"""The base's DOFs: O's vertical slide [m] and the pitch hinge about O [rad]."""
+BASE_ACTUATORS = {"base_z": "base_z_drive", "base_pitch": "base_pitch_drive"}
+INERTIA_RATIO = 1e6
+"""Base armature over the mechanism's mass (slide) or inertia about O (hinge)."""
+TRACK_HZ = 20.0
+"""Natural frequency of the base's (critically damped) tracking of its reference [Hz]."""
+
+
+def _mechanism_inertia(spec: mujoco.MjSpec) -> tuple[float, float]:
+    """(mass [kg], inertia about O's hinge axis at qpos0 [kg m²]) of the mechanism."""
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    dof = int(model.joint("base_pitch").dofadr[0])
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    return float(model.body("base").subtreemass[0]), float(M[dof, dof])
+
+
+def load_spec(p: Params = PAPER, *, effects: Iterable = (), scene: bool = False,
+              inertia_ratio: float = INERTIA_RATIO, track_hz: float = TRACK_HZ) -> mujoco.MjSpec:
+    """The moving-base variant of :func:`platform_sim.mjcf.load_spec`.
+
+    Args:
+        p: the parameters (gravity and friction included).
+        effects: as for :func:`platform_sim.mjcf.load_spec`.
+        scene: the scene (floor, light, camera) instead of the bare mechanism.
+        inertia_ratio: base armature over the mechanism's mass or inertia about O.
+        track_hz: natural frequency of the base's tracking [Hz].
+
+    Returns:
+        The spec (not compiled) with the joints :data:`BASE_JOINTS`, their drives
+        :data:`BASE_ACTUATORS` and the sensors ``psi``, ``psi_dot``, ``base_z``.
+    """
+    spec = mjcf.load_spec(p, effects=effects, scene=scene)
+    base = spec.body("base")
+    # Joints of one body apply in their order: slide O first, then turn about the moved O.
+    base.add_joint(name="base_z", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1], pos=[0, 0, 0])
+    base.add_joint(name="base_pitch", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, -1, 0], pos=[0, 0, 0])
+    # MuJoCo wants a moving body to have mass; a milligram at O, whose weight the slide's
+    # bias carries with the mechanism's. The armature below is the base's real inertia.
+    base.mass, base.ipos, base.inertia = 1e-6, [0, 0, 0], [1e-12] * 3
+    mass, inertia = _mechanism_inertia(spec)
+    wn = 2 * math.pi * track_hz
+    for joint, ref_inertia, weight in (("base_z", mass, mass * p.g), ("base_pitch", inertia, 0.0)):
+        Mb = inertia_ratio * ref_inertia
+        spec.joint(joint).armature = Mb
+        act = spec.add_actuator(name=BASE_ACTUATORS[joint], target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        # The slide also carries the mechanism (gain M_b + mass); its weight is a constant bias.
+        gain = Mb + (mass if joint == "base_z" else 0.0)
+        act.gaintype, act.biastype = mujoco.mjtGain.mjGAIN_FIXED, mujoco.mjtBias.mjBIAS_AFFINE
+        act.gainprm = [gain] + [0.0] * 9
+        act.biasprm = [weight, -gain * wn**2, -gain * 2 * wn] + [0.0] * 7
+    for name, kind, joint in (("psi", mujoco.mjtSensor.mjSENS_JOINTPOS, "base_pitch"),
+                              ("psi_dot", mujoco.mjtSensor.mjSENS_JOINTVEL, "base_pitch"),
+                              ("base_z", mujoco.mjtSensor.mjSENS_JOINTPOS, "base_z")):
+        spec.add_sensor(name=name, type=kind, objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=joint)
+    return spec
+
+
+def build_model(p: Params = PAPER, **kwargs) -> mujoco.MjModel:
+    """Compiles :func:`load_spec` (same keyword arguments)."""
+    return load_spec(p, **kwargs).compile()
+
+
+def _track_rate(model: mujoco.MjModel, joint: str) -> float:
+    """The tracking's natural frequency ω [rad/s] of a drive, read back from its bias
+    (−gain · 2ω on q̇), so that the ctrl below always matches the model."""
+    act = model.actuator(BASE_ACTUATORS[joint])
+    return float(-act.biasprm[2] / (2 * act.gainprm[0]))
+
+
+def base_controls(model: mujoco.MjModel, motion: Disturbance, t0: float, nstep: int) -> np.ndarray:
+    """The drives' ctrl for the physics steps starting at t0, t0 + dt, ..., shape (nstep, 2).
+
+    Columns: ``base_z_drive``, ``base_pitch_drive`` (order of :data:`BASE_JOINTS`).
+    """
+    dt = model.opt.timestep
+    wz, wp = _track_rate(model, "base_z"), _track_rate(model, "base_pitch")
+    starts = t0 + dt * np.arange(nstep)
+    st = motion.state(starts + 0.5 * dt)
+    out = np.empty((nstep, 2))
+    out[:, 0] = st.ddz + wz**2 * st.z + 2 * wz * st.dz
+    out[:, 1] = st.ddpsi + wp**2 * st.psi + 2 * wp * st.dpsi
+    for imp in motion.impulses:
+        k = int(math.floor((imp.t - t0) / dt + 1e-9))
+        if 0 <= k < nstep:
+            out[k] += (imp.dz / dt, imp.dpsi / dt)
+    return out
+
+
+def actuator_index(model: mujoco.MjModel) -> dict[str, int]:
+    """ctrl index of the motor and of the base drives, by name."""
+    names = ("motor",) + tuple(BASE_ACTUATORS.values())
+    return {n: int(model.actuator(n).id) for n in names}
+
+
+def initial_state(model: mujoco.MjModel, motion: Disturbance, theta0: float, p: Params = PAPER) -> np.ndarray:
+    """Full physics state at t = 0: the loop closed at θ0, at rest relative to the base,
+    the base on its prescribed motion (ψ(0), ψ̇(0), z(0), ż(0))."""
+    data = simulation.assemble(model, theta0, p)
+    st = motion.state(np.array([0.0]))
+    for joint, q, v in (("base_z", st.z, st.dz), ("base_pitch", st.psi, st.dpsi)):
+        data.joint(joint).qpos = float(q[0])
+        data.joint(joint).qvel = float(v[0])
+    mujoco.mj_forward(model, data)
+    state = np.empty(mujoco.mj_stateSize(model, simulation.FULL))
+    mujoco.mj_getState(model, data, state, simulation.FULL)
+    return state
+
+
+class Sensed(NamedTuple):
+    """Sensor rows of a rollout by name: t [s], θ, θ̇, ψ, ψ̇ [rad, rad/s], z [m], loop gap [m]."""
+
+    t: np.ndarray
+    theta: np.ndarray
+    dtheta: np.ndarray
+    psi: np.ndarray
+    dpsi: np.ndarray
+    z: np.ndarray
+    loop_gap: np.ndarray
+
+
+def sensor_slices(model: mujoco.MjModel) -> dict[str, slice]:
+    out = {}
+    for i in range(model.nsensor):
+        s = model.sensor(i)
+        out[s.name] = slice(int(s.adr[0]), int(s.adr[0] + s.dim[0]))
+    return out
+
+
+def read(model: mujoco.MjModel, sensordata: np.ndarray, t: np.ndarray) -> Sensed:
+    """The named sensors of rows of ``sensordata`` (shape (..., nsensordata)) at times t."""
+    sl = sensor_slices(model)
+    one = lambda n: sensordata[..., sl[n]][..., 0]  # noqa: E731
+    gap = np.linalg.norm(sensordata[..., sl["loop_gap"]], axis=-1)
+    return Sensed(t, one("theta"), one("theta_dot"), one("psi"), one("psi_dot"), one("base_z"), gap)
+
+
+def simulate_open_loop(model: mujoco.MjModel, motion: Disturbance, theta0: float, force, t_end: float,
+                       p: Params = PAPER) -> Sensed:
+    """A run from rest relative to the base at θ0, sampled at every physics step
+    t = 0, dt, ..., t_end (one ``rollout`` call).
+
+    Args:
+        force: motor command [N], a constant or one value per step, shape (nstep,).
+    """
+    dt = model.opt.timestep
+    nstep = int(round(t_end / dt)) + 1
+    idx = actuator_index(model)
+    ctrl = np.zeros((nstep, model.nu))
+    ctrl[:, idx["motor"]] = force
+    drives = base_controls(model, motion, 0.0, nstep)
+    ctrl[:, idx["base_z_drive"]], ctrl[:, idx["base_pitch_drive"]] = drives[:, 0], drives[:, 1]
+    state0 = initial_state(model, motion, theta0, p)
+    with simulation.collect_warnings():
+        _, sens = mujoco.rollout.rollout(model, mujoco.MjData(model), state0[None], ctrl[None])
+    # rollout's sensordata row i belongs to the state before step i, at t = i dt.
+    return read(model, sens[0], dt * np.arange(nstep))

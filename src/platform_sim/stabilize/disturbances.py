@@ -1,0 +1,216 @@
+"""The prescribed motion of the base (the robot's trunk), CONVENTIONS §9.
+
+A disturbance gives the base's pitch ψ(t) [rad] (counter-clockwise, about O) and the
+vertical displacement z(t) [m] of O, with their first two time derivatives in closed
+form, so that both models see the same exact accelerations. Disturbances add up
+(:class:`Sum`). The ``gait`` profile's footfall impacts start with a jump of ψ̇ (the
+damped sine starts at zero with a non-zero slope); such velocity jumps are listed in
+``impulses`` and applied as impulses by both models.
+
+Specs are written ``name:key=value,...`` (``csv:FILE`` for a measured trunk) and parsed by
+:func:`parse`; a bad spec raises :class:`~platform_sim.errors.InputError` with one line.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, NamedTuple, Sequence
+
+import numpy as np
+
+from ..errors import InputError
+
+DEG = math.pi / 180.0
+
+
+class BaseState(NamedTuple):
+    """The base's motion at times t (arrays shaped like t).
+
+    Attributes:
+        psi, dpsi, ddpsi: pitch [rad], its rate [rad/s] and acceleration [rad/s²].
+        z, dz, ddz: vertical displacement of O [m], its rate [m/s] and acceleration [m/s²].
+    """
+
+    psi: np.ndarray
+    dpsi: np.ndarray
+    ddpsi: np.ndarray
+    z: np.ndarray
+    dz: np.ndarray
+    ddz: np.ndarray
+
+
+class Impulse(NamedTuple):
+    """A jump of the base's rates at time t: ψ̇ += dpsi [rad/s], ż += dz [m/s]."""
+
+    t: float
+    dpsi: float
+    dz: float = 0.0
+
+
+def _zeros(t) -> np.ndarray:
+    return np.zeros_like(np.asarray(t, dtype=float))
+
+
+class Disturbance:
+    """A base motion. Subclasses implement :meth:`state`; ``impulses`` lists rate jumps."""
+
+    impulses: tuple[Impulse, ...] = ()
+
+    def state(self, t) -> BaseState:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def __add__(self, other: "Disturbance") -> "Sum":
+        return Sum((self, other))
+
+
+@dataclass(frozen=True)
+class Sum(Disturbance):
+    """The sum of several disturbances (their ψ and z add)."""
+
+    parts: tuple[Disturbance, ...]
+
+    def state(self, t) -> BaseState:
+        states = [p.state(t) for p in self.parts]
+        if not states:
+            z = _zeros(t)
+            return BaseState(z, z, z, z, z, z)
+        return BaseState(*(sum(s[i] for s in states) for i in range(6)))
+
+    @property
+    def impulses(self) -> tuple[Impulse, ...]:  # type: ignore[override]
+        return tuple(sorted((i for p in self.parts for i in p.impulses), key=lambda i: i.t))
+
+
+def _sine(t, amp: float, omega: float, phase: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A sin(ωt + phase) and its first two derivatives."""
+    t = np.asarray(t, dtype=float)
+    s, c = np.sin(omega * t + phase), np.cos(omega * t + phase)
+    return amp * s, amp * omega * c, -amp * omega**2 * s
+
+
+@dataclass(frozen=True)
+class PitchSine(Disturbance):
+    """ψ = amp sin(2π freq t). amp [rad], freq [Hz]."""
+
+    amp: float
+    freq: float
+
+    def state(self, t) -> BaseState:
+        z = _zeros(t)
+        return BaseState(*_sine(t, self.amp, 2 * math.pi * self.freq), z, z, z)
+
+
+@dataclass(frozen=True)
+class BounceSine(Disturbance):
+    """z = amp sin(2π freq t). amp [m], freq [Hz]."""
+
+    amp: float
+    freq: float
+
+    def state(self, t) -> BaseState:
+        z = _zeros(t)
+        return BaseState(z, z, z, *_sine(t, self.amp, 2 * math.pi * self.freq))
+
+
+@dataclass(frozen=True)
+class PitchChirp(Disturbance):
+    """ψ = amp sin(2π (f0 t + (f1 − f0) t² / (2T))). amp [rad], f0, f1 [Hz], T the run's length [s]."""
+
+    amp: float
+    f0: float
+    f1: float
+    duration: float
+
+    def state(self, t) -> BaseState:
+        t = np.asarray(t, dtype=float)
+        k = (self.f1 - self.f0) / self.duration
+        arg = 2 * math.pi * (self.f0 * t + 0.5 * k * t**2)
+        w = 2 * math.pi * (self.f0 + k * t)  # d(arg)/dt
+        s, c = np.sin(arg), np.cos(arg)
+        z = _zeros(t)
+        a = self.amp
+        return BaseState(a * s, a * w * c, a * (2 * math.pi * k * c - w**2 * s), z, z, z)
+
+
+IMPACT_TAU = 0.02
+"""Decay time of a footfall impact in the ``gait`` profile [s] (§9)."""
+IMPACT_FREQ = 25.0
+"""Ringing frequency of a footfall impact [Hz] (§9)."""
+
+
+@dataclass(frozen=True)
+class Gait(Disturbance):
+    """A trotting legged robot's trunk (§9).
+
+    ψ(t) = A sin(2πFt) + 0.3 A sin(4πFt + 0.5) + Σ_k I e^(−(t−t_k)/τ) sin(2π f_i (t−t_k))
+    for t ≥ t_k, t_k = k/(2F), k = 1, 2, ...; z(t) = Z sin(4πFt).
+
+    Attributes:
+        freq: stride frequency F [Hz].  pitch: A [rad].  bounce: Z [m].  impact: I [rad].
+        duration: the run's length [s]: footfalls up to it are listed in ``impulses``.
+    """
+
+    freq: float = 2.0
+    pitch: float = 3 * DEG
+    bounce: float = 5e-3
+    impact: float = 0.5 * DEG
+    duration: float = 1.0
+
+    @property
+    def footfalls(self) -> np.ndarray:
+        """The footfall times t_k = k/(2F) ≤ duration [s]."""
+        if self.freq <= 0:
+            return np.empty(0)
+        n = int(math.floor(self.duration * 2 * self.freq + 1e-9))
+        return np.arange(1, n + 1) / (2 * self.freq)
+
+    @property
+    def impulses(self) -> tuple[Impulse, ...]:  # type: ignore[override]
+        # Each impact's damped sine starts at 0 with slope I ω: ψ̇ jumps by I ω at t_k.
+        jump = self.impact * 2 * math.pi * IMPACT_FREQ
+        return tuple(Impulse(float(tk), jump) for tk in self.footfalls) if jump else ()
+
+    def state(self, t) -> BaseState:
+        t = np.asarray(t, dtype=float)
+        w = 2 * math.pi * self.freq
+        p1, p2 = _sine(t, self.pitch, w), _sine(t, 0.3 * self.pitch, 2 * w, 0.5)
+        psi, dpsi, ddpsi = (p1[i] + p2[i] for i in range(3))
+        wi, tau = 2 * math.pi * IMPACT_FREQ, IMPACT_TAU
+        for tk in self.footfalls:
+            s = t - tk
+            on = s >= 0
+            sp = np.where(on, s, 0.0)
+            e, sn, cs = self.impact * np.exp(-sp / tau), np.sin(wi * sp), np.cos(wi * sp)
+            psi = psi + np.where(on, e * sn, 0.0)
+            dpsi = dpsi + np.where(on, e * (wi * cs - sn / tau), 0.0)
+            ddpsi = ddpsi + np.where(on, e * ((1 / tau**2 - wi**2) * sn - 2 * wi / tau * cs), 0.0)
+        return BaseState(psi, dpsi, ddpsi, *_sine(t, self.bounce, 2 * w))
+
+
+@dataclass(frozen=True)
+class Recorded(Disturbance):
+    """A measured trunk motion: ψ(t) and z(t) through cubic splines (not-a-knot) of the
+    samples, so that rates and accelerations are continuous. Outside the samples the
+    ends are held (ψ, z constant)."""
+
+    t: tuple[float, ...]
+    pitch: tuple[float, ...]
+    z: tuple[float, ...]
+    source: str = ""
+
+    def _splines(self):
+        from scipy.interpolate import CubicSpline
+
+        tt = np.asarray(self.t)
+        return CubicSpline(tt, np.asarray(self.pitch)), CubicSpline(tt, np.asarray(self.z))
+
+    def state(self, t) -> BaseState:
+        t = np.asarray(t, dtype=float)
+        inside = (t >= self.t[0]) & (t <= self.t[-1])
+        tc = np.clip(t, self.t[0], self.t[-1])
+        out = []
+        for spl in self._splines():
+            out += [spl(tc), np.where(inside, spl(tc, 1), 0.0), np.where(inside, spl(tc, 2), 0.0)]
+        return BaseState(*out)
