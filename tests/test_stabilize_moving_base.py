@@ -56,6 +56,21 @@ def test_mujoco_matches_analytic_on_a_moving_base(mj_base_model, name, theta_ref
     assert run.loop_gap.max() <= 1e-9
 
 
+def test_gait_impacts_match_the_analytic_impulses(mj_base_model):
+    """The gait's footfalls jump ψ̇ by 1.37 rad/s. The analytic model jumps θ̇ by
+    −N Δψ̇ / M at once; MuJoCo's drive realizes the jump over two physics steps. The
+    finite duration leaves a θ error of about 3e-4° (measured over 0.6 s, two impacts),
+    within the 1e-3° of §9's independent check."""
+    from platform_sim.stabilize.disturbances import parse
+
+    motion = parse("gait", 0.6)
+    F = moving_base.holding_force(0.0, analytic.Model())
+    run = base_model.simulate_open_loop(mj_base_model, motion, 0.0, F, 0.6)
+    ref = moving_base.simulate(analytic.Model(), motion, 0.0, F, run.t)
+    assert np.degrees(np.abs(run.theta - ref.theta)).max() <= 1e-3
+    assert np.degrees(np.ptp(ref.theta)) > 5.0
+
+
 @pytest.mark.parametrize("ratio, low, high", [(1e2, 1e-3, 1e-2), (1e4, 1e-5, 1e-4), (1e6, 1e-7, 1e-6)])
 def test_drive_error_falls_with_the_base_inertia(ratio, low, high):
     """The base drive's θ error scales as 1 / (base armature) down to its floor

@@ -19,7 +19,8 @@ mechanism's reaction on the base then changes q̈ by (reaction)/M_b, about 1e-6 
 mechanism's own accelerations, and the stiff tracking (:data:`TRACK_HZ`, critically
 damped) keeps that error from integrating into a drift. ctrl is held over each physics
 step and taken at the step's midpoint, the second-order-accurate sample; an impulse
-(a jump of ψ̇ or ż) is spread over the step that contains it. The test
+(a jump of ψ̇ or ż) is realized over two steps so that value and rate join the exact
+motion after them. The test
 ``tests/test_stabilize_moving_base.py`` measures the resulting θ error against the
 analytic model of :mod:`.moving_base` (about 1e-6° over 0.5 s).
 """
@@ -109,23 +110,52 @@ def _track_rate(model: mujoco.MjModel, joint: str) -> float:
     return float(-act.biasprm[2] / (2 * act.gainprm[0]))
 
 
+def _impulse_steps(jump: float, t_imp: float, t_step: float, dt: float) -> list[tuple[float, float, float]]:
+    """How the drive realizes a rate jump at t_imp within the step starting at t_step.
+
+    The exact motion adds the ramp jump · (t − t_imp) from t_imp on. Held accelerations
+    a1, a2 over this step and the next, with a1 + a2 = jump/dt and the position at the
+    end of the second step equal to the ramp's (1.5 a1 + 0.5 a2 = jump · r / dt,
+    r = (t_step + 2 dt − t_imp)/dt), join the exact motion in value and rate after two
+    steps. Returns, per step, (acceleration, and the realized ramp's value and rate at
+    the step's midpoint, minus the exact ramp's there)."""
+    r = (t_step + 2 * dt - t_imp) / dt
+    a1, a2 = jump / dt * (r - 0.5), jump / dt * (1.5 - r)
+    out = []
+    for k, (pos0, vel0, a) in enumerate(((0.0, 0.0, a1), (a1 * dt**2 / 2, a1 * dt, a2))):
+        mid = t_step + (k + 0.5) * dt
+        pos, vel = pos0 + vel0 * dt / 2 + a * dt**2 / 8, vel0 + a * dt / 2
+        ramp = max(mid - t_imp, 0.0)
+        out.append((a, pos - jump * ramp, vel - (jump if ramp > 0 else 0.0)))
+    return out
+
+
 def base_controls(model: mujoco.MjModel, motion: Disturbance, t0: float, nstep: int) -> np.ndarray:
     """The drives' ctrl for the physics steps starting at t0, t0 + dt, ..., shape (nstep, 2).
 
     Columns: ``base_z_drive``, ``base_pitch_drive`` (order of :data:`BASE_JOINTS`).
+    Each step's ctrl is q̈_ref + k_p q_ref + k_d q̇_ref at the step's midpoint; a rate
+    jump is realized over two steps (:func:`_impulse_steps`).
     """
     dt = model.opt.timestep
-    wz, wp = _track_rate(model, "base_z"), _track_rate(model, "base_pitch")
-    starts = t0 + dt * np.arange(nstep)
-    st = motion.state(starts + 0.5 * dt)
-    out = np.empty((nstep, 2))
-    out[:, 0] = st.ddz + wz**2 * st.z + 2 * wz * st.dz
-    out[:, 1] = st.ddpsi + wp**2 * st.psi + 2 * wp * st.dpsi
+    w = np.array([_track_rate(model, "base_z"), _track_rate(model, "base_pitch")])
+    mid = t0 + dt * (np.arange(nstep) + 0.5)
+    st = motion.state(mid)
+    acc = np.stack([st.ddz, st.ddpsi], -1)
+    pos = np.stack([st.z, st.psi], -1)
+    vel = np.stack([st.dz, st.dpsi], -1)
     for imp in motion.impulses:
-        k = int(math.floor((imp.t - t0) / dt + 1e-9))
-        if 0 <= k < nstep:
-            out[k] += (imp.dz / dt, imp.dpsi / dt)
-    return out
+        first = int(math.floor((imp.t - t0) / dt + 1e-9))
+        t_step = t0 + first * dt
+        for col, jump in ((0, imp.dz), (1, imp.dpsi)):
+            if not jump:
+                continue
+            for k, (a, dpos, dvel) in enumerate(_impulse_steps(jump, imp.t, t_step, dt)):
+                if 0 <= first + k < nstep:
+                    acc[first + k, col] += a
+                    pos[first + k, col] += dpos
+                    vel[first + k, col] += dvel
+    return acc + w**2 * pos + 2 * w * vel
 
 
 def actuator_index(model: mujoco.MjModel) -> dict[str, int]:

@@ -13,6 +13,7 @@ Specs are written ``name:key=value,...`` (``csv:FILE`` for a measured trunk) and
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -200,6 +201,7 @@ class Recorded(Disturbance):
     z: tuple[float, ...]
     source: str = ""
 
+    @functools.cached_property
     def _splines(self):
         from scipy.interpolate import CubicSpline
 
@@ -211,6 +213,134 @@ class Recorded(Disturbance):
         inside = (t >= self.t[0]) & (t <= self.t[-1])
         tc = np.clip(t, self.t[0], self.t[-1])
         out = []
-        for spl in self._splines():
+        for spl in self._splines:
             out += [spl(tc), np.where(inside, spl(tc, 1), 0.0), np.where(inside, spl(tc, 2), 0.0)]
         return BaseState(*out)
+
+
+# --- Specs: name:key=value,... ------------------------------------------------------------
+
+class _Kind(NamedTuple):
+    """A disturbance name: its keys {key: (default or None if required, minimum or None)}
+    and the constructor from the parsed values and the run's length."""
+
+    keys: dict
+    build: Callable[[dict, float], Disturbance]
+
+
+KINDS: dict[str, _Kind] = {
+    "pitch_sine": _Kind({"amp_deg": (None, None), "freq_hz": (None, 0.0)},
+                        lambda v, T: PitchSine(v["amp_deg"] * DEG, v["freq_hz"])),
+    "pitch_chirp": _Kind({"amp_deg": (None, None), "f0_hz": (None, 0.0), "f1_hz": (None, 0.0)},
+                         lambda v, T: PitchChirp(v["amp_deg"] * DEG, v["f0_hz"], v["f1_hz"], T)),
+    "bounce_sine": _Kind({"amp_mm": (None, None), "freq_hz": (None, 0.0)},
+                         lambda v, T: BounceSine(v["amp_mm"] * 1e-3, v["freq_hz"])),
+    "gait": _Kind({"freq_hz": (2.0, 0.0), "pitch_deg": (3.0, None), "bounce_mm": (5.0, None), "impact_deg": (0.5, None)},
+                  lambda v, T: Gait(v["freq_hz"], v["pitch_deg"] * DEG, v["bounce_mm"] * 1e-3, v["impact_deg"] * DEG, T)),
+}
+"""The disturbance vocabulary of §9 (``csv:FILE`` is handled by :func:`read_csv`)."""
+
+
+def parse(spec: str, duration: float) -> Disturbance:
+    """One disturbance from its spec, e.g. ``pitch_sine:amp_deg=1,freq_hz=2``.
+
+    Args:
+        spec: ``name:key=value,...`` or ``csv:FILE``.
+        duration: the run's length T [s] (the chirp sweeps over it; the gait's footfalls
+            are listed up to it).
+
+    Raises:
+        InputError: one line naming what is wrong (unknown name or key, a missing,
+            repeated or non-finite value, a negative frequency, a bad CSV file).
+    """
+    name, sep, rest = spec.partition(":")
+    name = name.strip()
+    if name == "csv":
+        if not rest.strip():
+            raise InputError(f"disturbance {spec!r}: csv needs a file, as csv:FILE")
+        return read_csv(rest.strip())
+    if name not in KINDS:
+        raise InputError(f"unknown disturbance {name!r} in {spec!r} (one of {', '.join(list(KINDS) + ['csv'])})")
+    kind = KINDS[name]
+    values: dict[str, float] = {}
+    for item in filter(None, (x.strip() for x in rest.split(","))) if sep else ():
+        key, eq, text = (x.strip() for x in item.partition("="))
+        if key not in kind.keys:
+            raise InputError(f"disturbance {name}: unknown key {key!r} (one of {', '.join(kind.keys)})")
+        if not eq or not text:
+            raise InputError(f"disturbance {name}: {key} needs a value, as {key}=NUMBER")
+        if key in values:
+            raise InputError(f"disturbance {name}: {key} is given twice")
+        try:
+            value = float(text)
+        except ValueError:
+            raise InputError(f"disturbance {name}: {key}={text!r} is not a number") from None
+        if not math.isfinite(value):
+            raise InputError(f"disturbance {name}: {key} must be finite, got {text}")
+        lo = kind.keys[key][1]
+        if lo is not None and value < lo:
+            raise InputError(f"disturbance {name}: {key} must be >= {lo:g}, got {value:g}")
+        values[key] = value
+    for key, (default, _) in kind.keys.items():
+        if key not in values:
+            if default is None:
+                raise InputError(f"disturbance {name}: missing {key} (needs {', '.join(kind.keys)})")
+            values[key] = default
+    if name == "gait" and values["freq_hz"] <= 0:
+        raise InputError("disturbance gait: freq_hz must be > 0")
+    return kind.build(values, duration)
+
+
+def parse_all(specs: Sequence[str], duration: float) -> Sum:
+    """The sum of the disturbances of several specs (see :func:`parse`)."""
+    return Sum(tuple(parse(s, duration) for s in specs))
+
+
+MIN_CSV_ROWS = 4
+"""Fewest samples of a ``csv`` disturbance (a cubic spline needs four)."""
+
+
+def read_csv(path: str | Path) -> Recorded:
+    """A measured trunk: a CSV with columns ``t`` [s], ``pitch`` [rad] and optionally
+    ``z`` [m], in any order; ``#`` lines are comments; other columns are ignored.
+
+    Raises:
+        InputError: naming the file, line and column (missing file or column, a
+            non-number or non-finite value, time not strictly increasing, too few rows).
+    """
+    path = Path(path)
+    try:
+        lines = path.read_text().splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: cannot read the disturbance file ({exc.__class__.__name__})") from None
+    rows = [(i + 1, ln) for i, ln in enumerate(lines) if ln.strip() and not ln.lstrip().startswith("#")]
+    if not rows:
+        raise InputError(f"{path}: empty disturbance file (needs columns t, pitch[, z])")
+    header_line, header = rows[0]
+    cols = [c.strip() for c in header.split(",")]
+    for need in ("t", "pitch"):
+        if need not in cols:
+            raise InputError(f"{path}:{header_line}: missing column {need!r} (needs t, pitch[, z])")
+    want = ["t", "pitch"] + (["z"] if "z" in cols else [])
+    data = {c: [] for c in want}
+    for lineno, ln in rows[1:]:
+        cells = [c.strip() for c in ln.split(",")]
+        if len(cells) != len(cols):
+            raise InputError(f"{path}:{lineno}: {len(cells)} cells, the header has {len(cols)}")
+        for c in want:
+            text = cells[cols.index(c)]
+            try:
+                v = float(text)
+            except ValueError:
+                raise InputError(f"{path}:{lineno}: column {c}: {text!r} is not a number") from None
+            if not math.isfinite(v):
+                raise InputError(f"{path}:{lineno}: column {c}: {text} is not finite")
+            data[c].append(v)
+    t = data["t"]
+    if len(t) < MIN_CSV_ROWS:
+        raise InputError(f"{path}: {len(t)} samples, a disturbance needs at least {MIN_CSV_ROWS}")
+    for k in range(1, len(t)):
+        if not t[k] > t[k - 1]:
+            raise InputError(f"{path}:{rows[k + 1][0]}: column t: time not strictly increasing ({t[k]:g} after {t[k - 1]:g})")
+    z = data.get("z", [0.0] * len(t))
+    return Recorded(tuple(t), tuple(data["pitch"]), tuple(z), str(path))
