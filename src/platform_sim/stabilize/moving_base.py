@@ -159,37 +159,48 @@ def simulate(
     force: ForceLike,
     t_eval: np.ndarray,
     *,
+    dtheta0: float = 0.0,
+    t0: float = 0.0,
     rtol: float = 1e-11,
     atol: float = 1e-13,
 ) -> Trajectory:
-    """Integrates from rest relative to the base at θ0 (DOP853), across the impulses.
+    """Integrates from (θ0, θ̇0) at t0 (DOP853), applying the base's impulses on the way.
 
     Args:
         model: the analytic model.
         motion: the base motion.
-        theta0: initial relative angle [rad]; θ̇(0) = 0.
+        theta0, dtheta0: initial relative angle [rad] and rate [rad/s] (default: at rest
+            relative to the base).
         force: motor force (see :data:`ForceLike`).
-        t_eval: output times [s], increasing, starting at or after 0.
+        t_eval: output times [s], increasing, the last one the end of the run.
+        t0: start time [s], ≤ t_eval[0]. An impulse at t0 is applied at the start; one
+            at the end is not (the state at t_end is the one before it), so that runs
+            chained period by period apply each impulse once.
         rtol, atol: tolerances of DOP853.
     """
     kinematics.check_closes(theta0, model.effective_params)
     t_eval = np.asarray(t_eval, dtype=float)
     t_end = float(t_eval[-1])
-    cuts = [0.0] + [i.t for i in motion.impulses if 0.0 < i.t < t_end] + [t_end]
-    jumps = {i.t: i.dpsi for i in motion.impulses}
-    y = np.array([theta0, 0.0])
+    eps = 1e-12 * max(1.0, abs(t_end))  # an impulse this close to t0 happens at t0
+    inside = [i for i in motion.impulses if t0 - eps <= i.t < t_end - eps]
+    cuts = [t0] + [i.t for i in inside if i.t > t0 + eps] + [t_end]
+    y = np.array([theta0, dtheta0], dtype=float)
     out = np.empty((2, t_eval.size))
     for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:])):
-        if k > 0:
-            y[1] += impulse_jump(y[0], jumps.get(a, 0.0), model)
+        for imp in inside:
+            if abs(imp.t - a) <= eps:
+                y[1] += impulse_jump(y[0], imp.dpsi, model)
         sel = (t_eval >= a) & ((t_eval < b) if k < len(cuts) - 2 else (t_eval <= b))
-        res = solve_ivp(rhs, (a, b), y, method="DOP853", args=(model, motion, force), rtol=rtol, atol=atol,
-                        dense_output=True)
-        if res.status < 0:
-            raise RuntimeError(f"moving-base integration failed: {res.message}")
-        if np.any(sel):
-            out[:, sel] = res.sol(t_eval[sel])
-        y = res.y[:, -1].copy()
+        if b > a:
+            res = solve_ivp(rhs, (a, b), y, method="DOP853", args=(model, motion, force), rtol=rtol, atol=atol,
+                            dense_output=True)
+            if res.status < 0:
+                raise RuntimeError(f"moving-base integration failed: {res.message}")
+            if np.any(sel):
+                out[:, sel] = res.sol(t_eval[sel])
+            y = res.y[:, -1].copy()
+        elif np.any(sel):
+            out[:, sel] = y[:, None]
     base = motion.state(t_eval)
     return Trajectory(t_eval, out[0], out[1], np.asarray(base.psi), np.asarray(base.dpsi))
 

@@ -1,0 +1,200 @@
+"""The control laws of the bench: ``hold``, ``lqr`` and ``pid`` (CONVENTIONS §9).
+
+Every law runs in discrete time at the control rate. The command computed from the
+sample at t_k is applied from t_{k+1} to t_{k+2} (one period of computation delay). All
+laws work on the camera's inertial angle φ = θ + ψ and its rate φ̇. They regulate φ to
+φ_ref = θ_ref, the angle the camera has on a level, still base. The laws are vectorized
+over a batch of plants: every array has shape (nbatch,).
+
+- ``hold``: the constant holding force F* of the linearization about θ_ref
+  (:func:`platform_sim.linearize.linearize`). It has no feedback.
+- ``lqr``: the linearization about θ_ref, written in the inertial state. On a still base
+  φ = θ, so the plant is the same (A, B). It is discretized with a zero-order hold at the
+  control rate and augmented with the integral of the angle error and the delayed
+  command. The gain comes from ``scipy.linalg.solve_discrete_are``. The command is
+  F* + δF with δF = −K (φ − φ_ref, φ̇, ∫(φ − φ_ref), δF_prev).
+- ``pid``: δF = −(k_p e + k_i ∫e + k_d φ̇), e = φ − φ_ref, with the derivative on the
+  measured rate. The default gains place a 20 Hz, ζ = 0.7 PD on the plant's input gain
+  S'/M, with the integral corner at a fifth of that.
+
+Both feedback laws stop integrating while the command saturates (anti-windup).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+from scipy.linalg import expm, solve_discrete_are
+
+from .. import analytic
+from ..errors import InputError
+from ..linearize import StateSpace, linearize
+
+
+class Sample(NamedTuple):
+    """What the controller reads at a sample (arrays of shape (nbatch,)): φ [rad], φ̇ [rad/s]."""
+
+    phi: np.ndarray
+    dphi: np.ndarray
+
+
+@dataclass
+class Controller:
+    """A discrete-time control law.
+
+    Attributes:
+        name: ``hold``, ``lqr`` or ``pid``.
+        theta_ref: the reference angle θ_ref = φ_ref [rad].
+        rate: control rate [Hz].
+        F_star: the holding force at θ_ref [N].
+        gains: the law's gains and weights, by name (written to metrics.json).
+    """
+
+    name: str
+    theta_ref: float
+    rate: float
+    F_star: float
+    gains: dict = field(default_factory=dict)
+
+    def start(self, nbatch: int) -> None:
+        """Resets the law's memory for a batch of nbatch plants."""
+        self._integral = np.zeros(nbatch)  # ∫(φ − φ_ref) dt up to the last sample [rad s]
+        self._prev = np.zeros(nbatch)  # δF applied after the last sample [N]
+        self._pending = (np.zeros(nbatch), np.zeros(nbatch))
+
+    def command(self, s: Sample) -> np.ndarray:
+        """The unsaturated command [N] for the next period, shape (nbatch,). The loop
+        saturates it and reports what it applied with :meth:`command_applied`."""
+        e = s.phi - self.theta_ref
+        F = self.F_star + self._delta(e, s)
+        self._pending = (e, F)
+        return F
+
+    def command_applied(self, F: np.ndarray) -> None:
+        """Records the command actually applied (saturated); the integral advances only
+        where it was not clipped (anti-windup)."""
+        e, raw = self._pending
+        self._integral = self._integral + np.where(F == raw, e / self.rate, 0.0)
+        self._prev = F - self.F_star
+
+    def _delta(self, e: np.ndarray, s: Sample) -> np.ndarray:
+        return np.zeros_like(e)
+
+
+class Hold(Controller):
+    """F = F*: no feedback."""
+
+
+class LQR(Controller):
+    def _delta(self, e, s):
+        K = self.gains["K"]
+        return -(K[0] * e + K[1] * s.dphi + K[2] * self._integral + K[3] * self._prev)
+
+
+class PID(Controller):
+    def _delta(self, e, s):
+        g = self.gains
+        return -(g["kp"] * e + g["ki"] * self._integral + g["kd"] * s.dphi)
+
+
+LQR_WEIGHTS = {"q_angle": 1.0 / math.radians(0.01) ** 2, "q_rate": 1.0 / math.radians(1.0) ** 2,
+               "q_integral": 1.0 / (math.radians(0.01) * 0.01) ** 2, "r": 1.0 / 0.1**2}
+"""Default LQR weights: 1/(0.01°)² on the angle error [1/rad²], 1/(1 °/s)² on the rate
+[s²/rad²], 1/(0.01° · 10 ms)² on the integral [1/(rad s)²], 1/(0.1 N)² on the force [1/N²]."""
+PID_BANDWIDTH_HZ = 20.0
+"""Natural frequency of the default PID's PD part [Hz]."""
+
+
+def discrete_plant(ss: StateSpace, rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Ad, Bd): the ZOH discretization of (A, B) at the control rate."""
+    Ts = 1.0 / rate
+    aug = np.zeros((3, 3))
+    aug[:2, :2], aug[:2, 2:] = ss.A, ss.B
+    E = expm(aug * Ts)
+    return E[:2, :2], E[:2, 2:]
+
+
+def loop_matrices(ss: StateSpace, rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Φ, Γ) of the sampled plant with the integrator and the one-period delay.
+
+    State ξ_k = (φ_k − φ_ref, φ̇_k, ∫e at k, δF_{k−1}); input δF_k, applied from t_{k+1}.
+    """
+    Ad, Bd = discrete_plant(ss, rate)
+    Phi = np.zeros((4, 4))
+    Phi[:2, :2], Phi[:2, 3] = Ad, Bd[:, 0]
+    Phi[2, 0], Phi[2, 2] = 1.0 / rate, 1.0
+    Gam = np.array([[0.0], [0.0], [0.0], [1.0]])
+    return Phi, Gam
+
+
+def design_lqr(ss: StateSpace, rate: float, weights: dict) -> np.ndarray:
+    """The LQR gain K, shape (4,), on ξ of :func:`loop_matrices`."""
+    Phi, Gam = loop_matrices(ss, rate)
+    Q = np.diag([weights["q_angle"], weights["q_rate"], weights["q_integral"], 0.0])
+    R = np.array([[weights["r"]]])
+    P = solve_discrete_are(Phi, Gam, Q, R)
+    return np.linalg.solve(R + Gam.T @ P @ Gam, Gam.T @ P @ Phi)[0]
+
+
+CONTROLLERS = ("hold", "lqr", "pid")
+
+
+def make(name: str, theta_ref: float, rate: float, model: analytic.Model = analytic.Model(),
+         **overrides: float) -> Controller:
+    """A controller designed on the analytic ``model`` linearized about θ_ref.
+
+    Args:
+        name: one of :data:`CONTROLLERS`.
+        theta_ref: reference angle [rad].
+        rate: control rate [Hz].
+        model: the design model (it may differ from the plant).
+        overrides: LQR weights (``q_angle``, ``q_rate``, ``q_integral``, ``r``) or PID
+            gains (``kp`` [N/rad], ``ki`` [N/(rad s)], ``kd`` [N s/rad]).
+
+    Raises:
+        InputError: unknown name or override, a non-finite or non-positive rate or weight.
+    """
+    if name not in CONTROLLERS:
+        raise InputError(f"unknown controller {name!r} (one of {', '.join(CONTROLLERS)})")
+    if not (math.isfinite(rate) and rate > 0):
+        raise InputError(f"control rate must be a positive number of Hz, got {rate!r}")
+    ss = linearize(theta_ref, model)
+    base = dict(name=name, theta_ref=theta_ref, rate=rate, F_star=float(ss.F_star))
+    known = {"lqr": LQR_WEIGHTS, "pid": ("kp", "ki", "kd"), "hold": ()}[name]
+    for k, v in overrides.items():
+        if k not in known:
+            raise InputError(f"controller {name}: unknown parameter {k!r}" + (f" (one of {', '.join(known)})" if known else ""))
+        if not (math.isfinite(v) and v >= 0):
+            raise InputError(f"controller {name}: {k} must be a finite number >= 0, got {v!r}")
+    if name == "hold":
+        return Hold(**base)
+    if name == "lqr":
+        w = {**LQR_WEIGHTS, **overrides}
+        if w["r"] <= 0:
+            raise InputError("controller lqr: r must be > 0")
+        K = design_lqr(ss, rate, w)
+        return LQR(**base, gains={**w, "K": K})
+    b = float(ss.B[1, 0])  # δφ̈ per δF [rad/(N s²)]
+    wn = 2 * math.pi * PID_BANDWIDTH_HZ
+    g = {"kp": wn**2 / b, "kd": 2 * 0.7 * wn / b, "ki": wn**3 / (5 * b)}
+    g.update(overrides)
+    return PID(**base, gains=g)
+
+
+def closed_loop_poles(ctrl: Controller, ss: StateSpace) -> np.ndarray:
+    """The discrete closed-loop poles of the linear loop (LQR and PID), |z| < 1 if stable."""
+    Phi, Gam = loop_matrices(ss, ctrl.rate)
+    return np.linalg.eigvals(Phi - Gam @ feedback_row(ctrl)[None, :])
+
+
+def feedback_row(ctrl: Controller) -> np.ndarray:
+    """The law as δF_k = −k ξ_k on ξ of :func:`loop_matrices`, shape (4,)."""
+    if isinstance(ctrl, LQR):
+        return np.asarray(ctrl.gains["K"], dtype=float)
+    if isinstance(ctrl, PID):
+        g = ctrl.gains
+        return np.array([g["kp"], g["kd"], g["ki"], 0.0])
+    return np.zeros(4)

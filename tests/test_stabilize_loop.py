@@ -1,0 +1,114 @@
+"""The closed loop: MuJoCo against the analytic model with feedback, the discrete-time
+design with its delay against the measured response, saturation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from platform_sim import PAPER, analytic
+from platform_sim.errors import InputError
+from platform_sim.linearize import linearize
+from platform_sim.stabilize import base_model, controllers, loop
+from platform_sim.stabilize.disturbances import Sum, parse_all
+
+DEG = math.pi / 180
+RATE = 1000.0
+
+
+@pytest.fixture(scope="module")
+def plant():
+    return base_model.build_model(PAPER)
+
+
+@pytest.mark.parametrize("name, specs", [
+    ("hold", ["pitch_sine:amp_deg=1,freq_hz=7", "bounce_sine:amp_mm=2,freq_hz=5"]),
+    ("lqr", ["pitch_sine:amp_deg=1,freq_hz=2"]),
+    ("lqr", ["bounce_sine:amp_mm=2,freq_hz=5"]),
+    ("pid", ["pitch_sine:amp_deg=1,freq_hz=7", "bounce_sine:amp_mm=2,freq_hz=5"]),
+])
+def test_closed_loop_mujoco_matches_analytic(plant, name, specs):
+    """With feedback (and unsaturated), MuJoCo and the analytic model agree to 1e-4° in θ
+    and φ over 0.5 s, sample by sample, with the same discrete controller."""
+    motion = parse_all(specs, 0.5)
+    run = loop.run_mujoco(plant, motion, controllers.make(name, 0.0, RATE), t_end=0.5, force_limit=2.0)
+    ref = loop.run_analytic(analytic.Model(), motion, controllers.make(name, 0.0, RATE), t_end=0.5, force_limit=2.0)
+    assert not run.saturated.any()
+    assert np.degrees(np.abs(run.theta - ref.theta)).max() <= 1e-4
+    assert np.degrees(np.abs(run.phi - ref.phi)).max() <= 1e-4
+    np.testing.assert_allclose(run.force, ref.force, rtol=0, atol=1e-5)
+
+
+@pytest.mark.parametrize("name", ["lqr", "pid"])
+def test_response_matches_the_discrete_design_with_its_delay(plant, name):
+    """Started 0.05° off θ_ref on a still base, the sampled MuJoCo loop follows the
+    discrete-time linear closed loop ξ_{k+1} = (Φ − Γ K) ξ_k of the design (ZOH at 1 kHz,
+    integral action, one period of delay) to 1 % of the initial error."""
+    theta_ref = 0.05 * DEG
+    ctrl = controllers.make(name, theta_ref, RATE)
+    run = loop.run_mujoco(plant, Sum(()), ctrl, t_end=0.3, force_limit=2.0, theta0=0.0)
+    ss = linearize(theta_ref)
+    Phi, Gam = controllers.loop_matrices(ss, RATE)
+    Acl = Phi - Gam @ controllers.feedback_row(ctrl)[None, :]
+    xi = np.array([-theta_ref, 0.0, 0.0, 0.0])
+    pred = []
+    for _ in range(run.t.size):
+        pred.append(xi[0])
+        xi = Acl @ xi
+    err = run.phi[0] - theta_ref
+    assert np.abs(err - np.array(pred)).max() <= 0.01 * theta_ref
+    assert abs(err[-1]) <= 0.01 * theta_ref  # the integral removes the offset
+    assert np.all(np.abs(np.linalg.eigvals(Acl)) < 1)
+
+
+def test_one_period_delay(plant):
+    """The force applied in period k + 1 is the law evaluated on the sample at t_k."""
+    motion = parse_all(["pitch_sine:amp_deg=1,freq_hz=2"], 0.1)
+    run = loop.run_mujoco(plant, motion, controllers.make("pid", 0.0, RATE), t_end=0.1, force_limit=2.0)
+    replay = controllers.make("pid", 0.0, RATE)
+    replay.start(1)
+    for k in range(run.t.size - 1):
+        F = replay.command(controllers.Sample(run.phi[:, k], run.phi_dot[:, k]))
+        replay.command_applied(F)
+        assert F[0] == pytest.approx(run.force[0, k + 1], rel=1e-12, abs=1e-15)
+    assert run.force[0, 0] == pytest.approx(replay.F_star)  # nothing sampled before t = 0
+
+
+def test_saturation_is_honoured(plant):
+    motion = parse_all(["pitch_sine:amp_deg=1,freq_hz=7"], 0.3)
+    run = loop.run_mujoco(plant, motion, controllers.make("lqr", 0.0, RATE), t_end=0.3, force_limit=0.1)
+    assert np.abs(run.force).max() <= 0.1
+    assert 0 < run.saturated.mean() < 1
+    assert np.all(np.abs(run.force[run.saturated]) == pytest.approx(0.1))
+
+
+def test_batched_plants_match_single_runs(plant):
+    """A batch of plants in one rollout per period gives each plant's own run."""
+    motion = parse_all(["gait"], 0.2)
+    heavy = PAPER.replace(m_p=PAPER.m_p * 1.2)
+    models, params = [plant, base_model.build_model(heavy)], [PAPER, heavy]
+    batch = loop.run_mujoco(models, motion, controllers.make("lqr", 0.0, RATE), t_end=0.2, force_limit=2.0,
+                            params=params, nthread=2)
+    for i, (m, p) in enumerate(zip(models, params)):
+        one = loop.run_mujoco(m, motion, controllers.make("lqr", 0.0, RATE), t_end=0.2, force_limit=2.0, params=p)
+        np.testing.assert_array_equal(batch.phi[i], one.phi[0])
+    assert np.abs(batch.phi[0] - batch.phi[1]).max() > 0
+
+
+@pytest.mark.parametrize("rate, message", [(3000.0, "not the physics rate"), (-5.0, "positive"), (float("nan"), "positive")])
+def test_bad_control_rate(plant, rate, message):
+    with pytest.raises(InputError, match=message):
+        loop.run_mujoco(plant, Sum(()), controllers.Hold("hold", 0.0, rate, 0.0), t_end=0.1, force_limit=2.0)
+
+
+@pytest.mark.parametrize("name, kw, message", [
+    ("bangbang", {}, "unknown controller"),
+    ("lqr", {"kp": 1.0}, "unknown parameter 'kp'"),
+    ("pid", {"kp": float("inf")}, "finite"),
+    ("lqr", {"r": 0.0}, "r must be > 0"),
+])
+def test_bad_controller(name, kw, message):
+    with pytest.raises(InputError, match=message):
+        controllers.make(name, 0.0, RATE, **kw)
