@@ -19,6 +19,7 @@ COMMANDS = {
     "diagnose": ("platform_sim.commands.diagnose", "find and fit the effects that explain measured data"),
     "linearize": ("platform_sim.commands.linearize", "state-space model about an equilibrium"),
     "render": ("platform_sim.commands.render", "render the mechanism to PNG or an animation"),
+    "stabilize": ("platform_sim.commands.stabilize", "the platform on a moving base, closed loop, scored as a camera sees it"),
 }
 
 

@@ -100,10 +100,12 @@ class PID(Controller):
         return -(g["kp"] * e + g["ki"] * self._integral + g["kd"] * s.dphi)
 
 
-LQR_WEIGHTS = {"q_angle": 1.0 / math.radians(0.01) ** 2, "q_rate": 1.0 / math.radians(1.0) ** 2,
+LQR_WEIGHTS = {"q_angle": 1.0 / math.radians(0.01) ** 2, "q_rate": 1.0 / math.radians(0.05) ** 2,
                "q_integral": 1.0 / (math.radians(0.01) * 0.01) ** 2, "r": 1.0 / 0.1**2}
-"""Default LQR weights: 1/(0.01°)² on the angle error [1/rad²], 1/(1 °/s)² on the rate
-[s²/rad²], 1/(0.01° · 10 ms)² on the integral [1/(rad s)²], 1/(0.1 N)² on the force [1/N²]."""
+"""Default LQR weights: 1/(0.01°)² on the angle error [1/rad²], 1/(0.05 °/s)² on the rate
+[s²/rad²], 1/(0.01° · 10 ms)² on the integral [1/(rad s)²], 1/(0.1 N)² on the force [1/N²].
+The rate weight dominates: blur is the rate, and a heavy rate weight makes the loop kill
+a gait impact's rate jump as fast as the force limit allows (docs/stabilize.md §4)."""
 PID_BANDWIDTH_HZ = 20.0
 """Natural frequency of the default PID's PD part [Hz]."""
 

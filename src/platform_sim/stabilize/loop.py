@@ -27,8 +27,8 @@ from mujoco import rollout
 from .. import analytic, simulation
 from ..errors import InputError
 from ..params import PAPER, Params
-from . import base_model, moving_base
-from .controllers import Controller, Sample
+from . import base_model, moving_base, sensors
+from .controllers import Controller
 from .disturbances import Disturbance
 
 
@@ -38,7 +38,7 @@ class LoopRun(NamedTuple):
     Attributes:
         t: sample times t_k [s], shape (n,).
         psi, theta, phi: base pitch, relative platform angle, camera angle φ = θ + ψ [rad].
-        phi_dot: camera's inertial rate [rad/s].
+        psi_dot, phi_dot: the base's and the camera's inertial rates [rad/s].
         force: motor command applied from t_k to t_{k+1} [N].
         saturated: the controller's command was clipped at the force limit (bool).
     """
@@ -47,6 +47,7 @@ class LoopRun(NamedTuple):
     psi: np.ndarray
     theta: np.ndarray
     phi: np.ndarray
+    psi_dot: np.ndarray
     phi_dot: np.ndarray
     force: np.ndarray
     saturated: np.ndarray
@@ -73,7 +74,7 @@ def _periods(t_end: float, rate: float) -> int:
 
 def _record(samples: list[tuple]) -> LoopRun:
     t = np.array([s[0] for s in samples])
-    return LoopRun(t, *(np.stack([s[i] for s in samples], axis=1) for i in range(1, 7)))
+    return LoopRun(t, *(np.stack([s[i] for s in samples], axis=1) for i in range(1, 8)))
 
 
 def run_mujoco(
@@ -86,6 +87,7 @@ def run_mujoco(
     params: Params | Sequence[Params] = PAPER,
     nthread: int | None = None,
     theta0: float | None = None,
+    sensor=None,
 ) -> LoopRun:
     """Runs the closed loop on a batch of MuJoCo moving-base models.
 
@@ -100,6 +102,7 @@ def run_mujoco(
         nthread: rollout threads (default: up to the CPU count for batches, 0 for one).
         theta0: initial relative angle [rad]; default θ_ref (§9). Another value gives
             the loop's response to an initial error.
+        sensor: what the controller reads (:mod:`.sensors`; default the true state).
 
     Returns:
         The :class:`LoopRun`.
@@ -118,6 +121,8 @@ def run_mujoco(
     theta0 = controller.theta_ref if theta0 is None else theta0
     states = np.stack([base_model.initial_state(m, motion, theta0, p) for m, p in zip(model_list, plist)])
     controller.start(nbatch)
+    sensor = sensor or sensors.Ideal()
+    sensor.start(nbatch, np.full(nbatch, theta0 + float(motion.state(np.array([0.0])).psi[0])), controller.rate)
     F = np.full(nbatch, float(np.clip(controller.F_star, -force_limit, force_limit)))
     sat = np.full(nbatch, abs(controller.F_star) > force_limit)
     ctrl = np.zeros((nbatch, nsub, m0.nu))
@@ -141,8 +146,8 @@ def run_mujoco(
                     f"MuJoCo diverged in the closed loop at t = {t0:.4g} s"
                     + (f"; MuJoCo: {warnings[0].strip()}" if warnings else ""))
             phi, dphi = s.theta + s.psi, s.dtheta + s.dpsi
-            samples.append((t0, s.psi, s.theta, phi, dphi, F.copy(), sat.copy()))
-            raw = controller.command(Sample(phi, dphi))
+            samples.append((t0, s.psi, s.theta, phi, s.dpsi, dphi, F.copy(), sat.copy()))
+            raw = controller.command(sensor.read(k, phi, dphi))
             F, sat = np.clip(raw, -force_limit, force_limit), np.abs(raw) > force_limit
             controller.command_applied(F)
             states = out_states[:, -1, :]
@@ -156,11 +161,14 @@ def run_analytic(
     *,
     t_end: float,
     force_limit: float,
+    sensor=None,
 ) -> LoopRun:
     """The same loop on the analytic moving-base model (one plant; for cross-validation)."""
     Ts = 1.0 / controller.rate
     nper = _periods(t_end, controller.rate)
     controller.start(1)
+    sensor = sensor or sensors.Ideal()
+    sensor.start(1, np.array([controller.theta_ref + float(motion.state(np.array([0.0])).psi[0])]), controller.rate)
     F = np.array([float(np.clip(controller.F_star, -force_limit, force_limit))])
     sat = np.array([abs(controller.F_star) > force_limit])
     y = (controller.theta_ref, 0.0)
@@ -169,10 +177,10 @@ def run_analytic(
         t0 = k * Ts
         base = motion.state(np.array([t0]))
         phi, dphi = np.array([y[0]]) + base.psi, np.array([y[1]]) + base.dpsi
-        samples.append((t0, base.psi, np.array([y[0]]), phi, dphi, F.copy(), sat.copy()))
+        samples.append((t0, base.psi, np.array([y[0]]), phi, base.dpsi, dphi, F.copy(), sat.copy()))
         tr = moving_base.simulate(model, motion, y[0], float(F[0]), np.array([t0 + Ts]), dtheta0=y[1], t0=t0)
         y = (float(tr.theta[-1]), float(tr.dtheta[-1]))
-        raw = controller.command(Sample(phi, dphi))
+        raw = controller.command(sensor.read(k, phi, dphi))
         F, sat = np.clip(raw, -force_limit, force_limit), np.abs(raw) > force_limit
         controller.command_applied(F)
     return _record(samples)

@@ -1,0 +1,68 @@
+"""``platform-sim stabilize``: the platform on a moving base, closed loop (CONVENTIONS §9).
+
+Thin: parses the options, calls :mod:`platform_sim.stabilize.bench`, prints a summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from ..stabilize import bench, controllers, sensors
+
+
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _gain(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    return name.strip(), _number(value)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--disturbance", action="append", required=True, metavar="SPEC",
+                        help="base motion, e.g. pitch_sine:amp_deg=1,freq_hz=2, bounce_sine:amp_mm=2,freq_hz=5, "
+                             "pitch_chirp:amp_deg=A,f0_hz=F0,f1_hz=F1, gait[:freq_hz=2,pitch_deg=3,bounce_mm=5,"
+                             "impact_deg=0.5], csv:FILE; repeatable, they add up")
+    parser.add_argument("--controller", choices=controllers.CONTROLLERS, required=True,
+                        help="hold (the holding force, no feedback), lqr or pid")
+    parser.add_argument("--theta-ref-deg", type=_number, default=0.0, metavar="X",
+                        help="reference angle of the camera [deg] (default 0)")
+    parser.add_argument("--control-rate", type=_number, default=1000.0, metavar="HZ",
+                        help="control rate [Hz] (default 1000; one period of computation delay)")
+    parser.add_argument("--force-limit", type=_number, default=2.0, metavar="N",
+                        help="motor force saturation [N] (default 2)")
+    parser.add_argument("--sensor", choices=sensors.SENSORS, default="default",
+                        help="ideal: the true state; default: a platform gyro with noise, bias and bandwidth")
+    parser.add_argument("--effect", action="append", default=[], metavar="SPEC",
+                        help="a mechanism effect of the plant (CONVENTIONS §7), e.g. payload:mass=0.015,x=0.01,y=0; "
+                             "the controller is still designed on the nominal model; repeatable")
+    parser.add_argument("--gain", type=_gain, action="append", default=[], metavar="NAME=VALUE",
+                        help="an LQR weight (q_angle, q_rate, q_integral, r) or PID gain (kp, ki, kd); repeatable")
+    parser.add_argument("--t-end", type=_number, default=2.0, metavar="S", help="run length [s] (default 2)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
+    parser.add_argument("--out", required=True, metavar="DIR", help="output folder")
+
+
+def run(args) -> int:
+    settings = bench.Settings(
+        disturbances=tuple(args.disturbance), controller=args.controller, theta_ref=math.radians(args.theta_ref_deg),
+        control_rate=args.control_rate, force_limit=args.force_limit, sensor=args.sensor,
+        effects=tuple(args.effect), t_end=args.t_end, seed=args.seed, gains=dict(args.gain),
+    )
+    res = bench.run(settings)
+    names = bench.write(res, args.out)
+    m = res.metrics
+    print(f"{res.controller.name}: rate attenuation {m['attenuation_rate']:.4g}, blur p95 {m['blur_px_p95']:.3g} px, "
+          f"force peak {m['force_peak_n']:.3g} N, saturated {100 * m['saturated_fraction']:.1f} %")
+    print(f"wrote {', '.join(names)} to {args.out}")
+    return 0

@@ -1,0 +1,141 @@
+"""One bench run, from its settings to its files (``platform-sim stabilize``).
+
+:func:`run` builds the plant (the MuJoCo moving-base model with the ``--effect``
+effects), designs the controller on the nominal analytic model about θ_ref, closes the
+loop and scores it. :func:`write` writes ``trajectory.csv``, ``metrics.json``,
+``report.md`` and the figures through :func:`platform_sim.outputs.staged_dir`, so that
+a failure leaves nothing half-written.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from .. import analytic, effects as effects_mod
+from ..errors import InputError
+from ..linearize import check_theta
+from ..outputs import staged_dir
+from ..params import PAPER
+from . import base_model, controllers, loop, metrics, sensors
+from .disturbances import parse_all
+
+MAX_T_END = 120.0
+"""Longest run accepted [s]."""
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The command's settings (SI; angles in rad).
+
+    Attributes:
+        disturbances: the ``--disturbance`` specs (they add up).
+        controller: ``hold``, ``lqr`` or ``pid``.
+        theta_ref: reference angle [rad].
+        control_rate: [Hz].  force_limit: [N].  sensor: ``ideal`` or ``default``.
+        effects: ``--effect`` specs applied to the plant (not to the design model).
+        t_end: run length [s].  seed: seed of the sensor noise.
+    """
+
+    disturbances: tuple[str, ...]
+    controller: str = "lqr"
+    theta_ref: float = 0.0
+    control_rate: float = 1000.0
+    force_limit: float = 2.0
+    sensor: str = "default"
+    effects: tuple[str, ...] = ()
+    t_end: float = 2.0
+    seed: int = 0
+    gains: dict = field(default_factory=dict)
+
+
+class Result(NamedTuple):
+    settings: Settings
+    run: loop.LoopRun
+    controller: controllers.Controller
+    sensor: object
+    metrics: dict
+
+
+def _positive(name: str, value: float, unit: str, upper: float = math.inf) -> float:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and 0 < value <= upper):
+        raise InputError(f"{name} must be a positive number of {unit}" + (f" up to {upper:g}" if upper < math.inf else "")
+                         + f", got {value!r}")
+    return float(value)
+
+
+def _plant_effects(specs) -> list:
+    out = []
+    for spec in specs:
+        eff = effects_mod.parse_effect(spec)
+        if eff.kind.measure_fn is not None:
+            raise InputError(f"effect {eff.kind.name} acts on a measurement of theta; the bench's plant takes "
+                             "mechanism effects only")
+        out.append(eff)
+    return out
+
+
+def run(s: Settings) -> Result:
+    """Runs the bench.
+
+    Raises:
+        InputError: bad settings (one line): a disturbance, controller, effect, θ_ref,
+            rate, force limit or run length.
+    """
+    _positive("force limit", s.force_limit, "N")
+    _positive("t_end", s.t_end, "s", MAX_T_END)
+    if not s.disturbances:
+        raise InputError("at least one --disturbance is needed")
+    if s.sensor not in sensors.SENSORS:
+        raise InputError(f"unknown sensor {s.sensor!r} (one of {', '.join(sensors.SENSORS)})")
+    theta_ref = check_theta(s.theta_ref)
+    motion = parse_all(s.disturbances, s.t_end)
+    plant = base_model.build_model(PAPER, effects=_plant_effects(s.effects))
+    ctrl = controllers.make(s.controller, theta_ref, s.control_rate, analytic.Model(), **s.gains)
+    loop.steps_per_period(plant, s.control_rate)
+    sensor = sensors.make(s.sensor, seed=s.seed, rate_hz=s.control_rate)
+    r = loop.run_mujoco(plant, motion, ctrl, t_end=s.t_end, force_limit=s.force_limit, sensor=sensor)
+    m = metrics.metrics(r.t, r.psi_dot[0], r.phi[0], r.phi_dot[0], r.force[0], r.saturated[0], theta_ref)
+    return Result(s, r, ctrl, sensor, m)
+
+
+def _jsonable(x):
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    return x
+
+
+def metrics_json(res: Result) -> dict:
+    """The contents of metrics.json (§9 keys first)."""
+    c = res.controller
+    ctrl = {"name": c.name, "control_rate_hz": c.rate, "force_limit_n": res.settings.force_limit,
+            "theta_ref_deg": math.degrees(c.theta_ref), "holding_force_n": c.F_star,
+            "delay_periods": 1, **{k: _jsonable(v) for k, v in c.gains.items()}}
+    if "K" in c.gains:
+        ctrl["K_state"] = ["phi - phi_ref [rad]", "phi_dot [rad/s]", "integral of phi - phi_ref [rad s]",
+                           "previous dF [N]"]
+    return {"controller": ctrl, **res.metrics, "sensor": res.sensor.params(),
+            "disturbances": list(res.settings.disturbances), "effects": list(res.settings.effects),
+            "t_end_s": res.settings.t_end}
+
+
+def write(res: Result, out: str | Path) -> list[str]:
+    """Writes the run's files into ``out``; returns their names."""
+    from . import report
+
+    r = res.run
+    with staged_dir(out) as stage:
+        cols = np.column_stack([r.t, r.psi[0], r.theta[0], r.phi[0], r.phi_dot[0], r.force[0]])
+        np.savetxt(stage / "trajectory.csv", cols, delimiter=",", header="t,psi,theta,phi,phi_dot,force",
+                   comments="", fmt="%.12g")
+        (stage / "metrics.json").write_text(json.dumps(metrics_json(res), indent=2) + "\n")
+        names = report.write_figures(res, stage)
+        (stage / "report.md").write_text(report.markdown(res, names))
+        return sorted(p.name for p in stage.iterdir())

@@ -1,0 +1,98 @@
+"""The bench's figures (matplotlib Figures, Agg) and its report.md."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from . import metrics as metrics_mod  # noqa: E402
+
+
+def angles_figure(run, theta_ref: float) -> plt.Figure:
+    """Base against camera: angle [°] and inertial rate [°/s] over time."""
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    ax1.plot(run.t, np.degrees(run.psi[0]), label="base ψ")
+    ax1.plot(run.t, np.degrees(run.phi[0]), label="camera φ = θ + ψ")
+    ax1.axhline(math.degrees(theta_ref), color="0.6", lw=0.8, ls="--", label="φ_ref")
+    ax1.set_ylabel("angle [°]")
+    ax1.legend(loc="upper right")
+    ax2.plot(run.t, np.degrees(run.psi_dot[0]), label="base ψ̇")
+    ax2.plot(run.t, np.degrees(run.phi_dot[0]), label="camera φ̇")
+    ax2.set_ylabel("inertial rate [°/s]")
+    ax2.set_xlabel("t [s]")
+    ax2.legend(loc="upper right")
+    fig.tight_layout()
+    return fig
+
+
+def force_figure(run, force_limit: float) -> plt.Figure:
+    fig, ax = plt.subplots(figsize=(8, 3))
+    ax.step(run.t, run.force[0], where="post", label="motor command F")
+    for sgn in (1, -1):
+        ax.axhline(sgn * force_limit, color="r", lw=0.8, ls="--")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("force [N]")
+    ax.set_title(f"force (limit ±{force_limit:g} N, saturated {100 * float(np.mean(run.saturated[0])):.1f} % of periods)")
+    fig.tight_layout()
+    return fig
+
+
+def blur_figure(run) -> plt.Figure:
+    blur = metrics_mod.frame_blur(run.t, run.phi[0])
+    fig, ax = plt.subplots(figsize=(8, 3))
+    ax.bar(blur.t, blur.px, width=0.8 / metrics_mod.CAMERA_FPS)
+    if blur.px.size:
+        ax.axhline(np.percentile(blur.px, 95), color="r", ls="--", label="95th percentile")
+        ax.legend(loc="upper right")
+    ax.set_xlabel("frame start [s]")
+    ax.set_ylabel("blur [px]")
+    ax.set_title(f"blur per frame ({metrics_mod.CAMERA_FPS:g} frame/s, {1e3 * metrics_mod.EXPOSURE_S:g} ms exposure, "
+                 f"f = {metrics_mod.FOCAL_PX:g} px)")
+    fig.tight_layout()
+    return fig
+
+
+def write_figures(res, folder: Path) -> list[str]:
+    figs = {"angles.png": angles_figure(res.run, res.controller.theta_ref),
+            "force.png": force_figure(res.run, res.settings.force_limit),
+            "blur.png": blur_figure(res.run)}
+    for name, fig in figs.items():
+        fig.savefig(folder / name, dpi=100)
+        plt.close(fig)
+    return list(figs)
+
+
+def markdown(res, figures) -> str:
+    m, c, s = res.metrics, res.controller, res.settings
+    fmt = lambda v: "n/a" if v is None else f"{v:.4g}"  # noqa: E731
+    lines = [
+        "# Stabilization bench",
+        "",
+        f"Disturbance: {' + '.join(f'`{d}`' for d in s.disturbances)}; plant effects: "
+        + (", ".join(f"`{e}`" for e in s.effects) or "none") + f"; {s.t_end:g} s.",
+        f"Controller `{c.name}` at {c.rate:g} Hz (one period of computation delay), θ_ref = "
+        f"{math.degrees(c.theta_ref):g}°, holding force F* = {c.F_star:.5f} N, force limit ±{s.force_limit:g} N; "
+        f"sensor `{res.sensor.name}`.",
+        "",
+        "| metric | value |",
+        "|---|---|",
+        f"| base rate RMS | {fmt(m['base_rate_rms_dps'])} °/s |",
+        f"| camera rate RMS | {fmt(m['platform_rate_rms_dps'])} °/s |",
+        f"| rate attenuation (camera / base) | {fmt(m['attenuation_rate'])} |",
+        f"| camera angle error RMS | {fmt(m['platform_angle_rms_deg'])} ° |",
+        f"| blur, 95th percentile of {m['frames']} frames | {fmt(m['blur_px_p95'])} px |",
+        f"| force RMS / peak | {fmt(m['force_rms_n'])} / {fmt(m['force_peak_n'])} N |",
+        f"| time saturated | {100 * m['saturated_fraction']:.2f} % |",
+        "",
+        "All metrics are over the whole run, from t = 0, where the platform starts at rest "
+        "relative to the base.",
+        "",
+    ]
+    lines += [f"![{name}]({name})" for name in figures]
+    return "\n".join(lines) + "\n"

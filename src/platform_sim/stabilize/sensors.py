@@ -1,0 +1,94 @@
+"""What the controller reads: the true state (``ideal``) or a platform gyro (``default``).
+
+``ideal`` passes the true φ and φ̇ of each sample, with no noise and no delay (the
+computation delay of one control period stays; it belongs to the loop).
+
+``default`` is a MEMS rate gyro on the platform (:class:`Gyro`). It has white rate noise
+of the given density, a constant bias and a first-order bandwidth. It is sampled at its
+own rate, and the controller reads its latest sample. The camera angle is the integral
+of the measured rate from the known start φ(0) = θ_ref + ψ(0), so it drifts by the
+bias times t. There is no accelerometer to correct that drift: this part of the issue
+is not built. The first-order filter is discretized on the control-rate samples of the
+true rate (held between samples), which holds while its bandwidth stays well below the
+control rate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .controllers import Sample
+
+DPS = math.pi / 180.0
+
+
+class Ideal:
+    """The true state."""
+
+    name = "ideal"
+
+    def params(self) -> dict:
+        return {"name": self.name}
+
+    def start(self, nbatch: int, phi0: np.ndarray, rate: float) -> None:
+        pass
+
+    def read(self, k: int, phi: np.ndarray, dphi: np.ndarray) -> Sample:
+        return Sample(phi, dphi)
+
+
+@dataclass
+class Gyro:
+    """A platform rate gyro; its rate integrated gives the camera angle.
+
+    Attributes:
+        noise_density: white rate noise [rad/s/√Hz] (default 0.005 °/s/√Hz, a good MEMS gyro).
+        bias: constant rate bias [rad/s] (default 0.02 °/s, after calibration at start).
+        bandwidth_hz: first-order low-pass corner [Hz].
+        rate_hz: sampling rate [Hz]; a whole fraction of the control rate.
+        seed: seed of the noise.
+    """
+
+    noise_density: float = 0.005 * DPS
+    bias: float = 0.02 * DPS
+    bandwidth_hz: float = 200.0
+    rate_hz: float = 1000.0
+    seed: int = 0
+    name: str = "default"
+
+    def params(self) -> dict:
+        return {"name": self.name, "gyro_noise_density_dps_rthz": self.noise_density / DPS,
+                "gyro_bias_dps": self.bias / DPS, "gyro_bandwidth_hz": self.bandwidth_hz,
+                "gyro_rate_hz": self.rate_hz, "seed": self.seed, "angle": "integrated gyro rate"}
+
+    def start(self, nbatch: int, phi0: np.ndarray, rate: float) -> None:
+        every = rate / self.rate_hz
+        if not (self.rate_hz > 0 and abs(every - round(every)) < 1e-9 and round(every) >= 1):
+            raise ValueError(f"gyro rate {self.rate_hz:g} Hz must be the control rate {rate:g} Hz divided by a whole number")
+        self._every, self._Ts = int(round(every)), 1.0 / rate
+        self._rng = np.random.default_rng(self.seed)
+        self._sigma = self.noise_density * math.sqrt(rate / 2)  # white noise up to Nyquist
+        self._a = math.exp(-2 * math.pi * self.bandwidth_hz / rate)  # filter pole per sample
+        self._filt = None
+        self._held = np.zeros(nbatch)
+        self._phi = np.array(phi0, dtype=float)
+
+    def read(self, k: int, phi: np.ndarray, dphi: np.ndarray) -> Sample:
+        raw = dphi + self.bias + self._sigma * self._rng.standard_normal(np.shape(dphi))
+        self._filt = raw if self._filt is None else self._a * self._filt + (1 - self._a) * raw
+        if k % self._every == 0:
+            self._held = self._filt.copy()
+        if k > 0:
+            self._phi = self._phi + self._Ts * self._held
+        return Sample(self._phi.copy(), self._held.copy())
+
+
+SENSORS = ("ideal", "default")
+
+
+def make(name: str, seed: int = 0, rate_hz: float = 1000.0):
+    """The sensor model by name (:data:`SENSORS`); the gyro samples at ``rate_hz``."""
+    return Ideal() if name == "ideal" else Gyro(seed=seed, rate_hz=rate_hz)

@@ -1,0 +1,140 @@
+"""``platform-sim stabilize`` end to end: files, keys, metrics against their definitions,
+and bad input (one line, exit 2, nothing written)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from platform_sim.stabilize import metrics as metrics_mod
+
+PITCH = "pitch_sine:amp_deg=1,freq_hz=2"
+KEYS = ("base_rate_rms_dps", "platform_rate_rms_dps", "attenuation_rate", "platform_angle_rms_deg",
+        "blur_px_p95", "force_rms_n", "force_peak_n", "saturated_fraction")
+
+
+@pytest.fixture(scope="module")
+def lqr_run(tmp_path_factory):
+    from platform_sim.cli import main
+
+    out = tmp_path_factory.mktemp("stab") / "lqr"
+    code = main(["stabilize", "--disturbance", PITCH, "--controller", "lqr", "--sensor", "ideal",
+                 "--t-end", "1", "--out", str(out)])
+    assert code == 0
+    return out
+
+
+def _trajectory(folder):
+    data = np.genfromtxt(folder / "trajectory.csv", delimiter=",", names=True)
+    assert data.dtype.names == ("t", "psi", "theta", "phi", "phi_dot", "force")
+    return data
+
+
+def test_outputs_and_keys(lqr_run):
+    names = {p.name for p in lqr_run.iterdir()}
+    assert {"trajectory.csv", "metrics.json", "report.md", "angles.png", "force.png", "blur.png"} <= names
+    m = json.loads((lqr_run / "metrics.json").read_text())
+    for key in KEYS:
+        assert key in m
+    c = m["controller"]
+    assert (c["name"], c["control_rate_hz"], c["force_limit_n"]) == ("lqr", 1000.0, 2.0)
+    assert len(c["K"]) == 4 and {"q_angle", "q_rate", "q_integral", "r"} <= set(c)
+    tr = _trajectory(lqr_run)
+    assert tr["t"].size == 1000  # one row per control period
+    np.testing.assert_allclose(np.diff(tr["t"]), 1e-3, rtol=1e-9)
+    np.testing.assert_allclose(tr["phi"], tr["theta"] + tr["psi"], atol=1e-9)
+
+
+def test_metrics_follow_their_definitions(lqr_run):
+    m = json.loads((lqr_run / "metrics.json").read_text())
+    tr = _trajectory(lqr_run)
+    # The base's rate RMS of A sin(2πft) over whole periods is A 2πf / √2 (the driven
+    # base follows the prescribed ψ̇ to about 1e-5 relative).
+    assert m["base_rate_rms_dps"] == pytest.approx(1.0 * 2 * math.pi * 2 / math.sqrt(2), rel=1e-4)
+    rate = math.degrees(math.sqrt(np.mean(tr["phi_dot"] ** 2)))
+    assert m["platform_rate_rms_dps"] == pytest.approx(rate, rel=1e-6)
+    assert m["attenuation_rate"] == pytest.approx(rate / m["base_rate_rms_dps"], rel=1e-6)
+    assert m["force_peak_n"] == pytest.approx(np.abs(tr["force"]).max(), rel=1e-8)
+    steady = m["steady"]
+    late = tr["t"] >= steady["from_s"]
+    assert steady["platform_rate_rms_dps"] == pytest.approx(math.degrees(math.sqrt(np.mean(tr["phi_dot"][late] ** 2))),
+                                                            rel=1e-6)
+    # Over 1 s the start (the camera starts with the base's rate) weighs in the whole-run RMS.
+    assert steady["attenuation_rate"] < m["attenuation_rate"]
+
+
+def test_goal_pitch_2hz_with_the_default_sensor(cli, tmp_path):
+    """§9 goal: for a 1° 2 Hz pitch, inertial-rate attenuation ≤ 0.05 within the force
+    limit, with the default sensor model and 1 kHz control (default 2 s run). The gyro's
+    noise then sets the camera's rate after the start (steady attenuation ≈ 0.013)."""
+    code, _, err = cli("stabilize", "--disturbance", PITCH, "--controller", "lqr", "--out", tmp_path / "goal")
+    assert code == 0, err
+    m = json.loads((tmp_path / "goal" / "metrics.json").read_text())
+    assert m["attenuation_rate"] <= 0.05
+    assert m["steady"]["attenuation_rate"] <= 0.02
+    assert m["saturated_fraction"] == 0 and m["force_peak_n"] < 2.0
+
+
+def test_hold_applies_the_holding_force(cli, tmp_path):
+    code, out, err = cli("stabilize", "--disturbance", PITCH, "--controller", "hold", "--sensor", "ideal",
+                         "--t-end", "0.3", "--out", tmp_path / "hold")
+    assert code == 0, err
+    tr = _trajectory(tmp_path / "hold")
+    m = json.loads((tmp_path / "hold" / "metrics.json").read_text())
+    np.testing.assert_allclose(tr["force"], m["controller"]["holding_force_n"], rtol=0, atol=1e-11)
+    assert m["controller"]["holding_force_n"] == pytest.approx(-0.066491, abs=1e-6)  # DERIVATION.md §8, θ* = 0
+
+
+def test_blur_of_a_constant_rate():
+    """φ turning at ω sweeps f tan(ω · 10 ms) pixels in every frame."""
+    t = np.arange(0, 1.0 + 1e-9, 1e-3)
+    w = 0.05
+    blur = metrics_mod.frame_blur(t, w * t)
+    assert blur.px.size == 30  # frames at j/30 s whose exposure ends by 1 s
+    np.testing.assert_allclose(blur.px, 600 * math.tan(w * 0.01), rtol=1e-9)
+
+
+def test_same_seed_same_outputs(cli, tmp_path):
+    args = ("stabilize", "--disturbance", "gait", "--controller", "pid", "--t-end", "0.3")
+    assert cli(*args, "--out", tmp_path / "a")[0] == 0
+    assert cli(*args, "--out", tmp_path / "b")[0] == 0
+    assert (tmp_path / "a" / "trajectory.csv").read_bytes() == (tmp_path / "b" / "trajectory.csv").read_bytes()
+    assert cli(*args, "--seed", "3", "--out", tmp_path / "c")[0] == 0
+    assert (tmp_path / "a" / "trajectory.csv").read_bytes() != (tmp_path / "c" / "trajectory.csv").read_bytes()
+
+
+BAD = [
+    (["--disturbance", "wobble:amp_deg=1", "--controller", "lqr"], "unknown disturbance"),
+    (["--disturbance", "pitch_sine:amp_deg=1,freq_hz=-1", "--controller", "lqr"], "freq_hz must be >= 0"),
+    (["--disturbance", PITCH, "--controller", "bangbang"], "invalid choice"),
+    (["--disturbance", PITCH, "--controller", "lqr", "--gain", "kp=3"], "unknown parameter 'kp'"),
+    (["--disturbance", PITCH, "--controller", "lqr", "--force-limit", "0"], "force limit"),
+    (["--disturbance", PITCH, "--controller", "lqr", "--control-rate", "3000"], "physics rate"),
+    (["--disturbance", PITCH, "--controller", "lqr", "--t-end", "nan"], "finite"),
+    (["--disturbance", PITCH, "--controller", "lqr", "--theta-ref-deg", "40"], "working range"),
+    (["--disturbance", PITCH, "--controller", "lqr", "--effect", "sensor_bias:offset=0.01"], "measurement"),
+    (["--disturbance", PITCH, "--controller", "lqr", "--effect", "nonsense:x=1"], "unknown effect"),
+    (["--controller", "lqr"], "--disturbance"),
+]
+
+
+@pytest.mark.parametrize("args, message", BAD, ids=[m for _, m in BAD])
+def test_bad_input_one_line_exit_2(cli, tmp_path, args, message):
+    out = tmp_path / "out"
+    code, _, err = cli("stabilize", *args, "--out", out)
+    assert code == 2
+    assert message in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_plant_effect_changes_the_plant_not_the_design(cli, tmp_path):
+    args = ("stabilize", "--disturbance", PITCH, "--controller", "hold", "--sensor", "ideal", "--t-end", "0.3")
+    assert cli(*args, "--out", tmp_path / "nominal")[0] == 0
+    assert cli(*args, "--effect", "payload:mass=0.015,x=0.012,y=0.005", "--out", tmp_path / "payload")[0] == 0
+    a, b = _trajectory(tmp_path / "nominal"), _trajectory(tmp_path / "payload")
+    np.testing.assert_array_equal(a["force"], b["force"])  # the same F* (designed on the nominal model)
+    assert np.abs(a["theta"] - b["theta"]).max() > 1e-4  # a heavier platform moves differently
