@@ -112,3 +112,18 @@ def test_bad_control_rate(plant, rate, message):
 def test_bad_controller(name, kw, message):
     with pytest.raises(InputError, match=message):
         controllers.make(name, 0.0, RATE, **kw)
+
+
+@pytest.mark.parametrize("name, freqs", [
+    ("lqr", (1.0, 2.0, 5.0, 20.0, 50.0)),
+    ("pid", (1.0, 2.0, 5.0, 20.0, 50.0)),
+    pytest.param("hold", (2.0, 5.0, 20.0), marks=pytest.mark.slow),
+])
+def test_sweep_matches_the_linear_closed_loop_prediction(name, freqs):
+    """For a small pitch (0.1°), the measured rate attenuation at each frequency matches
+    the sampled-data linear prediction (ZOH, one period of delay) within 5 %."""
+    from platform_sim.stabilize import rejection
+
+    sweep = rejection.measure_sweep(name, freqs_hz=freqs)
+    ratio = sweep.measured / sweep.predicted
+    assert np.all(np.abs(ratio - 1) <= 0.05), dict(zip(freqs, ratio))

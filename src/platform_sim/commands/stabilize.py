@@ -50,6 +50,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="an LQR weight (q_angle, q_rate, q_integral, r) or PID gain (kp, ki, kd); repeatable")
     parser.add_argument("--t-end", type=_number, default=2.0, metavar="S", help="run length [s] (default 2)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
+    parser.add_argument("--sweep", action="store_true",
+                        help="also measure the attenuation against frequency (0.1 deg pitch, ideal sensor) over "
+                             "the linear closed-loop prediction: rejection.png and metrics.json 'sweep'")
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder")
 
 
@@ -57,7 +60,7 @@ def run(args) -> int:
     settings = bench.Settings(
         disturbances=tuple(args.disturbance), controller=args.controller, theta_ref=math.radians(args.theta_ref_deg),
         control_rate=args.control_rate, force_limit=args.force_limit, sensor=args.sensor,
-        effects=tuple(args.effect), t_end=args.t_end, seed=args.seed, gains=dict(args.gain),
+        effects=tuple(args.effect), t_end=args.t_end, seed=args.seed, gains=dict(args.gain), sweep=args.sweep,
     )
     res = bench.run(settings)
     names = bench.write(res, args.out)

@@ -22,7 +22,7 @@ from ..errors import InputError
 from ..linearize import check_theta
 from ..outputs import staged_dir
 from ..params import PAPER
-from . import base_model, controllers, loop, metrics, sensors
+from . import base_model, controllers, loop, metrics, rejection, sensors
 from .disturbances import parse_all
 
 MAX_T_END = 120.0
@@ -40,6 +40,8 @@ class Settings:
         control_rate: [Hz].  force_limit: [N].  sensor: ``ideal`` or ``default``.
         effects: ``--effect`` specs applied to the plant (not to the design model).
         t_end: run length [s].  seed: seed of the sensor noise.
+        gains: LQR weights or PID gains overriding the defaults.
+        sweep: also measure the disturbance-rejection curve (:mod:`.rejection`).
     """
 
     disturbances: tuple[str, ...]
@@ -52,6 +54,7 @@ class Settings:
     t_end: float = 2.0
     seed: int = 0
     gains: dict = field(default_factory=dict)
+    sweep: bool = False
 
 
 class Result(NamedTuple):
@@ -60,6 +63,7 @@ class Result(NamedTuple):
     controller: controllers.Controller
     sensor: object
     metrics: dict
+    sweep: rejection.Sweep | None = None
 
 
 def _positive(name: str, value: float, unit: str, upper: float = math.inf) -> float:
@@ -101,7 +105,9 @@ def run(s: Settings) -> Result:
     sensor = sensors.make(s.sensor, seed=s.seed, rate_hz=s.control_rate)
     r = loop.run_mujoco(plant, motion, ctrl, t_end=s.t_end, force_limit=s.force_limit, sensor=sensor)
     m = metrics.metrics(r.t, r.psi_dot[0], r.phi[0], r.phi_dot[0], r.force[0], r.saturated[0], theta_ref)
-    return Result(s, r, ctrl, sensor, m)
+    sweep = rejection.measure_sweep(s.controller, theta_ref, s.control_rate, force_limit=s.force_limit,
+                                    gains=s.gains) if s.sweep else None
+    return Result(s, r, ctrl, sensor, m, sweep)
 
 
 def _jsonable(x):
@@ -121,9 +127,14 @@ def metrics_json(res: Result) -> dict:
     if "K" in c.gains:
         ctrl["K_state"] = ["phi - phi_ref [rad]", "phi_dot [rad/s]", "integral of phi - phi_ref [rad s]",
                            "previous dF [N]"]
-    return {"controller": ctrl, **res.metrics, "sensor": res.sensor.params(),
-            "disturbances": list(res.settings.disturbances), "effects": list(res.settings.effects),
-            "t_end_s": res.settings.t_end}
+    out = {"controller": ctrl, **res.metrics, "sensor": res.sensor.params(),
+           "disturbances": list(res.settings.disturbances), "effects": list(res.settings.effects),
+           "t_end_s": res.settings.t_end}
+    if res.sweep is not None:
+        out["sweep"] = {"pitch_amp_deg": math.degrees(rejection.SWEEP_AMP), "sensor": "ideal",
+                        "freqs_hz": res.sweep.freqs_hz.tolist(),
+                        "measured": res.sweep.measured.tolist(), "predicted": res.sweep.predicted.tolist()}
+    return out
 
 
 def write(res: Result, out: str | Path) -> list[str]:

@@ -58,10 +58,28 @@ def blur_figure(run) -> plt.Figure:
     return fig
 
 
+def rejection_figure(sweep) -> plt.Figure:
+    """Measured attenuation against frequency over the linear closed-loop prediction."""
+    from . import rejection
+
+    fine = np.geomspace(sweep.freqs_hz.min(), sweep.freqs_hz.max(), 200)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.loglog(fine, rejection.predicted_attenuation(sweep.controller, fine), label="linear closed loop (sampled, delay)")
+    ax.loglog(sweep.freqs_hz, sweep.measured, "o", label=f"MuJoCo, {np.degrees(rejection.SWEEP_AMP):g}° pitch")
+    ax.axhline(1.0, color="0.6", lw=0.8)
+    ax.set_xlabel("pitch frequency [Hz]")
+    ax.set_ylabel("rate attenuation (camera / base)")
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    return fig
+
+
 def write_figures(res, folder: Path) -> list[str]:
     figs = {"angles.png": angles_figure(res.run, res.controller.theta_ref),
             "force.png": force_figure(res.run, res.settings.force_limit),
             "blur.png": blur_figure(res.run)}
+    if res.sweep is not None:
+        figs["rejection.png"] = rejection_figure(res.sweep)
     for name, fig in figs.items():
         fig.savefig(folder / name, dpi=100)
         plt.close(fig)

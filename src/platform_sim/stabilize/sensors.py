@@ -5,12 +5,14 @@ computation delay of one control period stays; it belongs to the loop).
 
 ``default`` is a MEMS rate gyro on the platform (:class:`Gyro`). It has white rate noise
 of the given density, a constant bias and a first-order bandwidth. It is sampled at its
-own rate, and the controller reads its latest sample. The camera angle is the integral
-of the measured rate from the known start φ(0) = θ_ref + ψ(0), so it drifts by the
-bias times t. There is no accelerometer to correct that drift: this part of the issue
-is not built. The first-order filter is discretized on the control-rate samples of the
-true rate (held between samples), which holds while its bandwidth stays well below the
-control rate.
+own rate, and the controller reads its latest sample. The camera angle is the sum of the
+gyro's delta-angles (integrated inside the IMU at a rate far above the control rate, as
+IMUs do), from the known start φ(0) = θ_ref + ψ(0). Each delta-angle is the true
+increment of φ over the sample period plus bias · T plus the angle random walk of the
+rate noise. The angle therefore drifts by the bias times t. There is no accelerometer to
+correct that drift: this part of the issue is not built. The first-order filter is
+discretized on the control-rate samples of the true rate (held between samples). That
+holds while its bandwidth stays well below the control rate.
 """
 
 from __future__ import annotations
@@ -73,17 +75,20 @@ class Gyro:
         self._sigma = self.noise_density * math.sqrt(rate / 2)  # white noise up to Nyquist
         self._a = math.exp(-2 * math.pi * self.bandwidth_hz / rate)  # filter pole per sample
         self._filt = None
-        self._held = np.zeros(nbatch)
-        self._phi = np.array(phi0, dtype=float)
+        self._angle = np.array(phi0, dtype=float)
+        self._last = self._angle.copy()
+        self._held = (np.zeros(nbatch), self._angle.copy())
 
     def read(self, k: int, phi: np.ndarray, dphi: np.ndarray) -> Sample:
-        raw = dphi + self.bias + self._sigma * self._rng.standard_normal(np.shape(dphi))
+        noise = self._sigma * self._rng.standard_normal(np.shape(dphi))
+        raw = dphi + self.bias + noise
         self._filt = raw if self._filt is None else self._a * self._filt + (1 - self._a) * raw
+        if k > 0:  # the delta-angle of the period just ended (the noise's own increment)
+            self._angle = self._angle + (phi - self._last) + self._Ts * (self.bias + noise)
+        self._last = np.array(phi, dtype=float)
         if k % self._every == 0:
-            self._held = self._filt.copy()
-        if k > 0:
-            self._phi = self._phi + self._Ts * self._held
-        return Sample(self._phi.copy(), self._held.copy())
+            self._held = (self._filt.copy(), self._angle.copy())
+        return Sample(*self._held[::-1])
 
 
 SENSORS = ("ideal", "default")

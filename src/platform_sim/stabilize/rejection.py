@@ -1,0 +1,92 @@
+"""Disturbance rejection: the linear closed-loop prediction and a measured sweep.
+
+About θ_ref, with δφ = φ − φ_ref, the moving-base equation of :mod:`.moving_base`
+linearized in the inertial state reads (θ = φ − ψ)
+
+    δφ̈ = −(k/M) δφ − (c/M) φ̇ + (S'/M) δF + w,
+    w  = ((k − g Σ m x')/M) ψ + (c/M) ψ̇ + (1 − N/M) ψ̈,
+
+with k, c, S', M of :func:`platform_sim.linearize.linearize` and N, Σ m x' of
+:func:`.moving_base.base_terms`. The bench samples this plant, holds δF over each
+period, and runs the discrete law with its delay (:func:`.controllers.loop_matrices`).
+For a pitch ψ = A e^{iωt}, the sampled state responds in steady state as
+ξ_k = X e^{iωkT}:
+
+    (e^{iωT} I − (Φ − Γ K)) X = Wd,   Wd = ∫₀ᵀ e^{A(T−s)} e^{iωs} ds · (0, ŵ),
+
+where ŵ is w's phasor, and the integral is the top-right block of expm([[A, b_w], [0, iω]] T).
+The predicted inertial-rate attenuation is |X_φ̇| / (A ω): the camera's sampled rate
+over the base's.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple, Sequence
+
+import numpy as np
+from scipy.linalg import expm
+
+from .. import analytic
+from ..linearize import linearize
+from ..params import PAPER
+from . import base_model, controllers, loop, moving_base
+from .disturbances import PitchSine
+
+
+def predicted_attenuation(ctrl: controllers.Controller, freqs_hz, model: analytic.Model = analytic.Model()) -> np.ndarray:
+    """The linear closed-loop rate attenuation at each frequency [Hz], shape like freqs_hz."""
+    ss = linearize(ctrl.theta_ref, model)
+    bt = moving_base.base_terms(ctrl.theta_ref, model)
+    M, k, c = ss.M, ss.stiffness, ss.c_eff
+    p = model.effective_params
+    Phi, Gam = controllers.loop_matrices(ss, ctrl.rate)
+    Acl = Phi - Gam @ controllers.feedback_row(ctrl)[None, :]
+    T = 1.0 / ctrl.rate
+    out = []
+    for f in np.atleast_1d(np.asarray(freqs_hz, dtype=float)):
+        w = 2 * math.pi * f
+        w_hat = (k - p.g * float(bt.mx)) / M + 1j * w * c / M - w**2 * (1 - float(bt.N) / M)  # per unit A
+        aug = np.zeros((3, 3), dtype=complex)
+        aug[:2, :2], aug[1, 2], aug[2, 2] = ss.A, w_hat, 1j * w
+        Wd = np.zeros(4, dtype=complex)
+        Wd[:2] = expm(aug * T)[:2, 2]
+        X = np.linalg.solve(np.exp(1j * w * T) * np.eye(4) - Acl, Wd)
+        out.append(abs(X[1]) / w)
+    return np.asarray(out).reshape(np.shape(freqs_hz))
+
+
+class Sweep(NamedTuple):
+    """A measured sweep: frequencies [Hz], measured and predicted attenuation, and the
+    controller of the sweep."""
+
+    freqs_hz: np.ndarray
+    measured: np.ndarray
+    predicted: np.ndarray
+    controller: controllers.Controller
+
+
+SWEEP_FREQS_HZ = (0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0)
+SWEEP_AMP = math.radians(0.1)
+"""Pitch amplitude of the sweep [rad]: small, so that the loop stays linear."""
+
+
+def measure_sweep(name: str, theta_ref: float = 0.0, rate: float = 1000.0, freqs_hz: Sequence[float] = SWEEP_FREQS_HZ,
+                  *, amp: float = SWEEP_AMP, periods: int = 4, settle_s: float = 0.3, force_limit: float = 2.0,
+                  gains: dict | None = None) -> Sweep:
+    """Measures the attenuation at each frequency on the MuJoCo plant (ideal sensor).
+
+    Each run lasts settle_s plus ``periods`` whole periods (at least 0.1 s); the
+    attenuation is the camera's sampled rate RMS over the base's over those periods.
+    """
+    plant = base_model.build_model(PAPER)
+    measured, preds = [], []
+    for f in freqs_hz:
+        ctrl = controllers.make(name, theta_ref, rate, **(gains or {}))
+        window = max(periods / f, 0.1)
+        window = math.ceil(window * f) / f  # whole periods
+        run = loop.run_mujoco(plant, PitchSine(amp, f), ctrl, t_end=settle_s + window, force_limit=force_limit)
+        late = run.t >= run.t[-1] + 1.0 / rate - window - 1e-9
+        measured.append(float(np.sqrt(np.mean(run.phi_dot[0, late] ** 2)) / np.sqrt(np.mean(run.psi_dot[0, late] ** 2))))
+        preds.append(float(predicted_attenuation(ctrl, f)))
+    return Sweep(np.asarray(freqs_hz, dtype=float), np.asarray(measured), np.asarray(preds), ctrl)
