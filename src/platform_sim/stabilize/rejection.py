@@ -90,3 +90,25 @@ def measure_sweep(name: str, theta_ref: float = 0.0, rate: float = 1000.0, freqs
         measured.append(float(np.sqrt(np.mean(run.phi_dot[0, late] ** 2)) / np.sqrt(np.mean(run.psi_dot[0, late] ** 2))))
         preds.append(float(predicted_attenuation(ctrl, f)))
     return Sweep(np.asarray(freqs_hz, dtype=float), np.asarray(measured), np.asarray(preds), ctrl)
+
+
+def impact_blur_floor(rate: float, impact: float = math.radians(0.5), theta_ref: float = 0.0,
+                      model: analytic.Model = analytic.Model()) -> float:
+    """The blur [px] that no controller at this rate removes from a frame whose exposure
+    starts at a ``gait`` footfall.
+
+    The footfall jumps ψ̇ by I ω_i (ω_i = 2π 25 Hz), and the camera's rate jumps at once by
+    (1 − N/M) I ω_i: a finite force cannot act in zero time. The sample at the footfall
+    still shows the state before it. The first sample to see the jump comes one period T
+    later, and its command acts one period after that. Until then the camera turns
+    freely, decelerated only by the impact's own ringing, ψ̈(0+) = −2 I ω_i / τ. It
+    sweeps at least (1 − N/M) (I ω_i 2T + ½ ψ̈(0+) (2T)²).
+    """
+    from .disturbances import IMPACT_FREQ, IMPACT_TAU
+    from .metrics import FOCAL_PX
+
+    M = float(analytic.terms(theta_ref, model).M)
+    share = 1 - float(moving_base.base_terms(theta_ref, model).N) / M
+    wi = 2 * math.pi * IMPACT_FREQ
+    L = 2.0 / rate
+    return FOCAL_PX * math.tan(share * (impact * wi * L + 0.5 * (-2 * impact * wi / IMPACT_TAU) * L**2))
