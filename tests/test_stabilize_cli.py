@@ -138,3 +138,40 @@ def test_plant_effect_changes_the_plant_not_the_design(cli, tmp_path):
     a, b = _trajectory(tmp_path / "nominal"), _trajectory(tmp_path / "payload")
     np.testing.assert_array_equal(a["force"], b["force"])  # the same F* (designed on the nominal model)
     assert np.abs(a["theta"] - b["theta"]).max() > 1e-4  # a heavier platform moves differently
+
+
+DIAGNOSIS = {
+    "effects": [
+        {"name": "payload", "where": None, "params": {"mass": 0.015, "x": 0.012, "y": 0.005},
+         "stderr": {"mass": 0.003, "x": 0.001, "y": 0.001}, "delta_bic": -50.0},
+        {"name": "sensor_bias", "where": None, "params": {"offset": 0.001}, "stderr": {"offset": 1e-4}, "delta_bic": -5.0},
+    ],
+    "rmse_before_deg": 1.0, "rmse_after_deg": 0.1, "noise_deg": 0.1, "candidates": [],
+}
+
+
+def test_monte_carlo_over_the_diagnosis_intervals(cli, tmp_path):
+    diag = tmp_path / "diagnosis.json"
+    diag.write_text(json.dumps(DIAGNOSIS))
+    code, out, err = cli("stabilize", "--disturbance", PITCH, "--controller", "lqr", "--sensor", "ideal", "--t-end", "0.3",
+                         "--monte-carlo", "6", "--diagnosis", diag, "--out", tmp_path / "mc")
+    assert code == 0, err
+    mc = json.loads((tmp_path / "mc" / "metrics.json").read_text())["monte_carlo"]
+    assert mc["n"] == 6 and len(mc["plants"]) == 6
+    # The plant effects only (the sensor bias is a measurement effect); masses drawn around 15 g.
+    masses = [float(p["effects"][0].split("mass=")[1].split(",")[0]) for p in mc["plants"]]
+    assert all(len(p["effects"]) == 1 for p in mc["plants"]) and len(set(masses)) == 6
+    assert 0.005 < min(masses) and max(masses) < 0.025
+    s = mc["summary"]["platform_angle_rms_deg"]
+    assert s["p5"] <= s["p50"] <= s["p95"] <= s["max"]
+    assert s["max"] > s["p5"]  # the plants differ
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--monte-carlo", "4"], "needs N > 0 and --diagnosis"),
+    (["--monte-carlo", "4", "--diagnosis", "/nonexistent/diagnosis.json"], "cannot read the diagnosis"),
+])
+def test_bad_monte_carlo(cli, tmp_path, extra, message):
+    code, _, err = cli("stabilize", "--disturbance", PITCH, "--controller", "lqr", *extra, "--out", tmp_path / "o")
+    assert code == 2 and message in err and err.count("\n") == 1
+    assert not (tmp_path / "o").exists()

@@ -53,6 +53,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sweep", action="store_true",
                         help="also measure the attenuation against frequency (0.1 deg pitch, ideal sensor) over "
                              "the linear closed-loop prediction: rejection.png and metrics.json 'sweep'")
+    parser.add_argument("--monte-carlo", type=int, default=0, metavar="N",
+                        help="also run N plants drawn from the parameter intervals of --diagnosis, in one batch")
+    parser.add_argument("--diagnosis", metavar="FILE", help="a diagnosis.json of platform-sim diagnose (for --monte-carlo)")
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder")
 
 
@@ -61,11 +64,15 @@ def run(args) -> int:
         disturbances=tuple(args.disturbance), controller=args.controller, theta_ref=math.radians(args.theta_ref_deg),
         control_rate=args.control_rate, force_limit=args.force_limit, sensor=args.sensor,
         effects=tuple(args.effect), t_end=args.t_end, seed=args.seed, gains=dict(args.gain), sweep=args.sweep,
+        monte_carlo=args.monte_carlo, diagnosis=args.diagnosis,
     )
     res = bench.run(settings)
     names = bench.write(res, args.out)
     m = res.metrics
     print(f"{res.controller.name}: rate attenuation {m['attenuation_rate']:.4g}, blur p95 {m['blur_px_p95']:.3g} px, "
           f"force peak {m['force_peak_n']:.3g} N, saturated {100 * m['saturated_fraction']:.1f} %")
+    if res.monte_carlo is not None:
+        b = res.monte_carlo["summary"]["blur_px_p95"]
+        print(f"monte carlo, {res.monte_carlo['n']} plants: blur p95 median {b['p50']:.3g} px, worst {b['max']:.3g} px")
     print(f"wrote {', '.join(names)} to {args.out}")
     return 0

@@ -198,9 +198,10 @@ def sensor_slices(model: mujoco.MjModel) -> dict[str, slice]:
     return out
 
 
-def read(model: mujoco.MjModel, sensordata: np.ndarray, t: np.ndarray) -> Sensed:
-    """The named sensors of rows of ``sensordata`` (shape (..., nsensordata)) at times t."""
-    sl = sensor_slices(model)
+def read(model: mujoco.MjModel, sensordata: np.ndarray, t: np.ndarray, slices: dict | None = None) -> Sensed:
+    """The named sensors of rows of ``sensordata`` (shape (..., nsensordata)) at times t
+    (``slices``: :func:`sensor_slices` of the model, to reuse in a loop)."""
+    sl = slices or sensor_slices(model)
     one = lambda n: sensordata[..., sl[n]][..., 0]  # noqa: E731
     gap = np.linalg.norm(sensordata[..., sl["loop_gap"]], axis=-1)
     return Sensed(t, one("theta"), one("theta_dot"), one("psi"), one("psi_dot"), one("base_z"), gap)

@@ -22,7 +22,7 @@ from ..errors import InputError
 from ..linearize import check_theta
 from ..outputs import staged_dir
 from ..params import PAPER
-from . import base_model, controllers, loop, metrics, rejection, sensors
+from . import base_model, controllers, loop, metrics, montecarlo, rejection, sensors
 from .disturbances import parse_all
 
 MAX_T_END = 120.0
@@ -42,6 +42,8 @@ class Settings:
         t_end: run length [s].  seed: seed of the sensor noise.
         gains: LQR weights or PID gains overriding the defaults.
         sweep: also measure the disturbance-rejection curve (:mod:`.rejection`).
+        monte_carlo: N > 0 also runs N plants drawn from the intervals of ``diagnosis``
+            (a ``diagnosis.json``), in one batch (:mod:`.montecarlo`).
     """
 
     disturbances: tuple[str, ...]
@@ -55,6 +57,8 @@ class Settings:
     seed: int = 0
     gains: dict = field(default_factory=dict)
     sweep: bool = False
+    monte_carlo: int = 0
+    diagnosis: str | None = None
 
 
 class Result(NamedTuple):
@@ -64,6 +68,7 @@ class Result(NamedTuple):
     sensor: object
     metrics: dict
     sweep: rejection.Sweep | None = None
+    monte_carlo: dict | None = None
 
 
 def _positive(name: str, value: float, unit: str, upper: float = math.inf) -> float:
@@ -97,6 +102,10 @@ def run(s: Settings) -> Result:
         raise InputError("at least one --disturbance is needed")
     if s.sensor not in sensors.SENSORS:
         raise InputError(f"unknown sensor {s.sensor!r} (one of {', '.join(sensors.SENSORS)})")
+    if s.monte_carlo and (s.monte_carlo < 0 or s.diagnosis is None):
+        raise InputError("--monte-carlo N needs N > 0 and --diagnosis FILE (a diagnosis.json)")
+    if s.monte_carlo:
+        montecarlo.read_intervals(s.diagnosis)  # a bad file fails before the runs
     theta_ref = check_theta(s.theta_ref)
     motion = parse_all(s.disturbances, s.t_end)
     plant = base_model.build_model(PAPER, effects=_plant_effects(s.effects))
@@ -107,7 +116,27 @@ def run(s: Settings) -> Result:
     m = metrics.metrics(r.t, r.psi_dot[0], r.phi[0], r.phi_dot[0], r.force[0], r.saturated[0], theta_ref)
     sweep = rejection.measure_sweep(s.controller, theta_ref, s.control_rate, force_limit=s.force_limit,
                                     gains=s.gains) if s.sweep else None
-    return Result(s, r, ctrl, sensor, m, sweep)
+    mc = _monte_carlo(s, motion, theta_ref) if s.monte_carlo else None
+    return Result(s, r, ctrl, sensor, m, sweep, mc)
+
+
+def _monte_carlo(s: Settings, motion, theta_ref: float) -> dict:
+    intervals = montecarlo.read_intervals(s.diagnosis)
+    plants = montecarlo.draw(intervals, s.monte_carlo, s.seed)
+    base = _plant_effects(s.effects)
+    models = [base_model.build_model(PAPER, effects=base + effs) for effs in plants]
+    ctrl = controllers.make(s.controller, theta_ref, s.control_rate, analytic.Model(), **s.gains)
+    sensor = sensors.make(s.sensor, seed=s.seed + 1, rate_hz=s.control_rate)
+    r = loop.run_mujoco(models, motion, ctrl, t_end=s.t_end, force_limit=s.force_limit, sensor=sensor)
+    per = [metrics.metrics(r.t, r.psi_dot[i], r.phi[i], r.phi_dot[i], r.force[i], r.saturated[i], theta_ref)
+           for i in range(len(models))]
+    keys = [k for k, v in per[0].items() if isinstance(v, float)]
+    return {"n": len(models), "seed": s.seed, "diagnosis": str(s.diagnosis),
+            "intervals": [{"name": e["name"], "where": e["where"],
+                           "params": {k: {"value": v, "stderr": sd} for k, (v, sd) in e["params"].items()}}
+                          for e in intervals],
+            "summary": montecarlo.summary(per, keys),
+            "plants": [{"effects": [str(e) for e in effs], **{k: m[k] for k in keys}} for effs, m in zip(plants, per)]}
 
 
 def _jsonable(x):
@@ -130,6 +159,8 @@ def metrics_json(res: Result) -> dict:
     out = {"controller": ctrl, **res.metrics, "sensor": res.sensor.params(),
            "disturbances": list(res.settings.disturbances), "effects": list(res.settings.effects),
            "t_end_s": res.settings.t_end}
+    if res.monte_carlo is not None:
+        out["monte_carlo"] = res.monte_carlo
     if res.sweep is not None:
         out["sweep"] = {"pitch_amp_deg": math.degrees(rejection.SWEEP_AMP), "sensor": "ideal",
                         "freqs_hz": res.sweep.freqs_hz.tolist(),

@@ -131,16 +131,17 @@ def run_mujoco(
         nthread = 0 if nbatch == 1 else min(nbatch, os.cpu_count() or 1)
     datas = [mujoco.MjData(m0) for _ in range(max(1, nthread))]
     samples = []
+    drives = base_model.base_controls(m0, motion, 0.0, nper * nsub).reshape(nper, nsub, 2)
+    slices = base_model.sensor_slices(m0)
     with rollout.Rollout(nthread=nthread) as pool, simulation.collect_warnings() as warnings:
         for k in range(nper):
             t0 = k * Ts
-            drives = base_model.base_controls(m0, motion, t0, nsub)
             ctrl[:, :, idx["motor"]] = F[:, None]
-            ctrl[:, :, idx["base_z_drive"]] = drives[None, :, 0]
-            ctrl[:, :, idx["base_pitch_drive"]] = drives[None, :, 1]
+            ctrl[:, :, idx["base_z_drive"]] = drives[None, k, :, 0]
+            ctrl[:, :, idx["base_pitch_drive"]] = drives[None, k, :, 1]
             out_states, sens = pool.rollout(model_list if nbatch > 1 else m0, datas if nthread else datas[0],
                                             states, ctrl)
-            s = base_model.read(m0, sens[:, 0, :], t0)
+            s = base_model.read(m0, sens[:, 0, :], t0, slices)
             if not (np.all(np.isfinite(s.theta)) and np.all(s.loop_gap <= simulation.DIVERGENCE_GAP)):
                 raise simulation.SimulationError(
                     f"MuJoCo diverged in the closed loop at t = {t0:.4g} s"

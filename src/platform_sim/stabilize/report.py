@@ -112,5 +112,12 @@ def markdown(res, figures) -> str:
         "relative to the base.",
         "",
     ]
+    if res.monte_carlo is not None:
+        mc = res.monte_carlo
+        lines += [f"Monte Carlo over the intervals of `{mc['diagnosis']}`: {mc['n']} plants, one controller "
+                  "(designed on the nominal model).", "", "| metric | p5 | p50 | p95 | worst |", "|---|---|---|---|---|"]
+        lines += [f"| {k} | {fmt(v['p5'])} | {fmt(v['p50'])} | {fmt(v['p95'])} | {fmt(v['max'])} |"
+                  for k, v in mc["summary"].items()]
+        lines.append("")
     lines += [f"![{name}]({name})" for name in figures]
     return "\n".join(lines) + "\n"
