@@ -43,6 +43,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="motor force saturation [N] (default 2)")
     parser.add_argument("--sensor", choices=sensors.SENSORS, default="default",
                         help="ideal: the true state; default: a platform gyro with noise, bias and bandwidth")
+    parser.add_argument("--model", metavar="FILE.xml",
+                        help="design the controller on this MJCF model (e.g. platform_updated.xml from diagnose) "
+                             "instead of the nominal model; the plant stays the one of --effect")
     parser.add_argument("--effect", action="append", default=[], metavar="SPEC",
                         help="a mechanism effect of the plant (CONVENTIONS §7), e.g. payload:mass=0.015,x=0.01,y=0; "
                              "the controller is still designed on the nominal model; repeatable")
@@ -64,12 +67,16 @@ def run(args) -> int:
         disturbances=tuple(args.disturbance), controller=args.controller, theta_ref=math.radians(args.theta_ref_deg),
         control_rate=args.control_rate, force_limit=args.force_limit, sensor=args.sensor,
         effects=tuple(args.effect), t_end=args.t_end, seed=args.seed, gains=dict(args.gain), sweep=args.sweep,
-        monte_carlo=args.monte_carlo, diagnosis=args.diagnosis,
+        monte_carlo=args.monte_carlo, diagnosis=args.diagnosis, model=args.model,
     )
     res = bench.run(settings)
     names = bench.write(res, args.out)
     m = res.metrics
-    print(f"{res.controller.name}: rate attenuation {m['attenuation_rate']:.4g}, blur p95 {m['blur_px_p95']:.3g} px, "
+    def show(v, unit=""):
+        return "n/a" if v is None else f"{v:.4g}{unit}"
+
+    print(f"{res.controller.name}: rate attenuation {show(m['attenuation_rate'])}, "
+          f"blur p95 {show(m['blur_px_p95'], ' px')}, "
           f"force peak {m['force_peak_n']:.3g} N, saturated {100 * m['saturated_fraction']:.1f} %")
     if res.monte_carlo is not None:
         b = res.monte_carlo["summary"]["blur_px_p95"]

@@ -22,7 +22,7 @@ from ..errors import InputError
 from ..linearize import check_theta
 from ..outputs import staged_dir
 from ..params import PAPER
-from . import base_model, controllers, loop, metrics, montecarlo, rejection, sensors
+from . import base_model, controllers, design_model, loop, metrics, montecarlo, rejection, sensors
 from .disturbances import parse_all
 
 MAX_T_END = 120.0
@@ -42,6 +42,8 @@ class Settings:
         t_end: run length [s].  seed: seed of the sensor noise.
         gains: LQR weights or PID gains overriding the defaults.
         sweep: also measure the disturbance-rejection curve (:mod:`.rejection`).
+        model: an MJCF file to design the controller on (``--model``); default the
+            nominal analytic model.
         monte_carlo: N > 0 also runs N plants drawn from the intervals of ``diagnosis``
             (a ``diagnosis.json``), in one batch (:mod:`.montecarlo`).
     """
@@ -59,6 +61,7 @@ class Settings:
     sweep: bool = False
     monte_carlo: int = 0
     diagnosis: str | None = None
+    model: str | None = None
 
 
 class Result(NamedTuple):
@@ -109,15 +112,25 @@ def run(s: Settings) -> Result:
     theta_ref = check_theta(s.theta_ref)
     motion = parse_all(s.disturbances, s.t_end)
     plant = base_model.build_model(PAPER, effects=_plant_effects(s.effects))
-    ctrl = controllers.make(s.controller, theta_ref, s.control_rate, analytic.Model(), **s.gains)
+    ctrl = _controller(s, theta_ref)
     loop.steps_per_period(plant, s.control_rate)
     sensor = sensors.make(s.sensor, seed=s.seed, rate_hz=s.control_rate)
     r = loop.run_mujoco(plant, motion, ctrl, t_end=s.t_end, force_limit=s.force_limit, sensor=sensor)
     m = metrics.metrics(r.t, r.psi_dot[0], r.phi[0], r.phi_dot[0], r.force[0], r.saturated[0], theta_ref)
     sweep = rejection.measure_sweep(s.controller, theta_ref, s.control_rate, force_limit=s.force_limit,
-                                    gains=s.gains) if s.sweep else None
+                                    gains=s.gains, ss=_design(s, theta_ref)) if s.sweep else None
     mc = _monte_carlo(s, motion, theta_ref) if s.monte_carlo else None
     return Result(s, r, ctrl, sensor, m, sweep, mc)
+
+
+def _design(s: Settings, theta_ref: float):
+    """The linearization to design on: of ``--model``, or None for the nominal model."""
+    return design_model.linearize_model(design_model.load(s.model), theta_ref) if s.model else None
+
+
+def _controller(s: Settings, theta_ref: float) -> controllers.Controller:
+    return controllers.make(s.controller, theta_ref, s.control_rate, analytic.Model(), ss=_design(s, theta_ref),
+                            **s.gains)
 
 
 def _monte_carlo(s: Settings, motion, theta_ref: float) -> dict:
@@ -125,7 +138,7 @@ def _monte_carlo(s: Settings, motion, theta_ref: float) -> dict:
     plants = montecarlo.draw(intervals, s.monte_carlo, s.seed)
     base = _plant_effects(s.effects)
     models = [base_model.build_model(PAPER, effects=base + effs) for effs in plants]
-    ctrl = controllers.make(s.controller, theta_ref, s.control_rate, analytic.Model(), **s.gains)
+    ctrl = _controller(s, theta_ref)
     sensor = sensors.make(s.sensor, seed=s.seed + 1, rate_hz=s.control_rate)
     r = loop.run_mujoco(models, motion, ctrl, t_end=s.t_end, force_limit=s.force_limit, sensor=sensor)
     per = [metrics.metrics(r.t, r.psi_dot[i], r.phi[i], r.phi_dot[i], r.force[i], r.saturated[i], theta_ref)
@@ -152,7 +165,7 @@ def metrics_json(res: Result) -> dict:
     c = res.controller
     ctrl = {"name": c.name, "control_rate_hz": c.rate, "force_limit_n": res.settings.force_limit,
             "theta_ref_deg": math.degrees(c.theta_ref), "holding_force_n": c.F_star,
-            "delay_periods": 1, **{k: _jsonable(v) for k, v in c.gains.items()}}
+            "delay_periods": 1, "design_model": res.settings.model or "nominal analytic model", **{k: _jsonable(v) for k, v in c.gains.items()}}
     if "K" in c.gains:
         ctrl["K_state"] = ["phi - phi_ref [rad]", "phi_dot [rad/s]", "integral of phi - phi_ref [rad s]",
                            "previous dF [N]"]

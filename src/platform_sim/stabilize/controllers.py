@@ -145,7 +145,7 @@ CONTROLLERS = ("hold", "lqr", "pid")
 
 
 def make(name: str, theta_ref: float, rate: float, model: analytic.Model = analytic.Model(),
-         **overrides: float) -> Controller:
+         ss: StateSpace | None = None, **overrides: float) -> Controller:
     """A controller designed on the analytic ``model`` linearized about θ_ref.
 
     Args:
@@ -153,6 +153,8 @@ def make(name: str, theta_ref: float, rate: float, model: analytic.Model = analy
         theta_ref: reference angle [rad].
         rate: control rate [Hz].
         model: the design model (it may differ from the plant).
+        ss: a linearization about θ_ref to design on instead of ``model``'s (for
+            example :func:`.design_model.linearize_model` of an MJCF file).
         overrides: LQR weights (``q_angle``, ``q_rate``, ``q_integral``, ``r``) or PID
             gains (``kp`` [N/rad], ``ki`` [N/(rad s)], ``kd`` [N s/rad]).
 
@@ -163,7 +165,7 @@ def make(name: str, theta_ref: float, rate: float, model: analytic.Model = analy
         raise InputError(f"unknown controller {name!r} (one of {', '.join(CONTROLLERS)})")
     if not (math.isfinite(rate) and rate > 0):
         raise InputError(f"control rate must be a positive number of Hz, got {rate!r}")
-    ss = linearize(theta_ref, model)
+    ss = linearize(theta_ref, model) if ss is None else ss
     base = dict(name=name, theta_ref=theta_ref, rate=rate, F_star=float(ss.F_star))
     known = {"lqr": LQR_WEIGHTS, "pid": ("kp", "ki", "kd"), "hold": ()}[name]
     for k, v in overrides.items():

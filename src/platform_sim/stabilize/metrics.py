@@ -17,6 +17,8 @@ CAMERA_FPS = 30.0
 """Frame rate of the camera [1/s] (§9)."""
 EXPOSURE_S = 10e-3
 """Exposure time of a frame [s] (§9)."""
+BASE_RATE_FLOOR_DPS = 1e-6
+"""Below this base rate RMS [°/s] (a still base) the attenuation is undefined (null)."""
 SETTLE_S = 0.25
 """Start of the ``steady`` metrics [s]: after the start transient."""
 FOCAL_PX = 600.0
@@ -83,7 +85,7 @@ def _metrics(t, psi_dot, phi, phi_dot, force, saturated, phi_ref: float) -> dict
     return {
         "base_rate_rms_dps": base,
         "platform_rate_rms_dps": plat,
-        "attenuation_rate": plat / base if base > 0 else None,
+        "attenuation_rate": plat / base if base > BASE_RATE_FLOOR_DPS else None,
         "platform_angle_rms_deg": _rms(np.degrees(np.asarray(phi) - phi_ref)),
         "blur_px_p95": float(np.percentile(blur.px, 95)) if blur.px.size else None,
         "blur_px_max": float(blur.px.max()) if blur.px.size else None,

@@ -73,16 +73,17 @@ SWEEP_AMP = math.radians(0.1)
 
 def measure_sweep(name: str, theta_ref: float = 0.0, rate: float = 1000.0, freqs_hz: Sequence[float] = SWEEP_FREQS_HZ,
                   *, amp: float = SWEEP_AMP, periods: int = 4, settle_s: float = 0.3, force_limit: float = 2.0,
-                  gains: dict | None = None) -> Sweep:
+                  gains: dict | None = None, ss=None) -> Sweep:
     """Measures the attenuation at each frequency on the MuJoCo plant (ideal sensor).
 
-    Each run lasts settle_s plus ``periods`` whole periods (at least 0.1 s); the
+    The plant is the nominal one; ``ss`` is the linearization the controller is designed
+    on (default the nominal one). Each run lasts settle_s plus ``periods`` whole periods (at least 0.1 s); the
     attenuation is the camera's sampled rate RMS over the base's over those periods.
     """
     plant = base_model.build_model(PAPER)
     measured, preds = [], []
     for f in freqs_hz:
-        ctrl = controllers.make(name, theta_ref, rate, **(gains or {}))
+        ctrl = controllers.make(name, theta_ref, rate, ss=ss, **(gains or {}))
         window = max(periods / f, 0.1)
         window = math.ceil(window * f) / f  # whole periods
         run = loop.run_mujoco(plant, PitchSine(amp, f), ctrl, t_end=settle_s + window, force_limit=force_limit)
