@@ -175,3 +175,14 @@ def test_bad_monte_carlo(cli, tmp_path, extra, message):
     code, _, err = cli("stabilize", "--disturbance", PITCH, "--controller", "lqr", *extra, "--out", tmp_path / "o")
     assert code == 2 and message in err and err.count("\n") == 1
     assert not (tmp_path / "o").exists()
+
+
+def test_animation_of_the_moving_base(cli, tmp_path):
+    from PIL import Image
+
+    code, _, err = cli("stabilize", "--disturbance", "gait", "--controller", "hold", "--sensor", "ideal",
+                       "--t-end", "0.2", "--animate", "--out", tmp_path / "anim")
+    assert code == 0, err
+    with Image.open(tmp_path / "anim" / "animation.gif") as im:
+        # 0.2 s played 5× slower at 25 frame/s, both ends included (Pillow may merge identical frames).
+        assert 2 <= im.n_frames <= 26

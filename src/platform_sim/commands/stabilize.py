@@ -56,6 +56,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sweep", action="store_true",
                         help="also measure the attenuation against frequency (0.1 deg pitch, ideal sensor) over "
                              "the linear closed-loop prediction: rejection.png and metrics.json 'sweep'")
+    parser.add_argument("--animate", action="store_true",
+                        help="also write animation.gif: the mechanism on its moving base (first second, 5x slower)")
     parser.add_argument("--monte-carlo", type=int, default=0, metavar="N",
                         help="also run N plants drawn from the parameter intervals of --diagnosis, in one batch")
     parser.add_argument("--diagnosis", metavar="FILE", help="a diagnosis.json of platform-sim diagnose (for --monte-carlo)")
@@ -67,7 +69,7 @@ def run(args) -> int:
         disturbances=tuple(args.disturbance), controller=args.controller, theta_ref=math.radians(args.theta_ref_deg),
         control_rate=args.control_rate, force_limit=args.force_limit, sensor=args.sensor,
         effects=tuple(args.effect), t_end=args.t_end, seed=args.seed, gains=dict(args.gain), sweep=args.sweep,
-        monte_carlo=args.monte_carlo, diagnosis=args.diagnosis, model=args.model,
+        monte_carlo=args.monte_carlo, diagnosis=args.diagnosis, model=args.model, animate=args.animate,
     )
     res = bench.run(settings)
     names = bench.write(res, args.out)

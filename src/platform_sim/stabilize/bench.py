@@ -44,6 +44,7 @@ class Settings:
         sweep: also measure the disturbance-rejection curve (:mod:`.rejection`).
         model: an MJCF file to design the controller on (``--model``); default the
             nominal analytic model.
+        animate: also write ``animation.gif`` of the mechanism on its moving base.
         monte_carlo: N > 0 also runs N plants drawn from the intervals of ``diagnosis``
             (a ``diagnosis.json``), in one batch (:mod:`.montecarlo`).
     """
@@ -62,6 +63,7 @@ class Settings:
     monte_carlo: int = 0
     diagnosis: str | None = None
     model: str | None = None
+    animate: bool = False
 
 
 class Result(NamedTuple):
@@ -192,5 +194,11 @@ def write(res: Result, out: str | Path) -> list[str]:
                    comments="", fmt="%.12g")
         (stage / "metrics.json").write_text(json.dumps(metrics_json(res), indent=2) + "\n")
         names = report.write_figures(res, stage)
+        if res.settings.animate:
+            from ..render import save_animation
+            from . import animation
+
+            z = parse_all(res.settings.disturbances, res.settings.t_end).state(r.t).z
+            save_animation(animation.frames(r.t, r.theta[0], r.psi[0], z), stage / "animation.gif", animation.FPS)
         (stage / "report.md").write_text(report.markdown(res, names))
         return sorted(p.name for p in stage.iterdir())
