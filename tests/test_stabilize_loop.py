@@ -29,12 +29,18 @@ def plant():
     ("lqr", ["bounce_sine:amp_mm=2,freq_hz=5"]),
     ("pid", ["pitch_sine:amp_deg=1,freq_hz=7", "bounce_sine:amp_mm=2,freq_hz=5"]),
 ])
-def test_closed_loop_mujoco_matches_analytic(plant, name, specs):
+@pytest.mark.parametrize("sensor", ["ideal", "default"])
+def test_closed_loop_mujoco_matches_analytic(plant, name, specs, sensor):
     """With feedback (and unsaturated), MuJoCo and the analytic model agree to 1e-4° in θ
-    and φ over 0.5 s, sample by sample, with the same discrete controller."""
+    and φ over 0.5 s, sample by sample, with the same discrete controller (and, with the
+    default gyro, the same noise sequence)."""
+    from platform_sim.stabilize import sensors
+
     motion = parse_all(specs, 0.5)
-    run = loop.run_mujoco(plant, motion, controllers.make(name, 0.0, RATE), t_end=0.5, force_limit=2.0)
-    ref = loop.run_analytic(analytic.Model(), motion, controllers.make(name, 0.0, RATE), t_end=0.5, force_limit=2.0)
+    run = loop.run_mujoco(plant, motion, controllers.make(name, 0.0, RATE), t_end=0.5, force_limit=2.0,
+                          sensor=sensors.make(sensor))
+    ref = loop.run_analytic(analytic.Model(), motion, controllers.make(name, 0.0, RATE), t_end=0.5, force_limit=2.0,
+                            sensor=sensors.make(sensor))
     assert not run.saturated.any()
     assert np.degrees(np.abs(run.theta - ref.theta)).max() <= 1e-4
     assert np.degrees(np.abs(run.phi - ref.phi)).max() <= 1e-4
