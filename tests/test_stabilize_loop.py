@@ -133,3 +133,30 @@ def test_sweep_matches_the_linear_closed_loop_prediction(name, freqs):
     sweep = rejection.measure_sweep(name, freqs_hz=freqs)
     ratio = sweep.measured / sweep.predicted
     assert np.all(np.abs(ratio - 1) <= 0.05), dict(zip(freqs, ratio))
+
+
+def test_base_rate_feedforward_improves_rejection(plant):
+    """With a base IMU, the feedforward that cancels the linear model's disturbance term
+    roughly halves the camera's rate at 20 Hz, where feedback alone leaves a quarter
+    (0.1° pitch, ideal sensors; measured over the last 0.2 s of 0.5 s)."""
+    from platform_sim.stabilize import sensors
+    from platform_sim.stabilize.disturbances import PitchSine
+
+    motion = PitchSine(0.1 * DEG, 20.0)
+
+    def attenuation(ff):
+        ctrl = controllers.make("lqr", 0.0, RATE, feedforward=ff)
+        run = loop.run_mujoco(plant, motion, ctrl, t_end=0.5, force_limit=2.0, sensor=sensors.make("ideal", base_imu=ff))
+        late = run.t >= 0.3
+        return np.sqrt(np.mean(run.phi_dot[0, late] ** 2) / np.mean(run.psi_dot[0, late] ** 2))
+
+    fb, ff = attenuation(False), attenuation(True)
+    assert fb == pytest.approx(0.255, abs=0.01)  # the sweep's 20 Hz point
+    assert ff == pytest.approx(0.13, abs=0.01)  # docs/stabilize.md quotes 0.255 and 0.13
+
+
+def test_feedforward_needs_a_feedback_law_and_the_analytic_model():
+    with pytest.raises(InputError, match="hold has no feedforward"):
+        controllers.make("hold", 0.0, RATE, feedforward=True)
+    with pytest.raises(InputError, match="analytic design model"):
+        controllers.make("lqr", 0.0, RATE, ss=linearize(0.0), feedforward=True)

@@ -44,6 +44,7 @@ class Settings:
         sweep: also measure the disturbance-rejection curve (:mod:`.rejection`).
         model: an MJCF file to design the controller on (``--model``); default the
             nominal analytic model.
+        base_imu: a base IMU, and base-rate feedforward in ``lqr`` and ``pid``.
         animate: also write ``animation.gif`` of the mechanism on its moving base.
         monte_carlo: N > 0 also runs N plants drawn from the intervals of ``diagnosis``
             (a ``diagnosis.json``), in one batch (:mod:`.montecarlo`).
@@ -64,6 +65,7 @@ class Settings:
     diagnosis: str | None = None
     model: str | None = None
     animate: bool = False
+    base_imu: bool = False
 
 
 class Result(NamedTuple):
@@ -116,7 +118,7 @@ def run(s: Settings) -> Result:
     plant = base_model.build_model(PAPER, effects=_plant_effects(s.effects))
     ctrl = _controller(s, theta_ref)
     loop.steps_per_period(plant, s.control_rate)
-    sensor = sensors.make(s.sensor, seed=s.seed, rate_hz=s.control_rate)
+    sensor = sensors.make(s.sensor, seed=s.seed, rate_hz=s.control_rate, base_imu=s.base_imu)
     r = loop.run_mujoco(plant, motion, ctrl, t_end=s.t_end, force_limit=s.force_limit, sensor=sensor)
     m = metrics.metrics(r.t, r.psi_dot[0], r.phi[0], r.phi_dot[0], r.force[0], r.saturated[0], theta_ref)
     sweep = rejection.measure_sweep(s.controller, theta_ref, s.control_rate, force_limit=s.force_limit,
@@ -132,7 +134,7 @@ def _design(s: Settings, theta_ref: float):
 
 def _controller(s: Settings, theta_ref: float) -> controllers.Controller:
     return controllers.make(s.controller, theta_ref, s.control_rate, analytic.Model(), ss=_design(s, theta_ref),
-                            **s.gains)
+                            feedforward=s.base_imu, **s.gains)
 
 
 def _monte_carlo(s: Settings, motion, theta_ref: float) -> dict:
@@ -141,7 +143,7 @@ def _monte_carlo(s: Settings, motion, theta_ref: float) -> dict:
     base = _plant_effects(s.effects)
     models = [base_model.build_model(PAPER, effects=base + effs) for effs in plants]
     ctrl = _controller(s, theta_ref)
-    sensor = sensors.make(s.sensor, seed=s.seed + 1, rate_hz=s.control_rate)
+    sensor = sensors.make(s.sensor, seed=s.seed + 1, rate_hz=s.control_rate, base_imu=s.base_imu)
     r = loop.run_mujoco(models, motion, ctrl, t_end=s.t_end, force_limit=s.force_limit, sensor=sensor)
     per = [metrics.metrics(r.t, r.psi_dot[i], r.phi[i], r.phi_dot[i], r.force[i], r.saturated[i], theta_ref)
            for i in range(len(models))]
@@ -167,7 +169,7 @@ def metrics_json(res: Result) -> dict:
     c = res.controller
     ctrl = {"name": c.name, "control_rate_hz": c.rate, "force_limit_n": res.settings.force_limit,
             "theta_ref_deg": math.degrees(c.theta_ref), "holding_force_n": c.F_star,
-            "delay_periods": 1, "design_model": res.settings.model or "nominal analytic model", **{k: _jsonable(v) for k, v in c.gains.items()}}
+            "delay_periods": 1, "feedforward": c.feedforward, "design_model": res.settings.model or "nominal analytic model", **{k: _jsonable(v) for k, v in c.gains.items()}}
     if "K" in c.gains:
         ctrl["K_state"] = ["phi - phi_ref [rad]", "phi_dot [rad/s]", "integral of phi - phi_ref [rad s]",
                            "previous dF [N]"]

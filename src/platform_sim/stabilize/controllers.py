@@ -35,10 +35,13 @@ from ..linearize import StateSpace, linearize
 
 
 class Sample(NamedTuple):
-    """What the controller reads at a sample (arrays of shape (nbatch,)): φ [rad], φ̇ [rad/s]."""
+    """What the controller reads at a sample (arrays of shape (nbatch,)): φ [rad], φ̇
+    [rad/s], and, with a base IMU, the base's ψ [rad] and ψ̇ [rad/s] (else None)."""
 
     phi: np.ndarray
     dphi: np.ndarray
+    psi: np.ndarray | None = None
+    dpsi: np.ndarray | None = None
 
 
 @dataclass
@@ -51,6 +54,8 @@ class Controller:
         rate: control rate [Hz].
         F_star: the holding force at θ_ref [N].
         gains: the law's gains and weights, by name (written to metrics.json).
+        feedforward: base-rate feedforward gains {"psi" [N/rad], "dpsi" [N s/rad],
+            "ddpsi" [N s²/rad]}, used when the sample carries the base's ψ, ψ̇; or None.
     """
 
     name: str
@@ -58,20 +63,32 @@ class Controller:
     rate: float
     F_star: float
     gains: dict = field(default_factory=dict)
+    feedforward: dict | None = None
 
     def start(self, nbatch: int) -> None:
         """Resets the law's memory for a batch of nbatch plants."""
         self._integral = np.zeros(nbatch)  # ∫(φ − φ_ref) dt up to the last sample [rad s]
         self._prev = np.zeros(nbatch)  # δF applied after the last sample [N]
         self._pending = (np.zeros(nbatch), np.zeros(nbatch))
+        self._last_dpsi = None
 
     def command(self, s: Sample) -> np.ndarray:
         """The unsaturated command [N] for the next period, shape (nbatch,). The loop
         saturates it and reports what it applied with :meth:`command_applied`."""
         e = s.phi - self.theta_ref
-        F = self.F_star + self._delta(e, s)
+        F = self.F_star + self._delta(e, s) + self._feedforward(s)
         self._pending = (e, F)
         return F
+
+    def _feedforward(self, s: Sample) -> np.ndarray | float:
+        """−(k_ψ ψ + k_ψ̇ ψ̇ + k_ψ̈ ψ̈): the force that cancels the base's disturbance of φ
+        in the linear model (:mod:`.rejection`); ψ̈ is the difference of the last two ψ̇."""
+        if self.feedforward is None or s.dpsi is None:
+            return 0.0
+        dd = np.zeros_like(s.dpsi) if self._last_dpsi is None else (s.dpsi - self._last_dpsi) * self.rate
+        self._last_dpsi = np.array(s.dpsi, dtype=float)
+        g = self.feedforward
+        return -(g["psi"] * s.psi + g["dpsi"] * s.dpsi + g["ddpsi"] * dd)
 
     def command_applied(self, F: np.ndarray) -> None:
         """Records the command actually applied (saturated); the integral advances only
@@ -144,8 +161,20 @@ def design_lqr(ss: StateSpace, rate: float, weights: dict) -> np.ndarray:
 CONTROLLERS = ("hold", "lqr", "pid")
 
 
+def feedforward_gains(theta_ref: float, model: analytic.Model = analytic.Model()) -> dict:
+    """The base-rate feedforward gains about θ_ref: the force −(w M / S') that cancels
+    w = ((k − g Σ m x')/M) ψ + (c/M) ψ̇ + (1 − N/M) ψ̈ (see :mod:`.rejection`)."""
+    from .moving_base import base_terms
+
+    ss = linearize(theta_ref, model)
+    bt = base_terms(theta_ref, model)
+    S1 = ss.Q_per_F * getattr(model, "actuator_gain", 1.0)
+    return {"psi": (ss.stiffness - model.effective_params.g * float(bt.mx)) / S1, "dpsi": ss.c_eff / S1,
+            "ddpsi": (ss.M - float(bt.N)) / S1}
+
+
 def make(name: str, theta_ref: float, rate: float, model: analytic.Model = analytic.Model(),
-         ss: StateSpace | None = None, **overrides: float) -> Controller:
+         ss: StateSpace | None = None, feedforward: bool = False, **overrides: float) -> Controller:
     """A controller designed on the analytic ``model`` linearized about θ_ref.
 
     Args:
@@ -155,6 +184,8 @@ def make(name: str, theta_ref: float, rate: float, model: analytic.Model = analy
         model: the design model (it may differ from the plant).
         ss: a linearization about θ_ref to design on instead of ``model``'s (for
             example :func:`.design_model.linearize_model` of an MJCF file).
+        feedforward: add base-rate feedforward (``lqr``, ``pid``; needs a base IMU in
+            the samples), with gains from ``model``.
         overrides: LQR weights (``q_angle``, ``q_rate``, ``q_integral``, ``r``) or PID
             gains (``kp`` [N/rad], ``ki`` [N/(rad s)], ``kd`` [N s/rad]).
 
@@ -165,8 +196,13 @@ def make(name: str, theta_ref: float, rate: float, model: analytic.Model = analy
         raise InputError(f"unknown controller {name!r} (one of {', '.join(CONTROLLERS)})")
     if not (math.isfinite(rate) and rate > 0):
         raise InputError(f"control rate must be a positive number of Hz, got {rate!r}")
+    if feedforward and name == "hold":
+        raise InputError("controller hold has no feedforward (it uses no sensor)")
+    if feedforward and ss is not None:
+        raise InputError("base-rate feedforward needs the analytic design model (not a given linearization)")
     ss = linearize(theta_ref, model) if ss is None else ss
-    base = dict(name=name, theta_ref=theta_ref, rate=rate, F_star=float(ss.F_star))
+    base = dict(name=name, theta_ref=theta_ref, rate=rate, F_star=float(ss.F_star),
+                feedforward=feedforward_gains(theta_ref, model) if feedforward else None)
     known = {"lqr": LQR_WEIGHTS, "pid": ("kp", "ki", "kd"), "hold": ()}[name]
     for k, v in overrides.items():
         if k not in known:

@@ -122,7 +122,8 @@ def run_mujoco(
     states = np.stack([base_model.initial_state(m, motion, theta0, p) for m, p in zip(model_list, plist)])
     controller.start(nbatch)
     sensor = sensor or sensors.Ideal()
-    sensor.start(nbatch, np.full(nbatch, theta0 + float(motion.state(np.array([0.0])).psi[0])), controller.rate)
+    psi0 = float(motion.state(np.array([0.0])).psi[0])
+    sensor.start(nbatch, np.full(nbatch, theta0 + psi0), np.full(nbatch, psi0), controller.rate)
     F = np.full(nbatch, float(np.clip(controller.F_star, -force_limit, force_limit)))
     sat = np.full(nbatch, abs(controller.F_star) > force_limit)
     ctrl = np.zeros((nbatch, nsub, m0.nu))
@@ -148,7 +149,7 @@ def run_mujoco(
                     + (f"; MuJoCo: {warnings[0].strip()}" if warnings else ""))
             phi, dphi = s.theta + s.psi, s.dtheta + s.dpsi
             samples.append((t0, s.psi, s.theta, phi, s.dpsi, dphi, F.copy(), sat.copy()))
-            raw = controller.command(sensor.read(k, phi, dphi))
+            raw = controller.command(sensor.read(k, phi, dphi, s.psi, s.dpsi))
             F, sat = np.clip(raw, -force_limit, force_limit), np.abs(raw) > force_limit
             controller.command_applied(F)
             states = out_states[:, -1, :]
@@ -169,7 +170,8 @@ def run_analytic(
     nper = _periods(t_end, controller.rate)
     controller.start(1)
     sensor = sensor or sensors.Ideal()
-    sensor.start(1, np.array([controller.theta_ref + float(motion.state(np.array([0.0])).psi[0])]), controller.rate)
+    psi0 = float(motion.state(np.array([0.0])).psi[0])
+    sensor.start(1, np.array([controller.theta_ref + psi0]), np.array([psi0]), controller.rate)
     F = np.array([float(np.clip(controller.F_star, -force_limit, force_limit))])
     sat = np.array([abs(controller.F_star) > force_limit])
     y = (controller.theta_ref, 0.0)
@@ -181,7 +183,7 @@ def run_analytic(
         samples.append((t0, base.psi, np.array([y[0]]), phi, base.dpsi, dphi, F.copy(), sat.copy()))
         tr = moving_base.simulate(model, motion, y[0], float(F[0]), np.array([t0 + Ts]), dtheta0=y[1], t0=t0)
         y = (float(tr.theta[-1]), float(tr.dtheta[-1]))
-        raw = controller.command(sensor.read(k, phi, dphi))
+        raw = controller.command(sensor.read(k, phi, dphi, base.psi, base.dpsi))
         F, sat = np.clip(raw, -force_limit, force_limit), np.abs(raw) > force_limit
         controller.command_applied(F)
     return _record(samples)

@@ -3,6 +3,9 @@
 ``ideal`` passes the true φ and φ̇ of each sample, with no noise and no delay (the
 computation delay of one control period stays; it belongs to the loop).
 
+With a base IMU (``base_imu``) the controller also reads the base's ψ and ψ̇, for
+feedforward: the true ones (``ideal``) or a second gyro on the base (``default``).
+
 ``default`` is a MEMS rate gyro on the platform (:class:`Gyro`). It has white rate noise
 of the given density, a constant bias and a first-order bandwidth. It is sampled at its
 own rate, and the controller reads its latest sample. The camera angle is the sum of the
@@ -10,7 +13,7 @@ gyro's delta-angles (integrated inside the IMU at a rate far above the control r
 IMUs do), from the known start φ(0) = θ_ref + ψ(0). Each delta-angle is the true
 increment of φ over the sample period plus bias · T plus the angle random walk of the
 rate noise. The angle therefore drifts by the bias times t. There is no accelerometer to
-correct that drift: this part of the issue is not built. The first-order filter is
+correct that drift, and no relative encoder: these parts of the issue are not built. The first-order filter is
 discretized on the control-rate samples of the true rate (held between samples). That
 holds while its bandwidth stays well below the control rate.
 """
@@ -28,18 +31,49 @@ DPS = math.pi / 180.0
 
 
 class Ideal:
-    """The true state."""
+    """The true state (of the base too, with ``base_imu``)."""
 
     name = "ideal"
 
-    def params(self) -> dict:
-        return {"name": self.name}
+    def __init__(self, base_imu: bool = False):
+        self.base_imu = base_imu
 
-    def start(self, nbatch: int, phi0: np.ndarray, rate: float) -> None:
+    def params(self) -> dict:
+        return {"name": self.name, "base_imu": self.base_imu}
+
+    def start(self, nbatch: int, phi0: np.ndarray, psi0: np.ndarray, rate: float) -> None:
         pass
 
-    def read(self, k: int, phi: np.ndarray, dphi: np.ndarray) -> Sample:
-        return Sample(phi, dphi)
+    def read(self, k: int, phi: np.ndarray, dphi: np.ndarray, psi: np.ndarray, dpsi: np.ndarray) -> Sample:
+        return Sample(phi, dphi, *((psi, dpsi) if self.base_imu else ()))
+
+
+class Imu:
+    """The ``default`` sensors: a :class:`Gyro` on the platform and, with ``base_imu``,
+    another on the base (same model, its own noise)."""
+
+    name = "default"
+
+    def __init__(self, seed: int = 0, rate_hz: float = 1000.0, base_imu: bool = False):
+        self.platform = Gyro(seed=seed, rate_hz=rate_hz)
+        self.base = Gyro(seed=seed + 7919, rate_hz=rate_hz) if base_imu else None
+
+    def params(self) -> dict:
+        out = self.platform.params()
+        out.update(name=self.name, base_imu=self.base is not None)
+        return out
+
+    def start(self, nbatch: int, phi0: np.ndarray, psi0: np.ndarray, rate: float) -> None:
+        self.platform.start(nbatch, phi0, rate)
+        if self.base is not None:
+            self.base.start(nbatch, psi0, rate)
+
+    def read(self, k: int, phi: np.ndarray, dphi: np.ndarray, psi: np.ndarray, dpsi: np.ndarray) -> Sample:
+        p = self.platform.read(k, phi, dphi)
+        if self.base is None:
+            return p
+        b = self.base.read(k, psi, dpsi)
+        return Sample(p.phi, p.dphi, b.phi, b.dphi)
 
 
 @dataclass
@@ -94,6 +128,6 @@ class Gyro:
 SENSORS = ("ideal", "default")
 
 
-def make(name: str, seed: int = 0, rate_hz: float = 1000.0):
-    """The sensor model by name (:data:`SENSORS`); the gyro samples at ``rate_hz``."""
-    return Ideal() if name == "ideal" else Gyro(seed=seed, rate_hz=rate_hz)
+def make(name: str, seed: int = 0, rate_hz: float = 1000.0, base_imu: bool = False):
+    """The sensor model by name (:data:`SENSORS`); the gyros sample at ``rate_hz``."""
+    return Ideal(base_imu) if name == "ideal" else Imu(seed, rate_hz, base_imu)
