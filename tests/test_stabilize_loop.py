@@ -120,17 +120,19 @@ def test_bad_controller(name, kw, message):
         controllers.make(name, 0.0, RATE, **kw)
 
 
-@pytest.mark.parametrize("name, freqs", [
-    ("lqr", (1.0, 2.0, 5.0, 20.0, 50.0)),
-    ("pid", (1.0, 2.0, 5.0, 20.0, 50.0)),
-    pytest.param("hold", (2.0, 5.0, 20.0), marks=pytest.mark.slow),
+@pytest.mark.parametrize("name, freqs, ff", [
+    ("lqr", (1.0, 2.0, 5.0, 20.0, 50.0), False),
+    ("pid", (1.0, 2.0, 5.0, 20.0, 50.0), False),
+    ("lqr", (2.0, 5.0, 20.0, 50.0), True),
+    pytest.param("hold", (2.0, 5.0, 20.0), False, marks=pytest.mark.slow),
 ])
-def test_sweep_matches_the_linear_closed_loop_prediction(name, freqs):
+def test_sweep_matches_the_linear_closed_loop_prediction(name, freqs, ff):
     """For a small pitch (0.1°), the measured rate attenuation at each frequency matches
-    the sampled-data linear prediction (ZOH, one period of delay) within 5 %."""
+    the sampled-data linear prediction (ZOH, one period of delay, and the base-rate
+    feedforward where used) within 5 %."""
     from platform_sim.stabilize import rejection
 
-    sweep = rejection.measure_sweep(name, freqs_hz=freqs)
+    sweep = rejection.measure_sweep(name, freqs_hz=freqs, feedforward=ff)
     ratio = sweep.measured / sweep.predicted
     assert np.all(np.abs(ratio - 1) <= 0.05), dict(zip(freqs, ratio))
 

@@ -122,7 +122,7 @@ def run(s: Settings) -> Result:
     r = loop.run_mujoco(plant, motion, ctrl, t_end=s.t_end, force_limit=s.force_limit, sensor=sensor)
     m = metrics.metrics(r.t, r.psi_dot[0], r.phi[0], r.phi_dot[0], r.force[0], r.saturated[0], theta_ref)
     sweep = rejection.measure_sweep(s.controller, theta_ref, s.control_rate, force_limit=s.force_limit,
-                                    gains=s.gains, ss=_design(s, theta_ref)) if s.sweep else None
+                                    gains=s.gains, ss=_design(s, theta_ref), feedforward=s.base_imu) if s.sweep else None
     mc = _monte_carlo(s, motion, theta_ref) if s.monte_carlo else None
     return Result(s, r, ctrl, sensor, m, sweep, mc)
 

@@ -15,8 +15,10 @@ For a pitch ψ = A e^{iωt}, the sampled state responds in steady state as
     (e^{iωT} I − (Φ − Γ K)) X = Wd,   Wd = ∫₀ᵀ e^{A(T−s)} e^{iωs} ds · (0, ŵ),
 
 where ŵ is w's phasor, and the integral is the top-right block of expm([[A, b_w], [0, iω]] T).
-The predicted inertial-rate attenuation is |X_φ̇| / (A ω): the camera's sampled rate
-over the base's.
+With base-rate feedforward (:func:`.controllers.feedforward_gains`), the command gains
+the phasor U = −(k_ψ + k_ψ̇ iω + k_ψ̈ iω (1 − e^{−iωT})/T) per unit A (ψ̈ from the last
+two ψ̇ samples), and Wd becomes Wd + Γ U. The predicted inertial-rate attenuation is
+|X_φ̇| / (A ω): the camera's sampled rate over the base's.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from scipy.linalg import expm
 from .. import analytic
 from ..linearize import linearize
 from ..params import PAPER
-from . import base_model, controllers, loop, moving_base
+from . import base_model, controllers, loop, moving_base, sensors
 from .disturbances import PitchSine
 
 
@@ -51,6 +53,10 @@ def predicted_attenuation(ctrl: controllers.Controller, freqs_hz, model: analyti
         aug[:2, :2], aug[1, 2], aug[2, 2] = ss.A, w_hat, 1j * w
         Wd = np.zeros(4, dtype=complex)
         Wd[:2] = expm(aug * T)[:2, 2]
+        if ctrl.feedforward is not None:
+            g = ctrl.feedforward
+            U = -(g["psi"] + g["dpsi"] * 1j * w + g["ddpsi"] * 1j * w * (1 - np.exp(-1j * w * T)) / T)
+            Wd = Wd + Gam[:, 0] * U
         X = np.linalg.solve(np.exp(1j * w * T) * np.eye(4) - Acl, Wd)
         out.append(abs(X[1]) / w)
     return np.asarray(out).reshape(np.shape(freqs_hz))
@@ -73,20 +79,22 @@ SWEEP_AMP = math.radians(0.1)
 
 def measure_sweep(name: str, theta_ref: float = 0.0, rate: float = 1000.0, freqs_hz: Sequence[float] = SWEEP_FREQS_HZ,
                   *, amp: float = SWEEP_AMP, periods: int = 4, settle_s: float = 0.3, force_limit: float = 2.0,
-                  gains: dict | None = None, ss=None) -> Sweep:
+                  gains: dict | None = None, ss=None, feedforward: bool = False) -> Sweep:
     """Measures the attenuation at each frequency on the MuJoCo plant (ideal sensor).
 
     The plant is the nominal one; ``ss`` is the linearization the controller is designed
-    on (default the nominal one). Each run lasts settle_s plus ``periods`` whole periods (at least 0.1 s); the
+    on (default the nominal one); ``feedforward`` adds a base IMU (true ψ, ψ̇) and the
+    base-rate feedforward. Each run lasts settle_s plus ``periods`` whole periods (at least 0.1 s); the
     attenuation is the camera's sampled rate RMS over the base's over those periods.
     """
     plant = base_model.build_model(PAPER)
     measured, preds = [], []
     for f in freqs_hz:
-        ctrl = controllers.make(name, theta_ref, rate, ss=ss, **(gains or {}))
+        ctrl = controllers.make(name, theta_ref, rate, ss=ss, feedforward=feedforward, **(gains or {}))
         window = max(periods / f, 0.1)
         window = math.ceil(window * f) / f  # whole periods
-        run = loop.run_mujoco(plant, PitchSine(amp, f), ctrl, t_end=settle_s + window, force_limit=force_limit)
+        run = loop.run_mujoco(plant, PitchSine(amp, f), ctrl, t_end=settle_s + window, force_limit=force_limit,
+                              sensor=sensors.Ideal(base_imu=feedforward))
         late = run.t >= run.t[-1] + 1.0 / rate - window - 1e-9
         measured.append(float(np.sqrt(np.mean(run.phi_dot[0, late] ** 2)) / np.sqrt(np.mean(run.psi_dot[0, late] ** 2))))
         preds.append(float(predicted_attenuation(ctrl, f)))
