@@ -97,6 +97,17 @@ def test_blur_of_a_constant_rate():
     np.testing.assert_allclose(blur.px, 600 * math.tan(w * 0.01), rtol=1e-9)
 
 
+def test_gyro_at_its_own_rate(cli, tmp_path):
+    """A 500 Hz gyro under a 1 kHz loop: the controller reads each sample twice, so the
+    loop is slower to react and the camera's rate is larger than with a 1 kHz gyro."""
+    args = ("stabilize", "--disturbance", "pitch_sine:amp_deg=1,freq_hz=10", "--controller", "lqr", "--t-end", "0.5")
+    assert cli(*args, "--out", tmp_path / "fast")[0] == 0
+    assert cli(*args, "--gyro-rate", "500", "--out", tmp_path / "slow")[0] == 0
+    fast, slow = (json.loads((tmp_path / n / "metrics.json").read_text()) for n in ("fast", "slow"))
+    assert slow["sensor"]["gyro_rate_hz"] == 500.0
+    assert slow["steady"]["platform_rate_rms_dps"] > 1.05 * fast["steady"]["platform_rate_rms_dps"]
+
+
 def test_same_seed_same_outputs(cli, tmp_path):
     args = ("stabilize", "--disturbance", "gait", "--controller", "pid", "--t-end", "0.3")
     assert cli(*args, "--out", tmp_path / "a")[0] == 0
@@ -118,6 +129,8 @@ BAD = [
     (["--disturbance", PITCH, "--controller", "lqr", "--effect", "sensor_bias:offset=0.01"], "measurement"),
     (["--disturbance", PITCH, "--controller", "lqr", "--effect", "nonsense:x=1"], "unknown effect"),
     (["--controller", "lqr"], "--disturbance"),
+    (["--disturbance", PITCH, "--controller", "lqr", "--gyro-rate", "300"], "divided by a whole number"),
+    (["--disturbance", PITCH, "--controller", "hold", "--base-imu"], "hold has no feedforward"),
 ]
 
 

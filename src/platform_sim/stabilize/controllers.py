@@ -17,7 +17,8 @@ over a batch of plants: every array has shape (nbatch,).
   measured rate. The default gains place a 20 Hz, ζ = 0.7 PD on the plant's input gain
   S'/M, with the integral corner at a fifth of that.
 
-Both feedback laws stop integrating while the command saturates (anti-windup).
+Both feedback laws stop integrating while the command saturates (anti-windup). With a
+base IMU, both can add the base-rate feedforward of :func:`feedforward_gains`.
 """
 
 from __future__ import annotations
