@@ -98,14 +98,16 @@ def test_blur_of_a_constant_rate():
 
 
 def test_gyro_at_its_own_rate(cli, tmp_path):
-    """A 500 Hz gyro under a 1 kHz loop: the controller reads each sample twice, so the
-    loop is slower to react and the camera's rate is larger than with a 1 kHz gyro."""
+    """A 500 Hz gyro under a 1 kHz loop: the controller reads each sample twice. The LQR,
+    designed for a fresh sample every period, then fights the stale samples: the camera's
+    rate is larger and the force saturates in a large part of the run (docs quote it)."""
     args = ("stabilize", "--disturbance", "pitch_sine:amp_deg=1,freq_hz=10", "--controller", "lqr", "--t-end", "0.5")
     assert cli(*args, "--out", tmp_path / "fast")[0] == 0
     assert cli(*args, "--gyro-rate", "500", "--out", tmp_path / "slow")[0] == 0
     fast, slow = (json.loads((tmp_path / n / "metrics.json").read_text()) for n in ("fast", "slow"))
     assert slow["sensor"]["gyro_rate_hz"] == 500.0
-    assert slow["steady"]["platform_rate_rms_dps"] > 1.05 * fast["steady"]["platform_rate_rms_dps"]
+    assert slow["steady"]["platform_rate_rms_dps"] > 2 * fast["steady"]["platform_rate_rms_dps"]
+    assert slow["saturated_fraction"] > 0.3 > 0.01 > fast["saturated_fraction"]
 
 
 def test_same_seed_same_outputs(cli, tmp_path):
