@@ -96,26 +96,30 @@ def markdown(res, figures) -> str:
         + (", ".join(f"`{e}`" for e in s.effects) or "none") + f"; {s.t_end:g} s.",
         f"Controller `{c.name}` at {c.rate:g} Hz (one period of computation delay), θ_ref = "
         f"{math.degrees(c.theta_ref):g}°, holding force F* = {c.F_star:.5f} N, force limit ±{s.force_limit:g} N; "
-        f"sensor `{res.sensor.name}`.",
+        f"sensor `{res.sensor.name}`; designed on the {('model `' + s.model + '`') if s.model else 'nominal model'}"
+        + ("; with base-rate feedforward (base IMU)." if c.feedforward else "."),
         "",
-        "| metric | value |",
-        "|---|---|",
-        f"| base rate RMS | {fmt(m['base_rate_rms_dps'])} °/s |",
-        f"| camera rate RMS | {fmt(m['platform_rate_rms_dps'])} °/s |",
-        f"| rate attenuation (camera / base) | {fmt(m['attenuation_rate'])} |",
-        f"| camera angle error RMS | {fmt(m['platform_angle_rms_deg'])} ° |",
-        f"| blur, 95th percentile of {m['frames']} frames | {fmt(m['blur_px_p95'])} px |",
-        f"| force RMS / peak | {fmt(m['force_rms_n'])} / {fmt(m['force_peak_n'])} N |",
-        f"| time saturated | {100 * m['saturated_fraction']:.2f} % |",
+        f"| metric | whole run | from {metrics_mod.SETTLE_S:g} s |",
+        "|---|---|---|",
+    ]
+    st = m.get("steady", {})
+    rows = [("base rate RMS", "base_rate_rms_dps", " °/s"), ("camera rate RMS", "platform_rate_rms_dps", " °/s"),
+            ("rate attenuation (camera / base)", "attenuation_rate", ""),
+            ("camera angle error RMS", "platform_angle_rms_deg", " °"),
+            ("blur, 95th percentile of the frames", "blur_px_p95", " px"), ("blur, worst frame", "blur_px_max", " px"),
+            ("force RMS", "force_rms_n", " N"), ("force peak", "force_peak_n", " N"),
+            ("fraction of periods saturated", "saturated_fraction", "")]
+    lines += [f"| {label} | {fmt(m[key])}{unit} | {fmt(st.get(key))}{unit if key in st else ''} |"
+              for label, key, unit in rows]
+    lines += [
         "",
-        "All metrics are over the whole run, from t = 0, where the platform starts at rest "
-        "relative to the base.",
+        f"{m['frames']} camera frames. At t = 0 the platform is at rest relative to the base, so the camera "
+        "starts with the base's rate.",
         "",
     ]
     if res.monte_carlo is not None:
         mc = res.monte_carlo
-        lines += [f"Monte Carlo over the intervals of `{mc['diagnosis']}`: {mc['n']} plants, one controller "
-                  "(designed on the nominal model).", "", "| metric | p5 | p50 | p95 | worst |", "|---|---|---|---|---|"]
+        lines += [f"Monte Carlo over the intervals of `{mc['diagnosis']}`: {mc['n']} plants, one controller.", "", "| metric | p5 | p50 | p95 | worst |", "|---|---|---|---|---|"]
         lines += [f"| {k} | {fmt(v['p5'])} | {fmt(v['p50'])} | {fmt(v['p95'])} | {fmt(v['max'])} |"
                   for k, v in mc["summary"].items()]
         lines.append("")
