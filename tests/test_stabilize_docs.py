@@ -30,6 +30,7 @@ def runs(tmp_path_factory):
         "hold": ("--disturbance", "gait", "--controller", "hold"),
         "lqr": ("--disturbance", "gait", "--controller", "lqr"),
         "lqr5k": ("--disturbance", "gait", "--controller", "lqr", "--control-rate", "5000"),
+        "pitch_acc": ("--disturbance", "pitch_sine:amp_deg=1,freq_hz=2", "--controller", "lqr", "--accelerometer"),
     }.items():
         assert main(["stabilize", *args, "--out", str(tmp / name)]) == 0
         out[name] = json.loads((tmp / name / "metrics.json").read_text())
@@ -42,6 +43,12 @@ def test_pitch_figures(runs):
     assert m["steady"]["attenuation_rate"] == pytest.approx(_quoted(r"run; ([\d.]+) from 0.25 s"), abs=0.0005)
     assert m["force_peak_n"] == pytest.approx(_quoted(r"force peak ([\d.]+) N, never"), abs=0.005)
     assert m["saturated_fraction"] == 0 and m["attenuation_rate"] <= 0.05
+
+
+def test_accelerometer_leak(runs):
+    without, with_acc = (runs[n]["steady"]["platform_angle_rms_deg"] for n in ("pitch", "pitch_acc"))
+    assert without == pytest.approx(_quoted(r"rises from ([\d.]+)° to"), abs=0.0005)
+    assert with_acc == pytest.approx(_quoted(r"° to ([\d.]+)°, so short"), abs=0.0005)
 
 
 def test_gait_figures(runs):

@@ -48,3 +48,37 @@ def test_gyro_at_half_the_control_rate_holds_its_samples():
     np.testing.assert_array_equal(rate, [0, 0, 2, 2, 4, 4, 6, 6, 8, 8])
     with pytest.raises(ValueError, match="whole number"):
         sensors.Gyro(rate_hz=300.0).start(1, np.zeros(1), RATE)
+
+
+def test_accelerometer_tilt_on_a_still_base():
+    """At rest the specific force is g (sin φ, cos φ) in platform axes: the tilt is φ, plus
+    the x bias over g."""
+    acc = sensors.Accelerometer(noise_density=0.0)
+    acc.start(1, RATE, a=0.05748, g=9.81)
+    zero = np.zeros(1)
+    assert acc.tilt(np.array([0.1]), zero, zero, zero) is None  # no period has ended yet
+    tilt = acc.tilt(np.array([0.1]), zero, zero, zero)
+    assert tilt[0] == pytest.approx(math.atan2(9.81 * math.sin(0.1) + acc.bias_x, 9.81 * math.cos(0.1)), rel=1e-12)
+
+
+def test_complementary_filter_bounds_the_gyro_drift():
+    """On a still base over 20 s, the gyro alone lets the angle estimate drift by bias · t
+    (0.4°); fused with the accelerometer it settles at bias · τ + (accelerometer bias)/g,
+    τ = 1/(2π · 0.05 Hz), about 0.093°."""
+    n = 20000
+    zero = np.zeros(1)
+    out = {}
+    for acc in (False, True):
+        imu = sensors.make("default", accelerometer=acc)
+        imu.platform.noise_density = 0.0
+        if acc:
+            imu.accel.noise_density = 0.0
+        imu.start(1, zero, zero, RATE)
+        for k in range(n):
+            s = imu.read(k, zero, zero, zero, zero, zero)
+        out[acc] = math.degrees(float(s.phi[0]))
+    bias = 0.02 * math.pi / 180
+    assert out[False] == pytest.approx(math.degrees(bias * (n - 1) / RATE), rel=1e-9)
+    tau = 1 / (2 * math.pi * 0.05)
+    expected = math.degrees(bias * tau + math.atan(0.5e-3 * 9.80665 / 9.81))
+    assert out[True] == pytest.approx(expected, rel=0.05)

@@ -49,6 +49,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gyro-rate", type=_number, metavar="HZ",
                         help="sampling rate of the default gyros [Hz], the control rate divided by a whole number "
                              "(default: the control rate)")
+    parser.add_argument("--accelerometer", action="store_true",
+                        help="with --sensor default: fuse a platform accelerometer (complementary filter, 0.05 Hz) "
+                             "into the camera angle against the gyro's drift")
     parser.add_argument("--base-imu", action="store_true",
                         help="a base IMU (gyro) too, and base-rate feedforward in lqr and pid")
     parser.add_argument("--effect", action="append", default=[], metavar="SPEC",
@@ -74,7 +77,7 @@ def run(args) -> int:
         disturbances=tuple(args.disturbance), controller=args.controller, theta_ref=math.radians(args.theta_ref_deg),
         control_rate=args.control_rate, force_limit=args.force_limit, sensor=args.sensor,
         effects=tuple(args.effect), t_end=args.t_end, seed=args.seed, gains=dict(args.gain), sweep=args.sweep,
-        monte_carlo=args.monte_carlo, diagnosis=args.diagnosis, model=args.model, animate=args.animate, base_imu=args.base_imu, gyro_rate=args.gyro_rate,
+        monte_carlo=args.monte_carlo, diagnosis=args.diagnosis, model=args.model, animate=args.animate, base_imu=args.base_imu, gyro_rate=args.gyro_rate, accelerometer=args.accelerometer,
     )
     res = bench.run(settings)
     names = bench.write(res, args.out)

@@ -46,6 +46,7 @@ class Settings:
         model: an MJCF file to design the controller on (``--model``); default the
             nominal analytic model.
         base_imu: a base IMU, and base-rate feedforward in ``lqr`` and ``pid``.
+        accelerometer: fuse a platform accelerometer into the ``default`` angle.
         gyro_rate: sampling rate of the ``default`` gyros [Hz] (default the control rate).
         animate: also write ``animation.gif`` of the mechanism on its moving base.
         monte_carlo: N > 0 also runs N plants drawn from the intervals of ``diagnosis``
@@ -69,6 +70,7 @@ class Settings:
     animate: bool = False
     base_imu: bool = False
     gyro_rate: float | None = None
+    accelerometer: bool = False
 
 
 class Result(NamedTuple):
@@ -121,7 +123,8 @@ def run(s: Settings) -> Result:
     plant = base_model.build_model(PAPER, effects=_plant_effects(s.effects))
     ctrl = _controller(s, theta_ref)
     loop.steps_per_period(plant, s.control_rate)
-    sensor = sensors.make(s.sensor, seed=s.seed, rate_hz=s.gyro_rate or s.control_rate, base_imu=s.base_imu)
+    sensor = sensors.make(s.sensor, seed=s.seed, rate_hz=s.gyro_rate or s.control_rate, base_imu=s.base_imu,
+                          accelerometer=s.accelerometer)
     r = loop.run_mujoco(plant, motion, ctrl, t_end=s.t_end, force_limit=s.force_limit, sensor=sensor)
     m = metrics.metrics(r.t, r.psi_dot[0], r.phi[0], r.phi_dot[0], r.force[0], r.saturated[0], theta_ref)
     sweep = rejection.measure_sweep(s.controller, theta_ref, s.control_rate, force_limit=s.force_limit,
@@ -146,7 +149,8 @@ def _monte_carlo(s: Settings, motion, theta_ref: float) -> dict:
     base = _plant_effects(s.effects)
     models = [base_model.build_model(PAPER, effects=base + effs) for effs in plants]
     ctrl = _controller(s, theta_ref)
-    sensor = sensors.make(s.sensor, seed=s.seed + 1, rate_hz=s.gyro_rate or s.control_rate, base_imu=s.base_imu)
+    sensor = sensors.make(s.sensor, seed=s.seed + 1, rate_hz=s.gyro_rate or s.control_rate, base_imu=s.base_imu,
+                          accelerometer=s.accelerometer)
     r = loop.run_mujoco(models, motion, ctrl, t_end=s.t_end, force_limit=s.force_limit, sensor=sensor)
     per = [metrics.metrics(r.t, r.psi_dot[i], r.phi[i], r.phi_dot[i], r.force[i], r.saturated[i], theta_ref)
            for i in range(len(models))]

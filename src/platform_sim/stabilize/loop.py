@@ -133,6 +133,7 @@ def run_mujoco(
     datas = [mujoco.MjData(m0) for _ in range(max(1, nthread))]
     samples = []
     drives = base_model.base_controls(m0, motion, 0.0, nper * nsub).reshape(nper, nsub, 2)
+    dz = motion.state(Ts * np.arange(nper)).dz  # O's vertical rate at the samples (for the accelerometer)
     slices = base_model.sensor_slices(m0)
     with rollout.Rollout(nthread=nthread) as pool, simulation.collect_warnings() as warnings:
         for k in range(nper):
@@ -149,7 +150,7 @@ def run_mujoco(
                     + (f"; MuJoCo: {warnings[0].strip()}" if warnings else ""))
             phi, dphi = s.theta + s.psi, s.dtheta + s.dpsi
             samples.append((t0, s.psi, s.theta, phi, s.dpsi, dphi, F.copy(), sat.copy()))
-            raw = controller.command(sensor.read(k, phi, dphi, s.psi, s.dpsi))
+            raw = controller.command(sensor.read(k, phi, dphi, s.psi, s.dpsi, np.full(nbatch, dz[k])))
             F, sat = np.clip(raw, -force_limit, force_limit), np.abs(raw) > force_limit
             controller.command_applied(F)
             states = out_states[:, -1, :]
@@ -183,7 +184,7 @@ def run_analytic(
         samples.append((t0, base.psi, np.array([y[0]]), phi, base.dpsi, dphi, F.copy(), sat.copy()))
         tr = moving_base.simulate(model, motion, y[0], float(F[0]), np.array([t0 + Ts]), dtheta0=y[1], t0=t0)
         y = (float(tr.theta[-1]), float(tr.dtheta[-1]))
-        raw = controller.command(sensor.read(k, phi, dphi, base.psi, base.dpsi))
+        raw = controller.command(sensor.read(k, phi, dphi, base.psi, base.dpsi, base.dz))
         F, sat = np.clip(raw, -force_limit, force_limit), np.abs(raw) > force_limit
         controller.command_applied(F)
     return _record(samples)

@@ -12,8 +12,10 @@ own rate, and the controller reads its latest sample. The camera angle is the su
 gyro's delta-angles (integrated inside the IMU at a rate far above the control rate, as
 IMUs do), from the known start φ(0) = θ_ref + ψ(0). Each delta-angle is the true
 increment of φ over the sample period plus bias · T plus the angle random walk of the
-rate noise. The angle therefore drifts by the bias times t. There is no accelerometer to
-correct that drift, and no relative encoder: these parts of the issue are not built. The first-order filter is
+rate noise. The angle therefore drifts by the bias times t. An optional accelerometer
+(``accelerometer``) corrects that drift through a complementary filter, at the price of
+the base's accelerations at A leaking into the angle (docs/stabilize.md). There is no
+relative encoder: that part of the issue is not built. The first-order filter is
 discretized on the control-rate samples of the true rate (held between samples). That
 holds while its bandwidth stays well below the control rate.
 """
@@ -25,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..params import PAPER, Params
 from .controllers import Sample
 
 DPS = math.pi / 180.0
@@ -44,36 +47,103 @@ class Ideal:
     def start(self, nbatch: int, phi0: np.ndarray, psi0: np.ndarray, rate: float) -> None:
         pass
 
-    def read(self, k: int, phi: np.ndarray, dphi: np.ndarray, psi: np.ndarray, dpsi: np.ndarray) -> Sample:
+    def read(self, k: int, phi: np.ndarray, dphi: np.ndarray, psi: np.ndarray, dpsi: np.ndarray,
+             dz: np.ndarray) -> Sample:
         return Sample(phi, dphi, *((psi, dpsi) if self.base_imu else ()))
 
 
+G0 = 9.80665
+"""Standard gravity [m/s²], the unit g of accelerometer specifications."""
+
+
+@dataclass
+class Accelerometer:
+    """A platform accelerometer at the column pivot A, as its tilt φ_acc = atan2(f_x, f_y).
+
+    It outputs the mean specific force over each sample period (delta-velocities, as
+    IMUs do), in platform axes: f = R(−φ) ((v_A(t_k) − v_A(t_{k−1}))/T + (0, g)), with
+    A's velocity from the base's motion. On a still base, f = g (sin φ, cos φ). The base's
+    accelerations at A (a ψ̈ tangential, a ψ̇² centripetal, z̈) bend the estimate. The
+    complementary filter keeps them out above its corner.
+
+    Attributes:
+        noise_density: white noise per axis [m/s²/√Hz] (default 100 µg/√Hz).
+        bias_x: bias along the platform's x axis [m/s²] (default 0.5 mg: a tilt of 0.029°).
+        corner_hz: corner of the complementary filter [Hz]: below it the tilt comes
+            from the accelerometer, above it from the gyro.
+        seed: seed of the noise.
+    """
+
+    noise_density: float = 100e-6 * G0
+    bias_x: float = 0.5e-3 * G0
+    corner_hz: float = 0.05
+    seed: int = 1
+
+    def start(self, nbatch: int, rate: float, a: float, g: float) -> None:
+        self._rng = np.random.default_rng(self.seed)
+        self._sigma = self.noise_density * math.sqrt(rate / 2)
+        self._T, self._a, self._g = 1.0 / rate, a, g
+        self._v = None
+
+    def tilt(self, phi: np.ndarray, psi: np.ndarray, dpsi: np.ndarray, dz: np.ndarray) -> np.ndarray | None:
+        """The tilt [rad] from the period that ends now (None at the first sample)."""
+        # A = (0, z) + R(ψ)(0, a): v_A = (−a ψ̇ cos ψ, ż − a ψ̇ sin ψ).
+        v = np.stack([-self._a * dpsi * np.cos(psi), dz - self._a * dpsi * np.sin(psi)])
+        last, self._v = self._v, v
+        if last is None:
+            return None
+        fx_i, fy_i = (v - last) / self._T + np.array([[0.0], [self._g]])
+        c, sn = np.cos(phi), np.sin(phi)
+        fx = c * fx_i + sn * fy_i + self.bias_x + self._sigma * self._rng.standard_normal(np.shape(phi))
+        fy = -sn * fx_i + c * fy_i + self._sigma * self._rng.standard_normal(np.shape(phi))
+        return np.arctan2(fx, fy)
+
+
 class Imu:
-    """The ``default`` sensors: a :class:`Gyro` on the platform and, with ``base_imu``,
-    another on the base (same model, its own noise)."""
+    """The ``default`` sensors: a platform :class:`Gyro`, optionally an
+    :class:`Accelerometer` fused with it by a complementary filter into the camera
+    angle, and, with ``base_imu``, a gyro on the base (same model, its own noise)."""
 
     name = "default"
 
-    def __init__(self, seed: int = 0, rate_hz: float = 1000.0, base_imu: bool = False):
+    def __init__(self, seed: int = 0, rate_hz: float = 1000.0, base_imu: bool = False, p: Params = PAPER,
+                 accelerometer: bool = False):
         self.platform = Gyro(seed=seed, rate_hz=rate_hz)
+        self.accel = Accelerometer(seed=seed + 104729) if accelerometer else None
         self.base = Gyro(seed=seed + 7919, rate_hz=rate_hz) if base_imu else None
+        self._p = p
 
     def params(self) -> dict:
         out = self.platform.params()
-        out.update(name=self.name, base_imu=self.base is not None)
+        out.update(name=self.name, base_imu=self.base is not None, accelerometer=self.accel is not None)
+        acc = self.accel
+        if acc is not None:
+            out.update(accel_noise_density_ug_rthz=acc.noise_density / G0 * 1e6, accel_bias_x_mg=acc.bias_x / G0 * 1e3,
+                       complementary_corner_hz=acc.corner_hz,
+                       angle="complementary filter: gyro delta-angles above the corner, accelerometer tilt below")
         return out
 
     def start(self, nbatch: int, phi0: np.ndarray, psi0: np.ndarray, rate: float) -> None:
         self.platform.start(nbatch, phi0, rate)
+        if self.accel is not None:
+            self.accel.start(nbatch, rate, self._p.a, self._p.g)
+            self._alpha = 1.0 / (1.0 + 2 * math.pi * self.accel.corner_hz / rate)
+        self._phi = np.array(phi0, dtype=float)
+        self._gyro_angle = np.array(phi0, dtype=float)
         if self.base is not None:
             self.base.start(nbatch, psi0, rate)
 
-    def read(self, k: int, phi: np.ndarray, dphi: np.ndarray, psi: np.ndarray, dpsi: np.ndarray) -> Sample:
-        p = self.platform.read(k, phi, dphi)
+    def read(self, k: int, phi: np.ndarray, dphi: np.ndarray, psi: np.ndarray, dpsi: np.ndarray,
+             dz: np.ndarray) -> Sample:
+        g = self.platform.read(k, phi, dphi)
+        tilt = None if self.accel is None else self.accel.tilt(phi, psi, dpsi, dz)
+        step = g.phi - self._gyro_angle
+        self._phi = self._phi + step if tilt is None else self._alpha * (self._phi + step) + (1 - self._alpha) * tilt
+        self._gyro_angle = np.array(g.phi, dtype=float)
         if self.base is None:
-            return p
+            return Sample(self._phi.copy(), g.dphi)
         b = self.base.read(k, psi, dpsi)
-        return Sample(p.phi, p.dphi, b.phi, b.dphi)
+        return Sample(self._phi.copy(), g.dphi, b.phi, b.dphi)
 
 
 @dataclass
@@ -128,6 +198,8 @@ class Gyro:
 SENSORS = ("ideal", "default")
 
 
-def make(name: str, seed: int = 0, rate_hz: float = 1000.0, base_imu: bool = False):
+def make(name: str, seed: int = 0, rate_hz: float = 1000.0, base_imu: bool = False, accelerometer: bool = False):
     """The sensor model by name (:data:`SENSORS`); the gyros sample at ``rate_hz``."""
-    return Ideal(base_imu) if name == "ideal" else Imu(seed, rate_hz, base_imu)
+    if name == "ideal":
+        return Ideal(base_imu)
+    return Imu(seed, rate_hz, base_imu, accelerometer=accelerometer)
