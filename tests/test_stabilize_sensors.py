@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from platform_sim.errors import InputError
 from platform_sim.stabilize import sensors
 
 RATE = 1000.0
@@ -46,7 +47,7 @@ def test_gyro_at_half_the_control_rate_holds_its_samples():
     g = sensors.Gyro(noise_density=0.0, bias=0.0, bandwidth_hz=1e9, rate_hz=RATE / 2)
     _, rate = _read_all(g, t, t.copy(), np.arange(10.0))
     np.testing.assert_array_equal(rate, [0, 0, 2, 2, 4, 4, 6, 6, 8, 8])
-    with pytest.raises(ValueError, match="whole number"):
+    with pytest.raises(InputError, match="whole number"):
         sensors.Gyro(rate_hz=300.0).start(1, np.zeros(1), RATE)
 
 

@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .. import analytic, effects as effects_mod
+from .. import analytic, effects as effects_mod, simulation
 from ..errors import InputError
 from ..linearize import check_theta
 from ..outputs import staged_dir
@@ -125,12 +125,20 @@ def run(s: Settings) -> Result:
     loop.steps_per_period(plant, s.control_rate)
     sensor = sensors.make(s.sensor, seed=s.seed, rate_hz=s.gyro_rate or s.control_rate, base_imu=s.base_imu,
                           accelerometer=s.accelerometer)
-    r = loop.run_mujoco(plant, motion, ctrl, t_end=s.t_end, force_limit=s.force_limit, sensor=sensor)
+    r = _closed_loop(plant, motion, ctrl, s, sensor)
     m = metrics.metrics(r.t, r.psi_dot[0], r.phi[0], r.phi_dot[0], r.force[0], r.saturated[0], theta_ref)
     sweep = rejection.measure_sweep(s.controller, theta_ref, s.control_rate, force_limit=s.force_limit,
                                     gains=s.gains, ss=_design(s, theta_ref), feedforward=s.base_imu) if s.sweep else None
     mc = _monte_carlo(s, motion, theta_ref) if s.monte_carlo else None
     return Result(s, r, ctrl, sensor, m, sweep, mc)
+
+
+def _closed_loop(models, motion, ctrl, s: Settings, sensor) -> loop.LoopRun:
+    """loop.run_mujoco; a plant that diverges under these settings is bad input."""
+    try:
+        return loop.run_mujoco(models, motion, ctrl, t_end=s.t_end, force_limit=s.force_limit, sensor=sensor)
+    except simulation.SimulationError as exc:
+        raise InputError(f"{exc} (are the gains or the force limit too large for the model's 0.1 ms step?)") from None
 
 
 def _design(s: Settings, theta_ref: float):
@@ -151,7 +159,7 @@ def _monte_carlo(s: Settings, motion, theta_ref: float) -> dict:
     ctrl = _controller(s, theta_ref)
     sensor = sensors.make(s.sensor, seed=s.seed + 1, rate_hz=s.gyro_rate or s.control_rate, base_imu=s.base_imu,
                           accelerometer=s.accelerometer)
-    r = loop.run_mujoco(models, motion, ctrl, t_end=s.t_end, force_limit=s.force_limit, sensor=sensor)
+    r = _closed_loop(models, motion, ctrl, s, sensor)
     per = [metrics.metrics(r.t, r.psi_dot[i], r.phi[i], r.phi_dot[i], r.force[i], r.saturated[i], theta_ref)
            for i in range(len(models))]
     keys = [k for k, v in per[0].items() if isinstance(v, float)]

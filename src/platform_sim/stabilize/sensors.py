@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InputError
 from ..params import PAPER, Params
 from .controllers import Sample
 
@@ -173,7 +174,7 @@ class Gyro:
     def start(self, nbatch: int, phi0: np.ndarray, rate: float) -> None:
         every = rate / self.rate_hz
         if not (self.rate_hz > 0 and abs(every - round(every)) < 1e-9 and round(every) >= 1):
-            raise ValueError(f"gyro rate {self.rate_hz:g} Hz must be the control rate {rate:g} Hz divided by a whole number")
+            raise InputError(f"gyro rate {self.rate_hz:g} Hz must be the control rate {rate:g} Hz divided by a whole number")
         self._every, self._Ts = int(round(every)), 1.0 / rate
         self._rng = np.random.default_rng(self.seed)
         self._sigma = self.noise_density * math.sqrt(rate / 2)  # white noise up to Nyquist
