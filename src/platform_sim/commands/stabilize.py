@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import math
 
+from .. import outputs
 from ..stabilize import bench, controllers, sensors
 
 
@@ -73,6 +74,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
+    # --out is checked before any work where outputs has the check (main after the cli
+    # branch's merge); otherwise staged_dir reports a bad folder at the end.
+    check_out_dir = getattr(outputs, "check_out_dir", None)
+    if check_out_dir is not None:
+        check_out_dir(args.out)
     settings = bench.Settings(
         disturbances=tuple(args.disturbance), controller=args.controller, theta_ref=math.radians(args.theta_ref_deg),
         control_rate=args.control_rate, force_limit=args.force_limit, sensor=args.sensor,
