@@ -1,0 +1,206 @@
+"""What the controller reads: the true state (``ideal``) or a platform gyro (``default``).
+
+``ideal`` passes the true φ and φ̇ of each sample, with no noise and no delay (the
+computation delay of one control period stays; it belongs to the loop).
+
+With a base IMU (``base_imu``) the controller also reads the base's ψ and ψ̇, for
+feedforward: the true ones (``ideal``) or a second gyro on the base (``default``).
+
+``default`` is a MEMS rate gyro on the platform (:class:`Gyro`). It has white rate noise
+of the given density, a constant bias and a first-order bandwidth. It is sampled at its
+own rate, and the controller reads its latest sample. The camera angle is the sum of the
+gyro's delta-angles (integrated inside the IMU at a rate far above the control rate, as
+IMUs do), from the known start φ(0) = θ_ref + ψ(0). Each delta-angle is the true
+increment of φ over the sample period plus bias · T plus the angle random walk of the
+rate noise. The angle therefore drifts by the bias times t. An optional accelerometer
+(``accelerometer``) corrects that drift through a complementary filter, at the price of
+the base's accelerations at A leaking into the angle (docs/stabilize.md). There is no
+relative encoder: that part of the issue is not built. The first-order filter is
+discretized on the control-rate samples of the true rate (held between samples). That
+holds while its bandwidth stays well below the control rate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..params import PAPER, Params
+from .controllers import Sample
+
+DPS = math.pi / 180.0
+
+
+class Ideal:
+    """The true state (of the base too, with ``base_imu``)."""
+
+    name = "ideal"
+
+    def __init__(self, base_imu: bool = False):
+        self.base_imu = base_imu
+
+    def params(self) -> dict:
+        return {"name": self.name, "base_imu": self.base_imu}
+
+    def start(self, nbatch: int, phi0: np.ndarray, psi0: np.ndarray, rate: float) -> None:
+        pass
+
+    def read(self, k: int, phi: np.ndarray, dphi: np.ndarray, psi: np.ndarray, dpsi: np.ndarray,
+             dz: np.ndarray) -> Sample:
+        return Sample(phi, dphi, *((psi, dpsi) if self.base_imu else ()))
+
+
+G0 = 9.80665
+"""Standard gravity [m/s²], the unit g of accelerometer specifications."""
+
+
+@dataclass
+class Accelerometer:
+    """A platform accelerometer at the column pivot A, as its tilt φ_acc = atan2(f_x, f_y).
+
+    It outputs the mean specific force over each sample period (delta-velocities, as
+    IMUs do), in platform axes: f = R(−φ) ((v_A(t_k) − v_A(t_{k−1}))/T + (0, g)), with
+    A's velocity from the base's motion. On a still base, f = g (sin φ, cos φ). The base's
+    accelerations at A (a ψ̈ tangential, a ψ̇² centripetal, z̈) bend the estimate. The
+    complementary filter keeps them out above its corner.
+
+    Attributes:
+        noise_density: white noise per axis [m/s²/√Hz] (default 100 µg/√Hz).
+        bias_x: bias along the platform's x axis [m/s²] (default 0.5 mg: a tilt of 0.029°).
+        corner_hz: corner of the complementary filter [Hz]: below it the tilt comes
+            from the accelerometer, above it from the gyro.
+        seed: seed of the noise.
+    """
+
+    noise_density: float = 100e-6 * G0
+    bias_x: float = 0.5e-3 * G0
+    corner_hz: float = 0.05
+    seed: int = 1
+
+    def start(self, nbatch: int, rate: float, a: float, g: float) -> None:
+        self._rng = np.random.default_rng(self.seed)
+        self._sigma = self.noise_density * math.sqrt(rate / 2)
+        self._T, self._a, self._g = 1.0 / rate, a, g
+        self._v = None
+
+    def tilt(self, phi: np.ndarray, psi: np.ndarray, dpsi: np.ndarray, dz: np.ndarray) -> np.ndarray | None:
+        """The tilt [rad] from the period that ends now (None at the first sample)."""
+        # A = (0, z) + R(ψ)(0, a): v_A = (−a ψ̇ cos ψ, ż − a ψ̇ sin ψ).
+        v = np.stack([-self._a * dpsi * np.cos(psi), dz - self._a * dpsi * np.sin(psi)])
+        last, self._v = self._v, v
+        if last is None:
+            return None
+        fx_i, fy_i = (v - last) / self._T + np.array([[0.0], [self._g]])
+        c, sn = np.cos(phi), np.sin(phi)
+        fx = c * fx_i + sn * fy_i + self.bias_x + self._sigma * self._rng.standard_normal(np.shape(phi))
+        fy = -sn * fx_i + c * fy_i + self._sigma * self._rng.standard_normal(np.shape(phi))
+        return np.arctan2(fx, fy)
+
+
+class Imu:
+    """The ``default`` sensors: a platform :class:`Gyro`, optionally an
+    :class:`Accelerometer` fused with it by a complementary filter into the camera
+    angle, and, with ``base_imu``, a gyro on the base (same model, its own noise)."""
+
+    name = "default"
+
+    def __init__(self, seed: int = 0, rate_hz: float = 1000.0, base_imu: bool = False, p: Params = PAPER,
+                 accelerometer: bool = False):
+        self.platform = Gyro(seed=seed, rate_hz=rate_hz)
+        self.accel = Accelerometer(seed=seed + 104729) if accelerometer else None
+        self.base = Gyro(seed=seed + 7919, rate_hz=rate_hz) if base_imu else None
+        self._p = p
+
+    def params(self) -> dict:
+        out = self.platform.params()
+        out.update(name=self.name, base_imu=self.base is not None, accelerometer=self.accel is not None)
+        acc = self.accel
+        if acc is not None:
+            out.update(accel_noise_density_ug_rthz=acc.noise_density / G0 * 1e6, accel_bias_x_mg=acc.bias_x / G0 * 1e3,
+                       complementary_corner_hz=acc.corner_hz,
+                       angle="complementary filter: gyro delta-angles above the corner, accelerometer tilt below")
+        return out
+
+    def start(self, nbatch: int, phi0: np.ndarray, psi0: np.ndarray, rate: float) -> None:
+        self.platform.start(nbatch, phi0, rate)
+        if self.accel is not None:
+            self.accel.start(nbatch, rate, self._p.a, self._p.g)
+            self._alpha = 1.0 / (1.0 + 2 * math.pi * self.accel.corner_hz / rate)
+        self._phi = np.array(phi0, dtype=float)
+        self._gyro_angle = np.array(phi0, dtype=float)
+        if self.base is not None:
+            self.base.start(nbatch, psi0, rate)
+
+    def read(self, k: int, phi: np.ndarray, dphi: np.ndarray, psi: np.ndarray, dpsi: np.ndarray,
+             dz: np.ndarray) -> Sample:
+        g = self.platform.read(k, phi, dphi)
+        tilt = None if self.accel is None else self.accel.tilt(phi, psi, dpsi, dz)
+        step = g.phi - self._gyro_angle
+        self._phi = self._phi + step if tilt is None else self._alpha * (self._phi + step) + (1 - self._alpha) * tilt
+        self._gyro_angle = np.array(g.phi, dtype=float)
+        if self.base is None:
+            return Sample(self._phi.copy(), g.dphi)
+        b = self.base.read(k, psi, dpsi)
+        return Sample(self._phi.copy(), g.dphi, b.phi, b.dphi)
+
+
+@dataclass
+class Gyro:
+    """A platform rate gyro; its rate integrated gives the camera angle.
+
+    Attributes:
+        noise_density: white rate noise [rad/s/√Hz] (default 0.005 °/s/√Hz, a good MEMS gyro).
+        bias: constant rate bias [rad/s] (default 0.02 °/s, after calibration at start).
+        bandwidth_hz: first-order low-pass corner [Hz].
+        rate_hz: sampling rate [Hz]; a whole fraction of the control rate.
+        seed: seed of the noise.
+    """
+
+    noise_density: float = 0.005 * DPS
+    bias: float = 0.02 * DPS
+    bandwidth_hz: float = 200.0
+    rate_hz: float = 1000.0
+    seed: int = 0
+    name: str = "default"
+
+    def params(self) -> dict:
+        return {"name": self.name, "gyro_noise_density_dps_rthz": self.noise_density / DPS,
+                "gyro_bias_dps": self.bias / DPS, "gyro_bandwidth_hz": self.bandwidth_hz,
+                "gyro_rate_hz": self.rate_hz, "seed": self.seed, "angle": "integrated gyro rate"}
+
+    def start(self, nbatch: int, phi0: np.ndarray, rate: float) -> None:
+        every = rate / self.rate_hz
+        if not (self.rate_hz > 0 and abs(every - round(every)) < 1e-9 and round(every) >= 1):
+            raise InputError(f"gyro rate {self.rate_hz:g} Hz must be the control rate {rate:g} Hz divided by a whole number")
+        self._every, self._Ts = int(round(every)), 1.0 / rate
+        self._rng = np.random.default_rng(self.seed)
+        self._sigma = self.noise_density * math.sqrt(rate / 2)  # white noise up to Nyquist
+        self._a = math.exp(-2 * math.pi * self.bandwidth_hz / rate)  # filter pole per sample
+        self._filt = None
+        self._angle = np.array(phi0, dtype=float)
+        self._last = self._angle.copy()
+        self._held = (np.zeros(nbatch), self._angle.copy())
+
+    def read(self, k: int, phi: np.ndarray, dphi: np.ndarray) -> Sample:
+        noise = self._sigma * self._rng.standard_normal(np.shape(dphi))
+        raw = dphi + self.bias + noise
+        self._filt = raw if self._filt is None else self._a * self._filt + (1 - self._a) * raw
+        if k > 0:  # the delta-angle of the period just ended (the noise's own increment)
+            self._angle = self._angle + (phi - self._last) + self._Ts * (self.bias + noise)
+        self._last = np.array(phi, dtype=float)
+        if k % self._every == 0:
+            self._held = (self._filt.copy(), self._angle.copy())
+        return Sample(*self._held[::-1])
+
+
+SENSORS = ("ideal", "default")
+
+
+def make(name: str, seed: int = 0, rate_hz: float = 1000.0, base_imu: bool = False, accelerometer: bool = False):
+    """The sensor model by name (:data:`SENSORS`); the gyros sample at ``rate_hz``."""
+    if name == "ideal":
+        return Ideal(base_imu)
+    return Imu(seed, rate_hz, base_imu, accelerometer=accelerometer)
