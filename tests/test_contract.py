@@ -289,7 +289,8 @@ def _numeric_options():
     for name, p in sub.choices.items():
         required = [a for a in p._actions if a.required]
         required += [g._group_actions[0] for g in p._mutually_exclusive_groups if g.required]
-        base = [s for a in required for s in (*a.option_strings[:1], "0")]
+        # A value each required option accepts: its first choice, else a number.
+        base = [s for a in required for s in (*a.option_strings[:1], str(a.choices[0]) if a.choices else "0")]
         for action in p._actions:
             if action.option_strings and _reads_numbers(action):
                 yield name, action.option_strings[-1], base

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import re
 from pathlib import Path
 
@@ -66,3 +67,39 @@ def test_gait_figures(runs):
 @pytest.mark.parametrize("rate, label", [(1000.0, "1 kHz"), (2000.0, "2 kHz"), (5000.0, "5 kHz")])
 def test_blur_floor_quotes(rate, label):
     assert rejection.impact_blur_floor(rate) == pytest.approx(_quoted(rf"\| {label} \| ([\d.]+) px"), abs=0.005)
+
+
+README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+
+
+def _readme_section(title: str) -> str:
+    start = README.index(f"## {title}\n")
+    end = README.find("\n## ", start + 1)
+    return README[start:] if end < 0 else README[start:end]
+
+
+def test_readme_quotes_the_checked_figures():
+    """README's bench section repeats docs/stabilize.md §4's table (checked above against the
+    command) and the blur floors, which come from rejection.impact_blur_floor."""
+    sec = _readme_section("The stabilization bench")
+    rows = [ln for ln in sec.splitlines() if ln.startswith("| `") or ln.startswith("| pitch")]
+    assert len(rows) == 4 and all(r in DOC for r in rows), rows
+    for pattern, rate in ((r"at least\s+([\d.]+) px", 1000.0), (r"([\d.]+) px at 2 kHz", 2000.0),
+                          (r"([\d.]+) px at 5 kHz", 5000.0)):
+        (value,) = re.findall(pattern, sec)
+        assert rejection.impact_blur_floor(rate) == pytest.approx(float(value), abs=0.005), pattern
+    # The gait footfall of docs/conventions.md §9: I = 0.5 deg ringing at 25 Hz.
+    (jump,) = re.findall(r"by ([\d.]+) rad/s at once", sec)
+    assert math.radians(0.5) * 2 * math.pi * 25 == pytest.approx(float(jump), abs=0.005)
+    (share,) = re.findall(r"such frames are ([\d.]+) % of all", sec)
+    assert 100 * 2 / 30 == pytest.approx(float(share), abs=0.05)  # 2 footfalls a second on a frame start, 30 frames/s
+    (fast,) = re.findall(r"LQR\s+reaches ([\d.]+) px", sec)
+    assert f"5000` | blur p95 {fast} px" in DOC
+
+
+def test_speed_quotes_are_the_saved_benchmark_output():
+    """README and docs/stabilize.md quote bench_stabilize.py's saved output line for line."""
+    saved = (Path(__file__).resolve().parents[1] / "validation" / "benchmarks" / "bench_stabilize.out.txt").read_text()
+    assert saved.splitlines()[2].startswith("one plant, closed loop at 1 kHz:")
+    for text in (DOC, _readme_section("Speed")):
+        assert f"```text\n{saved}```" in text

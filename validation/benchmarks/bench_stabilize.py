@@ -12,8 +12,11 @@ Usage: python validation/benchmarks/bench_stabilize.py [--n 100] [--t-end 1.0] [
 from __future__ import annotations
 
 import argparse
+import datetime
 import os
+import sys
 import time
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -22,6 +25,9 @@ from mujoco import rollout
 from platform_sim import PAPER
 from platform_sim.stabilize import base_model, controllers, loop
 from platform_sim.stabilize.disturbances import parse_all
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_baseline import machine  # noqa: E402  (the benchmarks' one machine description)
 
 
 def best(fn, repeat: int) -> float:
@@ -47,8 +53,9 @@ def main() -> None:
         ctrl = controllers.make("lqr", 0.0, 1000.0)
         return loop.run_mujoco(models, motion, ctrl, t_end=args.t_end, force_limit=2.0, nthread=nthread)
 
+    print(f"machine: {machine()}")
+    print(f"date: {datetime.date.today().isoformat()}")
     one = best(lambda: closed(model), args.repeat)
-    print(f"machine: {cores} cores, MuJoCo {mujoco.__version__}")
     print(f"one plant, closed loop at 1 kHz: {args.t_end / one:.2f} simulated s per wall s")
 
     nstep = int(round(args.t_end / model.opt.timestep))

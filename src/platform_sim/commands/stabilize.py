@@ -34,8 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="base motion, e.g. pitch_sine:amp_deg=1,freq_hz=2, bounce_sine:amp_mm=2,freq_hz=5, "
                              "pitch_chirp:amp_deg=A,f0_hz=F0,f1_hz=F1, gait[:freq_hz=2,pitch_deg=3,bounce_mm=5,"
                              "impact_deg=0.5], csv:FILE; repeatable, they add up")
-    parser.add_argument("--controller", choices=controllers.CONTROLLERS, default="lqr",
-                        help="hold (the holding force, no feedback), lqr or pid (default lqr)")
+    parser.add_argument("--controller", choices=controllers.CONTROLLERS, required=True,
+                        help="hold (the holding force, no feedback), lqr or pid")
     parser.add_argument("--theta-ref-deg", type=_number, default=0.0, metavar="X",
                         help="reference angle of the camera [deg] (default 0)")
     parser.add_argument("--control-rate", type=_number, default=1000.0, metavar="HZ",
@@ -74,11 +74,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    # --out is checked before any work where outputs has the check (main after the cli
-    # branch's merge); otherwise staged_dir reports a bad folder at the end.
-    check_out_dir = getattr(outputs, "check_out_dir", None)
-    if check_out_dir is not None:
-        check_out_dir(args.out)
+    outputs.check_out_dir(args.out)
     settings = bench.Settings(
         disturbances=tuple(args.disturbance), controller=args.controller, theta_ref=math.radians(args.theta_ref_deg),
         control_rate=args.control_rate, force_limit=args.force_limit, sensor=args.sensor,

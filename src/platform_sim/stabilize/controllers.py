@@ -169,7 +169,7 @@ def feedforward_gains(theta_ref: float, model: analytic.Model = analytic.Model()
 
     ss = linearize(theta_ref, model)
     bt = base_terms(theta_ref, model)
-    S1 = ss.Q_per_F * getattr(model, "actuator_gain", 1.0)
+    S1 = ss.Q_per_F * model.actuator_gain
     return {"psi": (ss.stiffness - model.effective_params.g * float(bt.mx)) / S1, "dpsi": ss.c_eff / S1,
             "ddpsi": (ss.M - float(bt.N)) / S1}
 

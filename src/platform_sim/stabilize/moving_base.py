@@ -56,15 +56,8 @@ class BaseTerms(NamedTuple):
     my: np.ndarray
 
 
-def _rest_length(p) -> float:
-    """The shaft's rest length S0 [m] (``kinematics.rest_length`` where it exists, else
-    the older ``Params.S0``: this module works on either side of that move)."""
-    fn = getattr(kinematics, "rest_length", None)
-    return float(fn(p)) if fn is not None else float(p.S0)
-
-
 def _supported(model: analytic.Model) -> None:
-    if (model.coulomb or model.end_stops or model.has_lag or getattr(model, "extra_torque", ())
+    if (model.coulomb or model.end_stops or model.has_lag or model.extra_torque
             or model.eq44_sign != 1):
         raise ValueError(
             "the moving-base analytic model supports friction, payloads, gain, offset and tilt only "
@@ -79,7 +72,7 @@ def base_terms(theta, model: analytic.Model) -> BaseTerms:
     kin = kinematics.evaluate(theta, p)
     pts = kinematics.points(theta, p)
     ca, sa, da, dS = np.cos(kin.alpha), np.sin(kin.alpha), kin.dalpha, kin.dS
-    s = kin.S - _rest_length(p)
+    s = kin.S - kinematics.rest_length(p)
     # r' along the loop (as in analytic.terms): C' = c α' (−sin α, cos α), and the shaft's
     # P' = C' + S' u − (S − S0) α' (cos α, sin α).
     dC = np.stack([-p.c * sa * da, p.c * ca * da], -1)
