@@ -76,7 +76,8 @@ def collect_warnings() -> Iterator[list[str]]:
         mujoco.set_mju_user_warning(previous)
 
 
-def _sensor_slices(model: mujoco.MjModel) -> dict[str, slice]:
+def sensor_slices(model: mujoco.MjModel) -> dict[str, slice]:
+    """Each sensor's columns in a rollout's sensordata row, by sensor name."""
     out = {}
     for i in range(model.nsensor):
         s = model.sensor(i)
@@ -132,7 +133,7 @@ def _runs_from(model, states, sensors, ctrl) -> list[Run]:
     at the state of time i·dt, while its state row i is the state after the step. The
     sensors therefore give the trajectory at t = 0, dt, ..., (n − 1)·dt.
     """
-    sl = _sensor_slices(model)
+    sl = sensor_slices(model)
     dt = model.opt.timestep
     runs = []
     for st, sd, u in zip(states, sensors, ctrl):

@@ -17,37 +17,18 @@ from .. import analytic
 from ..errors import InputError
 from ..linearize import THETA_RANGE, StateSpace, linearize
 from ..params import PAPER
-
-
-def _finite_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of degrees, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number of degrees, got {text!r}")
-    return value
-
-
-def _param(text: str) -> tuple[str, float]:
-    name, sep, value = text.partition("=")
-    if not sep or not name.strip():
-        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
-    try:
-        return name.strip(), float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number after {name.strip()}=, got {value!r}") from None
+from .argtypes import finite_number, name_value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--theta-deg", type=_finite_float, required=True, metavar="X",
+    parser.add_argument("--theta-deg", type=finite_number(" of degrees"), required=True, metavar="X",
                         help=f"equilibrium platform angle theta* [deg], |X| <= {math.degrees(THETA_RANGE):g}")
     parser.add_argument("--no-friction", action="store_true", help="the four viscous coefficients set to zero")
     parser.add_argument("--no-gravity", action="store_true", help="g = 0 (then F* = 0)")
     parser.add_argument("--one-body", action="store_true", help="the one-body model (motor body and shaft massless)")
     parser.add_argument("--c2", choices=("exact", "paper"), default="exact",
                         help="damp the shaft pin on theta_dot - alpha_dot (exact) or alpha_dot (eq. 22)")
-    parser.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
+    parser.add_argument("--param", type=name_value, action="append", default=[], metavar="NAME=VALUE",
                         help="override a Table 1 parameter (SI units), e.g. --param m_sh=0.02; repeatable")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
 

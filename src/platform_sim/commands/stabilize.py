@@ -10,23 +10,10 @@ import math
 
 from .. import outputs
 from ..stabilize import bench, controllers, sensors
+from .argtypes import finite_number, name_value
 
 
-def _number(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return value
-
-
-def _gain(text: str) -> tuple[str, float]:
-    name, sep, value = text.partition("=")
-    if not sep or not name.strip():
-        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
-    return name.strip(), _number(value)
+_number = finite_number()
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -58,7 +45,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--effect", action="append", default=[], metavar="SPEC",
                         help="a mechanism effect of the plant (CONVENTIONS §7), e.g. payload:mass=0.015,x=0.01,y=0; "
                              "the controller is still designed on the nominal model; repeatable")
-    parser.add_argument("--gain", type=_gain, action="append", default=[], metavar="NAME=VALUE",
+    parser.add_argument("--gain", type=name_value, action="append", default=[], metavar="NAME=VALUE",
                         help="an LQR weight (q_angle, q_rate, q_integral, r) or PID gain (kp, ki, kd); repeatable")
     parser.add_argument("--t-end", type=_number, default=2.0, metavar="S", help="run length [s] (default 2)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")

@@ -190,18 +190,10 @@ class Sensed(NamedTuple):
     loop_gap: np.ndarray
 
 
-def sensor_slices(model: mujoco.MjModel) -> dict[str, slice]:
-    out = {}
-    for i in range(model.nsensor):
-        s = model.sensor(i)
-        out[s.name] = slice(int(s.adr[0]), int(s.adr[0] + s.dim[0]))
-    return out
-
-
 def read(model: mujoco.MjModel, sensordata: np.ndarray, t: np.ndarray, slices: dict | None = None) -> Sensed:
     """The named sensors of rows of ``sensordata`` (shape (..., nsensordata)) at times t
     (``slices``: :func:`sensor_slices` of the model, to reuse in a loop)."""
-    sl = slices or sensor_slices(model)
+    sl = slices or simulation.sensor_slices(model)
     one = lambda n: sensordata[..., sl[n]][..., 0]  # noqa: E731
     gap = np.linalg.norm(sensordata[..., sl["loop_gap"]], axis=-1)
     return Sensed(t, one("theta"), one("theta_dot"), one("psi"), one("psi_dot"), one("base_z"), gap)

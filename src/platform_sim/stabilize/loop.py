@@ -134,7 +134,7 @@ def run_mujoco(
     samples = []
     drives = base_model.base_controls(m0, motion, 0.0, nper * nsub).reshape(nper, nsub, 2)
     dz = motion.state(Ts * np.arange(nper)).dz  # O's vertical rate at the samples (for the accelerometer)
-    slices = base_model.sensor_slices(m0)
+    slices = simulation.sensor_slices(m0)
     with rollout.Rollout(nthread=nthread) as pool, simulation.collect_warnings() as warnings:
         for k in range(nper):
             t0 = k * Ts
