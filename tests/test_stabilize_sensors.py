@@ -83,3 +83,80 @@ def test_complementary_filter_bounds_the_gyro_drift():
     tau = 1 / (2 * math.pi * 0.05)
     expected = math.degrees(bias * tau + math.atan(0.5e-3 * 9.80665 / 9.81))
     assert out[True] == pytest.approx(expected, rel=0.05)
+
+
+@pytest.mark.parametrize("counts", [4096, 1000])
+def test_encoder_rounds_to_whole_counts_and_holds_at_its_rate(counts):
+    """A 500 Hz encoder under the 1 kHz loop repeats each reading twice; every reading is
+    a whole number of counts, within half a count of θ at its sample."""
+    n = 400
+    theta = 0.3 * np.sin(2 * np.pi * 3 * np.arange(n) / RATE) + 0.01
+    enc = sensors.Encoder(counts_per_rev=counts, rate_hz=RATE / 2)
+    enc.start(1, RATE)
+    out = np.array([enc.read(k, theta[k : k + 1])[0] for k in range(n)])
+    q = 2 * math.pi / counts
+    assert enc.resolution == q
+    np.testing.assert_array_equal(out[1::2], out[0::2])
+    np.testing.assert_allclose(out / q, np.round(out / q), atol=1e-9)
+    err = out[0::2] - theta[0::2]
+    assert np.max(np.abs(err)) <= q / 2 * (1 + 1e-12)
+    assert np.max(np.abs(err)) > 0.4 * q  # the error spans the count (not a finer grid)
+    with pytest.raises(InputError, match="encoder rate 300 Hz"):
+        sensors.Encoder(rate_hz=300.0).start(1, RATE)
+
+
+@pytest.mark.parametrize("name", sensors.SENSORS)
+def test_every_sensor_reads_the_relative_angle(name):
+    """``ideal`` gives the true θ = φ − ψ; ``default`` its encoder reading (4096 counts)."""
+    phi, psi = np.array([0.0123, -0.2]), np.array([0.05, 0.1])
+    sensor = sensors.make(name, base_imu=True)
+    sensor.start(2, phi, psi, RATE)
+    s = sensor.read(0, phi, np.zeros(2), psi, np.zeros(2), np.zeros(2))
+    tol = 0.0 if name == "ideal" else math.pi / 4096
+    np.testing.assert_allclose(s.theta, phi - psi, atol=tol + 1e-15)
+    if name == "default":
+        assert sensor.params()["encoder_counts_per_rev"] == 4096 and sensor.params()["encoder_rate_hz"] == RATE
+
+
+def _still_base_angle(follow: bool, n: int, psi=None) -> np.ndarray:
+    """The default camera-angle estimate minus the true φ, the camera held at φ = 0 while
+    the base pitches by psi (default still), noise off: shape (n,)."""
+    imu = sensors.make("default", follow=follow)
+    imu.platform.noise_density = 0.0
+    psi = np.zeros(n) if psi is None else psi
+    zero = np.zeros(1)
+    imu.start(1, zero, psi[:1], RATE)
+    dpsi = np.gradient(psi, 1 / RATE)
+    return np.array([imu.read(k, zero, zero, psi[k : k + 1], dpsi[k : k + 1], zero)[0][0] for k in range(n)])
+
+
+def test_follow_mode_bounds_the_gyro_drift():
+    """On a still base over 20 s, the gyro alone drifts by bias · t (0.4°); in follow mode
+    the encoder's θ (exact here: θ = 0 is a whole count) holds the estimate at the
+    steady error of the first-order blend, bias · τ, τ = 1/(2π · 0.05 Hz): 0.064°."""
+    n = 20000
+    bias = 0.02 * math.pi / 180
+    alone, follow = (math.degrees(_still_base_angle(f, n)[-1]) for f in (False, True))
+    assert alone == pytest.approx(math.degrees(bias * (n - 1) / RATE), rel=1e-9)
+    assert follow == pytest.approx(math.degrees(bias / (2 * math.pi * sensors.FOLLOW_CORNER_HZ)), rel=0.005)
+
+
+def test_follow_mode_follows_the_base_below_the_corner():
+    """The price: with the camera still and the base pitching, θ = −ψ, so the estimate
+    carries −ψ through the blend's low-pass (1 − α)/(1 − α z⁻¹); at 2 Hz that is 2.5 % of
+    the pitch (1° → 0.025°)."""
+    n, f = 6000, 2.0
+    t = np.arange(n) / RATE
+    psi = math.radians(1.0) * np.sin(2 * np.pi * f * t)
+    err = _still_base_angle(True, n, psi) - _still_base_angle(False, n, psi)  # the gyro's drift is the same in both
+    last = t >= 2.0  # whole periods, after the blend's transient (τ = 3.2 s: a small leftover)
+    a = 1 / (1 + 2 * math.pi * sensors.FOLLOW_CORNER_HZ / RATE)
+    gain = abs((1 - a) / (1 - a * np.exp(-2j * np.pi * f / RATE)))
+    amp = math.sqrt(2) * np.std(err[last] - np.polyval(np.polyfit(t[last], err[last], 1), t[last]))
+    assert amp == pytest.approx(gain * math.radians(1.0), rel=0.03)
+    assert gain == pytest.approx(0.025, rel=0.01)
+
+
+def test_follow_and_accelerometer_are_exclusive():
+    with pytest.raises(InputError, match="choose one"):
+        sensors.make("default", accelerometer=True, follow=True)

@@ -43,7 +43,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--force-limit", type=_number, default=2.0, metavar="N",
                         help="motor force saturation [N] (default 2)")
     parser.add_argument("--sensor", choices=sensors.SENSORS, default="default",
-                        help="ideal: the true state; default: a platform gyro with noise, bias and bandwidth")
+                        help="ideal: the true state; default: a platform gyro with noise, bias and bandwidth, "
+                             "and the relative encoder")
     parser.add_argument("--model", metavar="FILE.xml",
                         help="design the controller on this MJCF model (e.g. platform_updated.xml from diagnose) "
                              "instead of the nominal model; the plant stays the one of --effect")
@@ -53,6 +54,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--accelerometer", action="store_true",
                         help="with --sensor default: fuse a platform accelerometer (complementary filter, 0.05 Hz) "
                              "into the camera angle against the gyro's drift")
+    parser.add_argument("--encoder-rate", type=_number, metavar="HZ",
+                        help="sampling rate of the default relative encoder (4096 counts/rev) [Hz], the control rate "
+                             "divided by a whole number (default: the control rate)")
+    parser.add_argument("--follow", action="store_true",
+                        help="with --sensor default: follow mode, the encoder's theta sets the camera angle below "
+                             "0.05 Hz (the mechanism stays centred on theta_ref, the gyro's drift is bounded; the "
+                             "camera follows the base's pitch below that corner)")
     parser.add_argument("--base-imu", action="store_true",
                         help="a base IMU (gyro) too, and base-rate feedforward in lqr and pid")
     parser.add_argument("--effect", action="append", default=[], metavar="SPEC",
@@ -80,6 +88,7 @@ def run(args) -> int:
         control_rate=args.control_rate, force_limit=args.force_limit, sensor=args.sensor,
         effects=tuple(args.effect), t_end=args.t_end, seed=args.seed, gains=dict(args.gain), sweep=args.sweep,
         monte_carlo=args.monte_carlo, diagnosis=args.diagnosis, model=args.model, animate=args.animate, base_imu=args.base_imu, gyro_rate=args.gyro_rate, accelerometer=args.accelerometer,
+        encoder_rate=args.encoder_rate, follow=args.follow,
     )
     res = bench.run(settings)
     names = bench.write(res, args.out)

@@ -48,6 +48,8 @@ class Settings:
         base_imu: a base IMU, and base-rate feedforward in ``lqr`` and ``pid``.
         accelerometer: fuse a platform accelerometer into the ``default`` angle.
         gyro_rate: sampling rate of the ``default`` gyros [Hz] (default the control rate).
+        encoder_rate: sampling rate of the ``default`` encoder [Hz] (default the control rate).
+        follow: follow mode: the ``default`` angle takes the encoder's θ below 0.05 Hz.
         animate: also write ``animation.gif`` of the mechanism on its moving base.
         monte_carlo: N > 0 also runs N plants drawn from the intervals of ``diagnosis``
             (a ``diagnosis.json``), in one batch (:mod:`.montecarlo`).
@@ -71,6 +73,8 @@ class Settings:
     base_imu: bool = False
     gyro_rate: float | None = None
     accelerometer: bool = False
+    encoder_rate: float | None = None
+    follow: bool = False
 
 
 class Result(NamedTuple):
@@ -123,8 +127,7 @@ def run(s: Settings) -> Result:
     plant = base_model.build_model(PAPER, effects=_plant_effects(s.effects))
     ctrl = _controller(s, theta_ref)
     loop.steps_per_period(plant, s.control_rate)
-    sensor = sensors.make(s.sensor, seed=s.seed, rate_hz=s.gyro_rate or s.control_rate, base_imu=s.base_imu,
-                          accelerometer=s.accelerometer)
+    sensor = _sensor(s, s.seed)
     r = _closed_loop(plant, motion, ctrl, s, sensor)
     m = metrics.metrics(r.t, r.psi_dot[0], r.phi[0], r.phi_dot[0], r.force[0], r.saturated[0], theta_ref)
     sweep = rejection.measure_sweep(s.controller, theta_ref, s.control_rate, force_limit=s.force_limit,
@@ -139,6 +142,12 @@ def _closed_loop(models, motion, ctrl, s: Settings, sensor) -> loop.LoopRun:
         return loop.run_mujoco(models, motion, ctrl, t_end=s.t_end, force_limit=s.force_limit, sensor=sensor)
     except simulation.SimulationError as exc:
         raise InputError(f"{exc} (are the gains or the force limit too large for the model's 0.1 ms step?)") from None
+
+
+def _sensor(s: Settings, seed: int):
+    return sensors.make(s.sensor, seed=seed, rate_hz=s.gyro_rate or s.control_rate, base_imu=s.base_imu,
+                        accelerometer=s.accelerometer, encoder_rate_hz=s.encoder_rate or s.control_rate,
+                        follow=s.follow)
 
 
 def _design(s: Settings, theta_ref: float):
@@ -157,9 +166,7 @@ def _monte_carlo(s: Settings, motion, theta_ref: float) -> dict:
     base = _plant_effects(s.effects)
     models = [base_model.build_model(PAPER, effects=base + effs) for effs in plants]
     ctrl = _controller(s, theta_ref)
-    sensor = sensors.make(s.sensor, seed=s.seed + 1, rate_hz=s.gyro_rate or s.control_rate, base_imu=s.base_imu,
-                          accelerometer=s.accelerometer)
-    r = _closed_loop(models, motion, ctrl, s, sensor)
+    r = _closed_loop(models, motion, ctrl, s, _sensor(s, s.seed + 1))
     per = [metrics.metrics(r.t, r.psi_dot[i], r.phi[i], r.phi_dot[i], r.force[i], r.saturated[i], theta_ref)
            for i in range(len(models))]
     keys = [k for k, v in per[0].items() if isinstance(v, float)]

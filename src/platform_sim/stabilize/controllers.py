@@ -37,12 +37,14 @@ from ..linearize import StateSpace, linearize
 
 class Sample(NamedTuple):
     """What the controller reads at a sample (arrays of shape (nbatch,)): φ [rad], φ̇
-    [rad/s], and, with a base IMU, the base's ψ [rad] and ψ̇ [rad/s] (else None)."""
+    [rad/s], with a base IMU the base's ψ [rad] and ψ̇ [rad/s] (else None), and the
+    relative encoder's θ [rad] (None from a sensor that has none)."""
 
     phi: np.ndarray
     dphi: np.ndarray
     psi: np.ndarray | None = None
     dpsi: np.ndarray | None = None
+    theta: np.ndarray | None = None
 
 
 @dataclass

@@ -1,25 +1,30 @@
-"""What the controller reads: the true state (``ideal``) or a platform gyro (``default``).
+"""What the controller reads: the true state (``ideal``) or a platform IMU and encoder (``default``).
 
-``ideal`` passes the true φ and φ̇ of each sample, with no noise and no delay (the
+``ideal`` passes the true φ, φ̇ and θ of each sample, with no noise and no delay (the
 computation delay of one control period stays; it belongs to the loop).
 
 With a base IMU (``base_imu``) the controller also reads the base's ψ and ψ̇, for
 feedforward: the true ones (``ideal``) or a second gyro on the base (``default``).
 
-``default`` is a MEMS rate gyro on the platform (:class:`Gyro`). It has white rate noise
-of the given density, a constant bias and a first-order bandwidth. It is sampled at its
-own rate, and the controller reads its latest sample. The camera angle is the sum of the
-gyro's delta-angles (integrated inside the IMU at a rate far above the control rate, as
-IMUs do), from the known start φ(0) = θ_ref + ψ(0). Each delta-angle is the true
-increment of φ over the sample period plus bias · T plus the angle random walk of the
-rate noise. The angle therefore drifts by the bias times t. An optional accelerometer
-(``accelerometer``) corrects that drift through a complementary filter, at the price of
-the base's accelerations at A leaking into the angle (docs/stabilize.md). There is no
-relative encoder: that part of the issue is not built. The first-order filter is
-discretized on the control-rate samples of the true rate (held between samples). That
-holds while its bandwidth stays well below the control rate.
-"""
+``default`` is a MEMS rate gyro on the platform (:class:`Gyro`) and the relative encoder
+(:class:`Encoder`). The gyro has white rate noise of the given density, a constant bias
+and a first-order bandwidth. It is sampled at its own rate, and the controller reads its
+latest sample. The camera angle is the sum of the gyro's delta-angles (integrated inside
+the IMU at a rate far above the control rate, as IMUs do), from the known start
+φ(0) = θ_ref + ψ(0). Each delta-angle is the true increment of φ over the sample period
+plus bias · T plus the angle random walk of the rate noise. The angle therefore drifts by
+the bias times t. Two optional low-frequency references correct that drift through a
+complementary filter: an accelerometer (``accelerometer``), at the price of the base's
+accelerations at A leaking into the angle, or the encoder in follow mode (``follow``),
+at the price of the camera following the base's pitch below the corner
+(docs/stabilize.md). The first-order filter is discretized on the control-rate samples
+of the true rate (held between samples). That holds while its bandwidth stays well below
+the control rate.
 
+The encoder measures the relative angle θ = φ − ψ, quantized to its resolution and
+sampled at its own rate; every :class:`~.controllers.Sample` carries it. The loop hands
+the sensors the inertial φ and the base's ψ, so θ is formed here as their difference.
+"""
 from __future__ import annotations
 
 import math
@@ -29,6 +34,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..params import PAPER, Params
+from ..sensor import quantize
 from .controllers import Sample
 
 DPS = math.pi / 180.0
@@ -50,7 +56,52 @@ class Ideal:
 
     def read(self, k: int, phi: np.ndarray, dphi: np.ndarray, psi: np.ndarray, dpsi: np.ndarray,
              dz: np.ndarray) -> Sample:
-        return Sample(phi, dphi, *((psi, dpsi) if self.base_imu else ()))
+        psi_b, dpsi_b = (psi, dpsi) if self.base_imu else (None, None)
+        return Sample(phi, dphi, psi_b, dpsi_b, theta=phi - psi)
+
+
+def _every(what: str, rate_hz: float, rate: float) -> int:
+    """Control periods per sample of a sensor at rate_hz under the control rate [Hz]."""
+    every = rate / rate_hz if rate_hz > 0 else 0.0
+    if not (rate_hz > 0 and abs(every - round(every)) < 1e-9 and round(every) >= 1):
+        raise InputError(f"{what} rate {rate_hz:g} Hz must be the control rate {rate:g} Hz divided by a whole number")
+    return int(round(every))
+
+
+@dataclass
+class Encoder:
+    """The relative encoder: θ = φ − ψ rounded to whole counts (the quantization of
+    :func:`platform_sim.sensor.quantize`, the measured θ's sensor chain), sampled at its
+    own rate. The controller reads its latest sample, so a reading is off the true θ by
+    at most half a count plus the motion since the sample.
+
+    Attributes:
+        counts_per_rev: counts per revolution (default 4096, a 12-bit absolute magnetic
+            encoder: 2π/4096 rad = 0.088° a count).
+        rate_hz: sampling rate [Hz]; a whole fraction of the control rate.
+    """
+
+    counts_per_rev: int = 4096
+    rate_hz: float = 1000.0
+
+    @property
+    def resolution(self) -> float:
+        """One count [rad]."""
+        return 2 * math.pi / self.counts_per_rev
+
+    def params(self) -> dict:
+        return {"encoder_counts_per_rev": self.counts_per_rev, "encoder_resolution_deg": math.degrees(self.resolution),
+                "encoder_rate_hz": self.rate_hz}
+
+    def start(self, nbatch: int, rate: float) -> None:
+        self._every = _every("encoder", self.rate_hz, rate)
+        self._held = np.zeros(nbatch)
+
+    def read(self, k: int, theta: np.ndarray) -> np.ndarray:
+        """The reading [rad] at control sample k, shape (nbatch,), of the true θ [rad]."""
+        if k % self._every == 0:
+            self._held = quantize(np.asarray(theta, dtype=float), self.resolution)
+        return self._held.copy()
 
 
 G0 = 9.80665
@@ -100,23 +151,44 @@ class Accelerometer:
         return np.arctan2(fx, fy)
 
 
+FOLLOW_CORNER_HZ = 0.05
+"""Corner of the follow-mode complementary filter [Hz]: below it the camera angle comes
+from the encoder's θ (the mechanism stays centred on θ_ref), above it from the gyro."""
+
+
 class Imu:
-    """The ``default`` sensors: a platform :class:`Gyro`, optionally an
-    :class:`Accelerometer` fused with it by a complementary filter into the camera
-    angle, and, with ``base_imu``, a gyro on the base (same model, its own noise)."""
+    """The ``default`` sensors: a platform :class:`Gyro` and the :class:`Encoder`;
+    optionally an :class:`Accelerometer` or, in follow mode, the encoder's θ fused with the
+    gyro by a complementary filter into the camera angle; and, with ``base_imu``, a gyro
+    on the base (same model, its own noise).
+
+    Follow mode takes θ_enc as the camera angle below the corner, that is θ_enc + ψ with
+    the base's slow pitch taken as level. The base gyro's angle is not used there: it drifts
+    by its own bias, as the platform's does, so θ_enc + ψ_gyro would drift as much.
+    """
 
     name = "default"
 
     def __init__(self, seed: int = 0, rate_hz: float = 1000.0, base_imu: bool = False, p: Params = PAPER,
-                 accelerometer: bool = False):
+                 accelerometer: bool = False, encoder_rate_hz: float = 1000.0, follow: bool = False):
+        if accelerometer and follow:
+            raise InputError("--accelerometer and --follow are two low-frequency references of the camera angle; "
+                             "choose one")
         self.platform = Gyro(seed=seed, rate_hz=rate_hz)
+        self.encoder = Encoder(rate_hz=encoder_rate_hz)
         self.accel = Accelerometer(seed=seed + 104729) if accelerometer else None
+        self.follow = follow
         self.base = Gyro(seed=seed + 7919, rate_hz=rate_hz) if base_imu else None
         self._p = p
 
     def params(self) -> dict:
         out = self.platform.params()
-        out.update(name=self.name, base_imu=self.base is not None, accelerometer=self.accel is not None)
+        out.update(self.encoder.params())
+        out.update(name=self.name, base_imu=self.base is not None, accelerometer=self.accel is not None,
+                   follow=self.follow)
+        if self.follow:
+            out.update(follow_corner_hz=FOLLOW_CORNER_HZ,
+                       angle="complementary filter: gyro delta-angles above the corner, encoder theta below")
         acc = self.accel
         if acc is not None:
             out.update(accel_noise_density_ug_rthz=acc.noise_density / G0 * 1e6, accel_bias_x_mg=acc.bias_x / G0 * 1e3,
@@ -126,9 +198,11 @@ class Imu:
 
     def start(self, nbatch: int, phi0: np.ndarray, psi0: np.ndarray, rate: float) -> None:
         self.platform.start(nbatch, phi0, rate)
+        self.encoder.start(nbatch, rate)
         if self.accel is not None:
             self.accel.start(nbatch, rate, self._p.a, self._p.g)
-            self._alpha = 1.0 / (1.0 + 2 * math.pi * self.accel.corner_hz / rate)
+        corner = self.accel.corner_hz if self.accel is not None else FOLLOW_CORNER_HZ
+        self._alpha = 1.0 / (1.0 + 2 * math.pi * corner / rate)
         self._phi = np.array(phi0, dtype=float)
         self._gyro_angle = np.array(phi0, dtype=float)
         if self.base is not None:
@@ -137,14 +211,15 @@ class Imu:
     def read(self, k: int, phi: np.ndarray, dphi: np.ndarray, psi: np.ndarray, dpsi: np.ndarray,
              dz: np.ndarray) -> Sample:
         g = self.platform.read(k, phi, dphi)
-        tilt = None if self.accel is None else self.accel.tilt(phi, psi, dpsi, dz)
+        theta = self.encoder.read(k, phi - psi)
+        low = theta if self.follow else None if self.accel is None else self.accel.tilt(phi, psi, dpsi, dz)
         step = g.phi - self._gyro_angle
-        self._phi = self._phi + step if tilt is None else self._alpha * (self._phi + step) + (1 - self._alpha) * tilt
+        self._phi = self._phi + step if low is None else self._alpha * (self._phi + step) + (1 - self._alpha) * low
         self._gyro_angle = np.array(g.phi, dtype=float)
         if self.base is None:
-            return Sample(self._phi.copy(), g.dphi)
+            return Sample(self._phi.copy(), g.dphi, theta=theta)
         b = self.base.read(k, psi, dpsi)
-        return Sample(self._phi.copy(), g.dphi, b.phi, b.dphi)
+        return Sample(self._phi.copy(), g.dphi, b.phi, b.dphi, theta=theta)
 
 
 @dataclass
@@ -172,10 +247,7 @@ class Gyro:
                 "gyro_rate_hz": self.rate_hz, "seed": self.seed, "angle": "integrated gyro rate"}
 
     def start(self, nbatch: int, phi0: np.ndarray, rate: float) -> None:
-        every = rate / self.rate_hz
-        if not (self.rate_hz > 0 and abs(every - round(every)) < 1e-9 and round(every) >= 1):
-            raise InputError(f"gyro rate {self.rate_hz:g} Hz must be the control rate {rate:g} Hz divided by a whole number")
-        self._every, self._Ts = int(round(every)), 1.0 / rate
+        self._every, self._Ts = _every("gyro", self.rate_hz, rate), 1.0 / rate
         self._rng = np.random.default_rng(self.seed)
         self._sigma = self.noise_density * math.sqrt(rate / 2)  # white noise up to Nyquist
         self._a = math.exp(-2 * math.pi * self.bandwidth_hz / rate)  # filter pole per sample
@@ -199,8 +271,11 @@ class Gyro:
 SENSORS = ("ideal", "default")
 
 
-def make(name: str, seed: int = 0, rate_hz: float = 1000.0, base_imu: bool = False, accelerometer: bool = False):
-    """The sensor model by name (:data:`SENSORS`); the gyros sample at ``rate_hz``."""
+def make(name: str, seed: int = 0, rate_hz: float = 1000.0, base_imu: bool = False, accelerometer: bool = False,
+         encoder_rate_hz: float = 1000.0, follow: bool = False):
+    """The sensor model by name (:data:`SENSORS`); the gyros sample at ``rate_hz``, the
+    encoder at ``encoder_rate_hz`` [Hz]. ``accelerometer`` and ``follow`` apply to
+    ``default`` only (``ideal`` reads the true angle)."""
     if name == "ideal":
         return Ideal(base_imu)
-    return Imu(seed, rate_hz, base_imu, accelerometer=accelerometer)
+    return Imu(seed, rate_hz, base_imu, accelerometer=accelerometer, encoder_rate_hz=encoder_rate_hz, follow=follow)
