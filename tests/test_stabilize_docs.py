@@ -32,6 +32,7 @@ def runs(tmp_path_factory):
         "lqr": ("--disturbance", "gait", "--controller", "lqr"),
         "lqr5k": ("--disturbance", "gait", "--controller", "lqr", "--control-rate", "5000"),
         "pitch_acc": ("--disturbance", "pitch_sine:amp_deg=1,freq_hz=2", "--controller", "lqr", "--accelerometer"),
+        "pitch_follow": ("--disturbance", "pitch_sine:amp_deg=1,freq_hz=2", "--controller", "lqr", "--follow"),
     }.items():
         assert main(["stabilize", *args, "--out", str(tmp / name)]) == 0
         out[name] = json.loads((tmp / name / "metrics.json").read_text())
@@ -50,6 +51,19 @@ def test_accelerometer_leak(runs):
     without, with_acc = (runs[n]["steady"]["platform_angle_rms_deg"] for n in ("pitch", "pitch_acc"))
     assert without == pytest.approx(_quoted(r"rises from ([\d.]+)° to"), abs=0.0005)
     assert with_acc == pytest.approx(_quoted(r"° to ([\d.]+)°, so short"), abs=0.0005)
+
+
+def test_follow_mode_quotes(runs):
+    """The follow-mode figures: its cost at 2 Hz from the command, the drift bound and the
+    leak from the first-order blend (the sensor tests check the blend against them)."""
+    without, follow = (runs[n]["steady"]["attenuation_rate"] for n in ("pitch", "pitch_follow"))
+    assert follow == pytest.approx(_quoted(r"from 0.25 s of ([\d.]+)\s+instead"), abs=0.0005)
+    assert without == pytest.approx(_quoted(r"of [\d.]+\s+instead of ([\d.]+)\. The base IMU"), abs=0.0005)
+    assert runs["pitch_follow"]["sensor"]["follow"] and not runs["pitch"]["sensor"]["follow"]
+    bias, corner = math.radians(0.02), 0.05
+    assert math.degrees(bias / (2 * math.pi * corner)) == pytest.approx(_quoted(r"bias·τ = ([\d.]+)°"), abs=0.0005)
+    assert 0.02 * 20 == pytest.approx(_quoted(r"growing to ([\d.]+)° in 20 s"), abs=0.005)
+    assert 100 * corner / 2.0 == pytest.approx(_quoted(r"([\d.]+) % at 2 Hz"), abs=0.05)
 
 
 def test_gait_figures(runs):
