@@ -133,6 +133,8 @@ BAD = [
     (["--controller", "lqr"], "--disturbance"),
     (["--disturbance", PITCH, "--controller", "lqr", "--gyro-rate", "300"], "divided by a whole number"),
     (["--disturbance", PITCH, "--controller", "hold", "--base-imu"], "hold has no feedforward"),
+    (["--disturbance", PITCH, "--controller", "lqr", "--encoder-rate", "300"], "encoder rate 300 Hz"),
+    (["--disturbance", PITCH, "--controller", "lqr", "--follow", "--accelerometer"], "choose one"),
 ]
 
 
