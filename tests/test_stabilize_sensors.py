@@ -160,3 +160,24 @@ def test_follow_mode_follows_the_base_below_the_corner():
 def test_follow_and_accelerometer_are_exclusive():
     with pytest.raises(InputError, match="choose one"):
         sensors.make("default", accelerometer=True, follow=True)
+
+
+def test_follow_mode_keeps_the_mechanism_centred_in_the_closed_loop():
+    """lqr on a base pitching 1° at 2 Hz for 10 s, gyro noise off: the loop holds the
+    gyro's angle, so without follow mode the camera, and with it θ, drifts by −bias · t
+    (−0.19° at 9.5 s); in follow mode θ settles at −bias · τ (1 − e^(−t/τ)), 0.06°."""
+    from platform_sim import PAPER
+    from platform_sim.stabilize import base_model, controllers, loop
+    from platform_sim.stabilize.disturbances import parse_all
+
+    bias, tau, t_end = math.radians(0.02), 1 / (2 * math.pi * sensors.FOLLOW_CORNER_HZ), 10.0
+    plant, motion = base_model.build_model(PAPER), parse_all(["pitch_sine:amp_deg=1,freq_hz=2"], t_end)
+    mean = {}
+    for follow in (False, True):
+        imu = sensors.make("default", follow=follow)
+        imu.platform.noise_density = 0.0
+        r = loop.run_mujoco(plant, motion, controllers.make("lqr", 0.0, RATE), t_end=t_end, force_limit=2.0, sensor=imu)
+        mean[follow] = float(np.mean(r.theta[0][r.t >= 9.0]))  # whole periods of the pitch
+    t = np.arange(9.0, 10.0, 1 / RATE)
+    assert mean[False] == pytest.approx(-bias * np.mean(t), rel=0.02)
+    assert mean[True] == pytest.approx(-bias * tau * np.mean(1 - np.exp(-t / tau)), rel=0.02)

@@ -25,6 +25,7 @@ The encoder measures the relative angle θ = φ − ψ, quantized to its resolut
 sampled at its own rate; every :class:`~.controllers.Sample` carries it. The loop hands
 the sensors the inertial φ and the base's ψ, so θ is formed here as their difference.
 """
+
 from __future__ import annotations
 
 import math
