@@ -7,6 +7,7 @@ import math
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from platform_sim.stabilize import rejection
@@ -64,6 +65,10 @@ def test_follow_mode_quotes(runs):
     assert math.degrees(bias / (2 * math.pi * corner)) == pytest.approx(_quoted(r"bias·τ = ([\d.]+)°"), abs=0.0005)
     assert 0.02 * 20 == pytest.approx(_quoted(r"growing to ([\d.]+)° in 20 s"), abs=0.005)
     assert 100 * corner / 2.0 == pytest.approx(_quoted(r"([\d.]+) % at 2 Hz"), abs=0.05)
+    # θ's mean over 9 to 10 s in the closed loop (test_follow_mode_keeps_the_mechanism_centred_in_the_closed_loop)
+    t, tau = np.arange(9.0, 10.0, 1e-3), 1 / (2 * math.pi * corner)
+    assert 0.02 * t.mean() == pytest.approx(_quoted(r"follow mode and −([\d.]+)°"), abs=0.005)
+    assert 0.02 * tau * np.mean(1 - np.exp(-t / tau)) == pytest.approx(_quoted(r"10 s is −([\d.]+)° with"), abs=0.0005)
 
 
 def test_gait_figures(runs):
