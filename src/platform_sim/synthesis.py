@@ -9,7 +9,7 @@ diagnose benchmark build their data with it.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -39,7 +39,7 @@ def run_model(model: str, exp: Experiment, base: Params = PAPER, effects: Sequen
 
     Args:
         model: one of MODELS.
-        exp: the experiment (start angle, constant force, gravity, friction, t_end).
+        exp: the experiment (start angle, force, gravity, friction, t_end).
         base: parameters before gravity and friction are switched.
         effects: catalogue effects.
 
@@ -48,6 +48,7 @@ def run_model(model: str, exp: Experiment, base: Params = PAPER, effects: Sequen
     """
     if model == "mujoco":
         mj = experiments.build_mujoco(exp, base, effects)
+        check_hold(exp.force, mj.opt.timestep)
         run = simulation.simulate(mj, exp.theta0, exp.force, p=exp.params(base), t_end=exp.t_end, t_max=T_MAX)
         return Trace(run.t, run.theta, run.dtheta,
                      sol=lambda ts: np.vstack([np.interp(ts, run.t, run.theta), np.interp(ts, run.t, run.dtheta)]))
@@ -63,11 +64,26 @@ def run_model(model: str, exp: Experiment, base: Params = PAPER, effects: Sequen
     return tr
 
 
-def make_measurement(model: str, theta0: float, force: float = 0.0, *, t_end: float | None = None,
+def check_hold(force, dt: float) -> None:
+    """Raises InputError unless a profile's control sample is a whole number of MuJoCo
+    steps dt [s]: otherwise MuJoCo, which samples the command at each step's start, would
+    switch later than the analytic model (see :mod:`force_profiles`)."""
+    hold = getattr(force, "hold", None)
+    if hold is not None and abs(hold / dt - round(hold / dt)) > 1e-6 * hold / dt:
+        raise InputError(f"the force profile's control sample {hold:g} s (the sample period) "
+                         f"is not a whole number of MuJoCo steps ({dt:g} s): choose another --rate")
+
+
+def make_measurement(model: str, theta0: float, force: float | Callable = 0.0, *, t_end: float | None = None,
                      gravity: bool = True, friction: bool = True, effects: Sequence[fx.Effect] = (),
                      sensor: Sensor = Sensor(), name: str = "measurement", notes: str | None = None,
                      base: Params = PAPER) -> Measurement:
     """Simulates an experiment and reads it with the sensor: the Measurement ``simulate`` writes.
+
+    ``force`` is a constant [N] or a profile of :mod:`force_profiles` (any function of t
+    that is constant over each MuJoCo step); the force column is the command at the
+    sample times, so that its zero-order hold is the applied command when the profile's
+    control sample is the sample period.
 
     Raises:
         InputError: bad arguments (see :func:`check_arguments`).
@@ -82,10 +98,11 @@ def make_measurement(model: str, theta0: float, force: float = 0.0, *, t_end: fl
     meta = {"name": name, "gravity": repr(float(p.g))}
     if notes is not None:
         meta["notes"] = notes
-    return Measurement(t_s, theta, np.full(t_s.shape, float(force)), metadata=meta)
+    f_s = np.broadcast_to(force(t_s) if callable(force) else float(force), t_s.shape).astype(float)
+    return Measurement(t_s, theta, f_s, metadata=meta)
 
 
-def check_arguments(model: str, theta0: float, force: float, t_end: float | None, effects: Sequence) -> None:
+def check_arguments(model: str, theta0: float, force: float | Callable, t_end: float | None, effects: Sequence) -> None:
     """Raises InputError for arguments no run can honour."""
     if model not in MODELS:
         raise InputError(f"unknown model {model!r} (one of {', '.join(MODELS)})")
@@ -96,7 +113,7 @@ def check_arguments(model: str, theta0: float, force: float, t_end: float | None
         raise InputError(
             f"--theta0-deg {math.degrees(theta0):g}: the run ends at |theta| = 25 deg; start inside it or give --t-end"
         )
-    if not math.isfinite(force):
+    if not callable(force) and not math.isfinite(force):
         raise InputError(f"--force must be a finite number [N], got {force!r}")
     if t_end is not None and not (math.isfinite(t_end) and 0 < t_end <= T_END_MAX):
         raise InputError(f"--t-end must be > 0 and <= {T_END_MAX:g} s, got {t_end!r}")

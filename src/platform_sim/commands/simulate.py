@@ -1,7 +1,7 @@
 """``platform-sim simulate``: one experiment, written as a measurement CSV (docs/conventions.md §8).
 
     platform-sim simulate --model {mujoco,analytic,analytic-1body} --theta0-deg X
-        [--force N] [--t-end S] [--no-gravity] [--no-friction] [--effect SPEC]...
+        [--force N | --force-profile SPEC] [--t-end S] [--no-gravity] [--no-friction] [--effect SPEC]...
         [--rate HZ] [--noise-deg SIGMA] [--quantum-deg Q] [--seed N]
         [--name NAME] [--hide-effects] --out FILE.csv
 
@@ -9,7 +9,10 @@ The platform starts at rest at θ0 with the force F held from t = 0. Without --t
 run ends at |θ| = 25° (or at T_MAX = 5 s). The true θ is sampled by the sensor (:mod:`sensor`)
 and written in the format of docs/conventions.md §6, with the metadata ``name``, ``gravity``
 and ``notes`` (the full command line, and the effects). ``--hide-effects`` keeps the
-command line and effects out of the file, for blind test data.
+command line and effects out of the file, for blind test data. ``--force-profile`` replaces
+the constant force by a step, square wave, chirp, PRBS or a CSV of (t, force)
+(:mod:`force_profiles`), updated at the sample times and held between them; it and a
+nonzero ``--force`` exclude each other (the profiles take an ``offset``).
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ import argparse
 import math
 import shlex
 
-from .. import effects as fx
+from .. import effects as fx, force_profiles
 from ..data import MIN_SAMPLES, write_csv
 from ..errors import InputError
 from ..outputs import check_out_file
@@ -35,6 +38,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--theta0-deg", type=float, required=True, metavar="X",
                         help="initial platform angle [deg]; the platform starts at rest")
     parser.add_argument("--force", type=float, default=0.0, metavar="N", help="constant motor force [N] (default 0)")
+    parser.add_argument("--force-profile", default=None, metavar="SPEC",
+                        help="a time-varying force instead: step:level=L,at=T | square:amp=A,freq_hz=F | "
+                             "chirp:amp=A,f0_hz=F0,f1_hz=F1[,t1=T] | prbs:amp=A,period=P[,seed=S] "
+                             "(each [,offset=F0]) | csv:FILE (columns t, force); updated at the sample times")
     parser.add_argument("--t-end", type=float, default=None, metavar="S",
                         help="end time [s]; default: until |theta| = 25 deg")
     parser.add_argument("--no-gravity", action="store_true", help="switch gravity off")
@@ -57,6 +64,8 @@ def command_line(args: argparse.Namespace) -> str:
     """The command line that reproduces this run, every option spelt out."""
     argv = ["platform-sim", "simulate", "--model", args.model, "--theta0-deg", repr(args.theta0_deg),
             "--force", repr(args.force)]
+    if args.force_profile is not None:
+        argv += ["--force-profile", args.force_profile]
     if args.t_end is not None:
         argv += ["--t-end", repr(args.t_end)]
     argv += ["--no-gravity"] * args.no_gravity + ["--no-friction"] * args.no_friction
@@ -76,12 +85,17 @@ def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise InputError(f"--seed must be >= 0, got {args.seed}")
     sensor = Sensor.from_degrees(args.rate, args.noise_deg, args.quantum_deg, args.seed)
+    force = args.force
+    if args.force_profile is not None:
+        if args.force != 0:
+            raise InputError("--force and --force-profile exclude each other (give the profile an offset)")
+        force = force_profiles.parse(args.force_profile, hold=1.0 / args.rate, t_end=args.t_end)
     if args.hide_effects:
         notes = "simulated by platform-sim; the model and its effects are withheld (blind data)"
     else:
         notes = f"command: {command_line(args)}\neffects: {'; '.join(map(str, effects)) or 'none'}"
     m = make_measurement(
-        args.model, math.radians(args.theta0_deg), args.force, t_end=args.t_end,
+        args.model, math.radians(args.theta0_deg), force, t_end=args.t_end,
         gravity=not args.no_gravity, friction=not args.no_friction, effects=effects, sensor=sensor,
         name=args.name or out.stem, notes=notes,
     )
