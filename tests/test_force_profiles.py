@@ -79,17 +79,23 @@ def test_csv_profile_is_a_zero_order_hold(tmp_path):
     assert [f(t) for t in (0.0, 0.0104, 0.0109, 0.011, 0.0199, 0.02, 5.0)] == [0.1, 0.1, 0.1, -0.2, -0.2, 0.3, 0.3]
 
 
-@pytest.mark.parametrize("spec, t_end", [("square:amp=0.2,freq_hz=5", 0.5),
-                                         ("chirp:amp=0.2,f0_hz=1,f1_hz=30", 0.2)])
-def test_mujoco_matches_analytic_under_a_profile(spec, t_end):
+@pytest.mark.parametrize("spec, t_end, gravity", [
     # push-like (from -13 deg, friction on) but without gravity and with a zero-mean force,
     # so that the platform swings back and forth through the switches instead of leaving
+    ("square:amp=0.2,freq_hz=5", 0.5, False),
+    ("chirp:amp=0.2,f0_hz=1,f1_hz=30", 0.2, False),
+    # the push itself, until 25 deg: MuJoCo's run spans two rollout chunks
+    ("square:amp=0.2,freq_hz=20,offset=0.2", None, True),
+])
+def test_mujoco_matches_analytic_under_a_profile(spec, t_end, gravity):
     force = fp.parse(spec, hold=HOLD, t_end=t_end)
-    push = experiments.standard("push_nogravity_friction")
-    exp = experiments.Experiment("push_profile", push.theta0, force, gravity=False, t_end=t_end)
+    push = experiments.standard("push_gravity_friction")
+    exp = experiments.Experiment("push_profile", push.theta0, force, gravity=gravity, t_end=t_end)
     mj = experiments.run_mujoco(exp)
     an = experiments.run_analytic(exp, mj.t)
-    assert len(an.t) == len(mj.t) == round(t_end / 1e-4) + 1
+    assert len(an.t) == len(mj.t) > 1000
+    if t_end is not None:
+        assert len(mj.t) == round(t_end / 1e-4) + 1
     # MuJoCo applied the profile's staircase, the one the analytic model integrates
     assert np.array_equal(mj.extra["force"], force(mj.t))
     assert np.count_nonzero(np.diff(mj.extra["force"])) >= 4
@@ -98,16 +104,18 @@ def test_mujoco_matches_analytic_under_a_profile(spec, t_end):
 
 @pytest.mark.parametrize("model", ["mujoco", "analytic"])
 @pytest.mark.parametrize("spec", ["square:amp=0.2,freq_hz=20,offset=0.1", "prbs:amp=0.3,period=0.004,seed=7"])
-def test_the_csv_carries_the_profile(cli, tmp_path, model, spec):
+@pytest.mark.parametrize("t_end", [["--t-end", 0.2], []])  # without: MuJoCo runs in chunks until 25 deg
+def test_the_csv_carries_the_profile(cli, tmp_path, model, spec, t_end):
     out = tmp_path / "run.csv"
-    code, _, err = cli("simulate", "--model", model, "--theta0-deg", -13, "--t-end", 0.2, "--force-profile", spec,
+    code, _, err = cli("simulate", "--model", model, "--theta0-deg", -13, *t_end, "--force-profile", spec,
                        "--out", out)
     assert code == 0, err
     m = read_csv(out)
     f = fp.parse(spec, hold=HOLD)
     assert np.array_equal(m.force, f(m.t))
     # its zero-order hold is the command at every MuJoCo step (dt = 1e-4 s)
-    steps = np.arange(2000) * 1e-4
+    steps = np.arange(round(m.t[-1] / 1e-4) + 1) * 1e-4
+    assert len(steps) > 1000
     assert np.array_equal(m.force_at(steps), f(steps))
     assert len(set(m.force)) == 2
 

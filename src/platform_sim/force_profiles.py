@@ -31,8 +31,6 @@ import csv
 import dataclasses
 import math
 import re
-from pathlib import Path
-
 import numpy as np
 
 from .errors import InputError
@@ -47,7 +45,7 @@ LFSR_LENGTH = 2**LFSR_BITS - 1
 
 @dataclasses.dataclass(frozen=True)
 class _Profile:
-    hold: float = 1e-3
+    hold: float
     """Control sample [s]: the command is the shape at ⌊t / hold⌋ · hold."""
 
     def __call__(self, t):
@@ -142,9 +140,6 @@ class Table(_Profile):
         i = np.clip(np.searchsorted(self.t, t + HOLD_EPS * self.hold, side="right") - 1, 0, len(self.t) - 1)
         return self.force[i]
 
-    def __str__(self):
-        return f"csv:{self.path}"
-
 
 # name → (class, required keys, optional keys with defaults)
 _KINDS = {
@@ -184,12 +179,10 @@ def parse(spec: str, *, hold: float, t_end: float | None = None) -> _Profile:
             raise InputError(f"unknown profile {name!r} (known: {', '.join([*_KINDS, 'csv'])})")
         cls, required, optional = _KINDS[name]
         values: dict[str, float] = {}
-        for item in body.split(","):
+        for item in filter(None, (i.strip() for i in body.split(","))):
             key, eq, value = (s.strip() for s in item.partition("="))
-            if not item.strip():
-                continue
             if not eq or not key:
-                raise InputError(f"{item.strip()!r} is not key=value")
+                raise InputError(f"{item!r} is not key=value")
             if key not in required and key not in optional:
                 raise InputError(f"unknown key {key!r} (keys: {', '.join([*required, *optional])})")
             if key in values:
@@ -257,4 +250,4 @@ def read_table(path: str, hold: float) -> Table:
         force.append(fv)
     if not t:
         raise InputError(f"{path}: no data rows")
-    return Table(hold=hold, path=str(Path(path)), t=np.array(t), force=np.array(force))
+    return Table(hold=hold, path=path, t=np.array(t), force=np.array(force))
