@@ -45,6 +45,8 @@ LFSR_LENGTH = 2**LFSR_BITS - 1
 
 @dataclasses.dataclass(frozen=True)
 class _Profile:
+    """A force profile [N] held per control sample; subclasses define the ``shape``."""
+
     hold: float
     """Control sample [s]: the command is the shape at ⌊t / hold⌋ · hold."""
 
@@ -61,6 +63,8 @@ class _Profile:
 
 @dataclasses.dataclass(frozen=True)
 class Step(_Profile):
+    """``offset`` [N] before ``at`` [s], ``offset + level`` [N] from then on."""
+
     level: float = 0.0
     at: float = 0.0
     offset: float = 0.0
@@ -71,6 +75,8 @@ class Step(_Profile):
 
 @dataclasses.dataclass(frozen=True)
 class Square(_Profile):
+    """``offset ± amp`` [N] at ``freq_hz`` [Hz], +amp on the first half period."""
+
     amp: float = 0.0
     freq_hz: float = 1.0
     offset: float = 0.0
@@ -84,6 +90,8 @@ class Square(_Profile):
 
 @dataclasses.dataclass(frozen=True)
 class Chirp(_Profile):
+    """``offset + amp sin φ(t)`` [N], a linear sweep from ``f0_hz`` to ``f1_hz`` over ``t1`` [s]."""
+
     amp: float = 0.0
     f0_hz: float = 1.0
     f1_hz: float = 1.0
@@ -116,11 +124,13 @@ def lfsr_bits(seed: int) -> np.ndarray:
 
 @dataclasses.dataclass(frozen=True)
 class Prbs(_Profile):
+    """``offset ± amp`` [N], the bits of :func:`lfsr_bits` from ``seed``, one per ``period`` [s]."""
+
     amp: float = 0.0
     period: float = 0.01
     seed: int = 1
     offset: float = 0.0
-    bits: np.ndarray = dataclasses.field(default=None, repr=False, compare=False)
+    bits: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, "bits", lfsr_bits(int(self.seed)))
@@ -132,6 +142,8 @@ class Prbs(_Profile):
 
 @dataclasses.dataclass(frozen=True)
 class Table(_Profile):
+    """The zero-order hold of ``force`` [N] at times ``t`` [s], shape (n,) each, read from ``path``."""
+
     path: str = ""
     t: np.ndarray = dataclasses.field(default=None, repr=False, compare=False)
     force: np.ndarray = dataclasses.field(default=None, repr=False, compare=False)
