@@ -1,13 +1,24 @@
 """The noise level of the measured θ, from the data alone.
 
-The fourth difference of a smooth signal sampled at 1 kHz is far below the noise, so
-Δ⁴θ is noise with variance 70 σ² (1² + 4² + 6² + 4² + 1² = 70), and
-σ̂ = 1.4826 · MAD(Δ⁴θ) / √70, pooled over all runs. The MAD keeps impacts (end stops),
-stick-slip kinks and single wild samples from inflating it.
+Each window of 5 consecutive samples gives one number d = Σ w θ, with weights w that
+annihilate every polynomial of degree ≤ 3 on that window's times (the divided-difference
+weights w_j ∝ 1 / ∏_{k≠j} (t_j − t_k)), scaled so that Σ w² = 70. For evenly spaced
+samples they are 1, −4, 6, −4, 1 and d is the fourth difference Δ⁴θ. The part of d from a
+smooth run sampled at 1 kHz is far below the noise, so d is noise with variance 70 σ²
+whatever the spacing, and σ̂ = 1.4826 · MAD(d) / √70, pooled over all runs. The MAD keeps
+impacts (end stops), stick-slip kinks and single wild samples from inflating it. Where
+samples are dropped or the times jitter, Δ⁴θ would not annihilate the run's slope and
+curvature and the estimate would come out high; the divided-difference weights do.
+
+Windows evenly spaced to within ``EVEN_RTOL`` of their step use the integer weights
+1, −4, 6, −4, 1 directly: the general weights there differ from them only by rounding,
+and the integer ones make the estimate of evenly sampled data bit for bit the plain
+fourth-difference estimate (times read from decimal text are even to ~1e-13 of the step).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Sequence
@@ -19,6 +30,13 @@ from .runs import Series
 NOISE_FLOOR = 1e-7
 """Smallest noise estimate [rad] (noise-free synthetic data)."""
 
+EVEN_RTOL = 1e-9
+"""A window of 5 samples is evenly spaced when its 4 steps differ from their mean by at
+most this fraction of it (then its weights are the integer 1, −4, 6, −4, 1)."""
+
+_DELTA4_SQ = 70.0
+"""Σ w² of the fourth difference: 1² + 4² + 6² + 4² + 1²."""
+
 
 @dataclass(frozen=True)
 class NoiseEstimate:
@@ -29,9 +47,60 @@ class NoiseEstimate:
     method: str = "1.4826 * MAD(4th difference of theta) / sqrt(70), pooled over runs"
 
 
+UNEVEN_METHOD = ("1.4826 * MAD(4th divided difference of theta, weights scaled to sum w^2 = 70) / sqrt(70), "
+                 "pooled over runs")
+"""``NoiseEstimate.method`` where some window is unevenly spaced."""
+
+
 def delta4(theta: np.ndarray) -> np.ndarray:
     """The fourth difference of θ, shape (n − 4,)."""
     return theta[4:] - 4 * theta[3:-1] + 6 * theta[2:-2] - 4 * theta[1:-3] + theta[:-4]
+
+
+def uneven_windows(t: np.ndarray) -> np.ndarray:
+    """Which windows of 5 consecutive samples are not evenly spaced (see ``EVEN_RTOL``).
+
+    Args:
+        t: sample times [s], shape (n,), strictly increasing.
+
+    Returns:
+        Booleans, shape (max(n − 4, 0),).
+    """
+    if t.size < 5:
+        return np.zeros(0, dtype=bool)
+    h = np.lib.stride_tricks.sliding_window_view(np.diff(t), 4)
+    mean = h.mean(axis=1)
+    return np.abs(h - mean[:, None]).max(axis=1) > EVEN_RTOL * mean
+
+
+def window_weights(times: np.ndarray) -> np.ndarray:
+    """The divided-difference weights of windows of 5 samples, scaled to Σ w² = 70
+    (1, −4, 6, −4, 1 up to rounding where the spacing is even).
+
+    Args:
+        times: each window's sample times [s], shape (m, 5), strictly increasing in a row.
+
+    Returns:
+        Weights, shape (m, 5): Σ_j w_j t_j^k = 0 for k = 0…3 in each row, w_0 > 0.
+    """
+    # Times relative to the middle sample in units of the mean step: O(1) numbers, so the
+    # products below neither overflow nor lose digits to the absolute time.
+    tau = (times - times[:, 2:3]) / ((times[:, 4] - times[:, 0]) / 4)[:, None]
+    gaps = tau[:, :, None] - tau[:, None, :]
+    gaps[:, np.arange(5), np.arange(5)] = 1.0
+    w = 1.0 / gaps.prod(axis=2)
+    return w * np.sqrt(_DELTA4_SQ / (w**2).sum(axis=1))[:, None]
+
+
+def fourth_differences(t: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """d = Σ w θ over each window of 5 samples (the module docstring), shape (n − 4,):
+    Δ⁴θ where the spacing is even, the scaled divided difference where it is not."""
+    d = delta4(theta)
+    odd = uneven_windows(t)
+    if odd.any():
+        windows = np.lib.stride_tricks.sliding_window_view
+        d[odd] = (window_weights(windows(t, 5)[odd]) * windows(theta, 5)[odd]).sum(axis=1)
+    return d
 
 
 def sigma_of(d: np.ndarray) -> float:
@@ -40,14 +109,15 @@ def sigma_of(d: np.ndarray) -> float:
     if d.size == 0:
         return NOISE_FLOOR
     mad = float(np.median(np.abs(d - np.median(d))))
-    s = 1.4826 * mad / math.sqrt(70.0)
+    s = 1.4826 * mad / math.sqrt(_DELTA4_SQ)
     if s == 0.0:
-        s = float(np.sqrt(np.mean(d**2)) / math.sqrt(70.0))
+        s = float(np.sqrt(np.mean(d**2)) / math.sqrt(_DELTA4_SQ))
     return max(s, NOISE_FLOOR)
 
 
 def estimate_noise(series: Sequence[Series]) -> NoiseEstimate:
     """The white-noise level of θ, per run and pooled (see the module docstring)."""
-    per = tuple(sigma_of(delta4(s.theta)) for s in series)
-    pooled = sigma_of(np.concatenate([delta4(s.theta) for s in series]))
-    return NoiseEstimate(pooled, per)
+    d = [fourth_differences(s.t, s.theta) for s in series]
+    est = NoiseEstimate(sigma_of(np.concatenate(d)), tuple(sigma_of(x) for x in d))
+    uneven = any(uneven_windows(s.t).any() for s in series)
+    return dataclasses.replace(est, method=UNEVEN_METHOD) if uneven else est
