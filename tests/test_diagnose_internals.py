@@ -1,5 +1,5 @@
 """Unit tests of diagnose's internals: the codecs, the intervals, BIC, the timestep
-ladder, the residual shares and the screening grid (the end-to-end tests are in
+ladder, the noise estimate, the residual shares and the screening grid (the end-to-end tests are in
 test_diagnose.py)."""
 
 from __future__ import annotations
@@ -12,9 +12,10 @@ import numpy as np
 import pytest
 from diagnose_fixtures import series_of, still_series, swing_series  # noqa: F401  (fixtures)
 
+from platform_sim import PAPER, data
 from platform_sim import diagnose as dg
 from platform_sim import effects as fx
-from platform_sim.diagnose import codecs, residuals, timestep
+from platform_sim.diagnose import codecs, noise, residuals, timestep
 from platform_sim.diagnose.screening import screen
 from platform_sim.diagnose.selection import Workflow
 
@@ -139,6 +140,96 @@ def test_fit_timestep_divides_the_sample_interval(rate, fit_dt):
 def test_timestep_tolerance_moves_bic_by_the_budget(n):
     # n samples each off by ε (in σ̂) move RSS by n ε² = DT_BIC_BUDGET.
     assert n * timestep.tolerance(n) ** 2 == pytest.approx(timestep.DT_BIC_BUDGET, rel=1e-12)
+
+
+# ---------------------------------------------------------------------------------------
+# the noise estimate on even and uneven sampling
+
+
+NOISE_SIGMA = math.radians(0.02)
+STEP = 1e-3
+
+
+def sampled(kind: str, n: int, rng: np.random.Generator) -> np.ndarray:
+    """n sample times [s] at 1 kHz: even, 10 % of the samples dropped at random, or each
+    time jittered uniformly by ±30 % of the step."""
+    if kind == "even":
+        return np.arange(n) / 1000.0
+    if kind == "dropped":
+        t = np.arange(int(n / 0.8)) * STEP
+        t = t[rng.random(t.size) >= 0.1][:n]
+    else:
+        t = (np.arange(n) + rng.uniform(-0.3, 0.3, n)) * STEP
+    return t - t[0]
+
+
+def smooth_run(t: np.ndarray) -> np.ndarray:
+    """θ [rad]: a 10° sine at 2 Hz on a cubic drift around −13° (up to ~130 °/s, below the
+    demo runs' 250-560 °/s)."""
+    return np.radians(-13.0 + 10.0 * np.sin(4 * np.pi * t) + 5.0 * (t / t[-1]) ** 3)
+
+
+def noisy_series(kind: str, seed: int, n: int = 20_000) -> list[dg.Series]:
+    rng = np.random.default_rng(seed)
+    t = sampled(kind, n, rng)
+    theta = smooth_run(t) + rng.normal(0.0, NOISE_SIGMA, t.size)
+    return dg.prepare([data.Measurement(t, theta, np.zeros(t.size), metadata={"name": kind})], PAPER)
+
+
+def old_delta4(theta: np.ndarray) -> np.ndarray:
+    return theta[4:] - 4 * theta[3:-1] + 6 * theta[2:-2] - 4 * theta[1:-3] + theta[:-4]
+
+
+def old_sigma(d: np.ndarray) -> float:
+    """The even-spacing estimate as it was, 1.4826 · MAD(d) / √70 of d = Δ⁴θ, whatever the times."""
+    return 1.4826 * float(np.median(np.abs(d - np.median(d)))) / math.sqrt(70.0)
+
+
+@pytest.mark.parametrize("kind", ["even", "dropped", "jitter"])
+@pytest.mark.parametrize("t0", [0.0, 1e4], ids=["t0=0", "t0=1e4"])
+def test_window_weights_annihilate_cubics(kind, t0):
+    t = t0 + sampled(kind, 50, np.random.default_rng(1))
+    times = np.lib.stride_tricks.sliding_window_view(t, 5)
+    w = noise.window_weights(times)
+    np.testing.assert_allclose((w**2).sum(axis=1), 70.0, rtol=1e-12)
+    assert np.all(w[:, 0] > 0)
+    u = (times - times[:, 2:3]) / STEP
+    for k in range(4):
+        # each term is O(|w| |u|^k) ~ 6 · 2^k; what is left is rounding
+        assert np.abs((w * u**k).sum(axis=1)).max() < 1e-9 * 2**k, k
+    # a quartic is not annihilated: the weights are not zero on noise
+    assert np.abs((w * u**4).sum(axis=1)).min() > 1.0
+    if kind == "even":
+        # up to the rounding of the times themselves (relative ~1e-9 of the step at t0 = 1e4 s)
+        atol = 1e-12 + 100 * np.spacing(t[-1]) / STEP
+        np.testing.assert_allclose(w, np.tile([1.0, -4.0, 6.0, -4.0, 1.0], (len(w), 1)), rtol=0, atol=atol)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("kind", ["dropped", "jitter"])
+def test_noise_estimate_is_right_for_uneven_sampling(kind, seed):
+    # 20,000 samples: over 200 seeds the estimate scattered by 1.1-1.2 % (sd; worst 3.2 %)
+    # with a mean within 0.2 % of σ, so 7 % is ~6 sd. The old Δ⁴θ estimate on the same
+    # data was 17 % (dropped) and 24 % (jitter) high on average, never below 13 %: Δ⁴ of
+    # unevenly spaced samples keeps part of the run's slope.
+    series = noisy_series(kind, seed)
+    est = dg.estimate_noise(series)
+    assert est.sigma == pytest.approx(NOISE_SIGMA, rel=0.07)
+    assert old_sigma(old_delta4(series[0].theta)) > 1.10 * NOISE_SIGMA
+    assert est.method == noise.UNEVEN_METHOD
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_noise_estimate_of_even_sampling_is_the_fourth_difference_one(seed):
+    series = noisy_series("even", seed, n=3000) + noisy_series("even", seed + 10, n=500)
+    # times k / 1000 are even only to rounding (~1e-13 of the step): the integer weights
+    # still apply, so every diagnosis of evenly sampled data is unchanged
+    assert len(set(np.diff(series[0].t))) > 1
+    est = dg.estimate_noise(series)
+    d = [old_delta4(s.theta) for s in series]
+    assert est.per_series == tuple(old_sigma(x) for x in d)
+    assert est.sigma == old_sigma(np.concatenate(d))
+    assert est.method == dg.NoiseEstimate(0.0, ()).method
 
 
 # ---------------------------------------------------------------------------------------
