@@ -1,6 +1,6 @@
 """Unit tests of diagnose's internals: the codecs, the intervals, BIC, the timestep
-ladder, the noise estimate, the residual shares and the screening grid (the end-to-end tests are in
-test_diagnose.py)."""
+ladder, the noise estimate, the residual shares and the screening grid (the end-to-end
+tests are in test_diagnose.py)."""
 
 from __future__ import annotations
 
@@ -229,7 +229,7 @@ def test_noise_estimate_of_even_sampling_is_the_fourth_difference_one(seed):
     d = [old_delta4(s.theta) for s in series]
     assert est.per_series == tuple(old_sigma(x) for x in d)
     assert est.sigma == old_sigma(np.concatenate(d))
-    assert est.method == dg.NoiseEstimate(0.0, ()).method
+    assert est.method == dg.NoiseEstimate.method
 
 
 # ---------------------------------------------------------------------------------------

@@ -18,7 +18,6 @@ fourth-difference estimate (times read from decimal text are even to ~1e-13 of t
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Sequence
@@ -118,6 +117,5 @@ def sigma_of(d: np.ndarray) -> float:
 def estimate_noise(series: Sequence[Series]) -> NoiseEstimate:
     """The white-noise level of θ, per run and pooled (see the module docstring)."""
     d = [fourth_differences(s.t, s.theta) for s in series]
-    est = NoiseEstimate(sigma_of(np.concatenate(d)), tuple(sigma_of(x) for x in d))
-    uneven = any(uneven_windows(s.t).any() for s in series)
-    return dataclasses.replace(est, method=UNEVEN_METHOD) if uneven else est
+    method = UNEVEN_METHOD if any(uneven_windows(s.t).any() for s in series) else NoiseEstimate.method
+    return NoiseEstimate(sigma_of(np.concatenate(d)), tuple(sigma_of(x) for x in d), method)
