@@ -192,8 +192,8 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
                      f"{deg(d.noise.per_series[k]):.4f}"))
     out += ["## Data", ""] + markdown.table(
         ("run", "file", "samples", "duration [s]", "force [N]", "θ(0) measured [°]", "σ̂ [°]"), rows)
-    out += ["", f"Noise: {d.noise.method}: σ̂ = {deg(d.sigma):.4f}°. The fourth difference of a smooth run "
-            "sampled at 1 kHz is far below the noise, so it is noise with variance 70 σ².", ""]
+    out += ["", f"Noise: {d.noise.method}: σ̂ = {deg(d.sigma):.4f}°. The fourth (divided) difference of a smooth "
+            "run sampled at 1 kHz is far below the noise, so it is noise with variance 70 σ².", ""]
 
     out += ["## Where the model and the data disagree (baseline model)", "",
             "The MuJoCo baseline (Table 1, no effect), each run's θ(0) fitted (a nuisance parameter: the "
