@@ -345,6 +345,23 @@ def test_readme_quotes_the_diagnose_commands(demo_out):
     assert block.splitlines() == [ln for ln in saved if not ln.startswith(" ")]
 
 
+def test_readme_prose_figures_are_the_demo_diagnosis(demo_out):
+    """The numbers README's diagnose walk-through states: the per-run disagreement before,
+    the candidate count, the margin, the explained threshold and the fitted level."""
+    sec = _readme_section("Diagnosing measured data")
+    j = json.loads((demo_out / "diagnosis.json").read_text())
+    lo, hi = map(int, re.search(r"Here: (\d+)–(\d+) × the noise", sec).groups())
+    ratios = [e["before"]["rmse_over_noise"] for e in j["experiments"]]
+    assert (round(min(ratios)), round(max(ratios))) == (lo, hi)
+    assert int(re.search(r"\((\d+) candidates\)", sec)[1]) == len(dg.catalogue())
+    assert float(re.search(r"lowers BIC by at least (\d+)", sec)[1]) == dg.MARGIN
+    assert float(re.search(r"within ([\d.]+) × the noise", sec)[1]) == dg.EXPLAINED_RATIO
+    value, err = re.search(r"fitted level is ([\d.e-]+) ± ([\d.e-]+) N m", sec).groups()
+    (e,) = j["effects"]
+    assert e["params"]["level"] == pytest.approx(float(value), abs=0.0005e-4)
+    assert e["stderr"]["level"] == pytest.approx(float(err), abs=0.00005e-4)
+
+
 def test_demo_data_set_is_diagnosed(demo_out):
     """validation/data hides coulomb_friction@column_pivot:level=3e-4 (its MANIFEST.md)."""
     j = json.loads((demo_out / "diagnosis.json").read_text())
