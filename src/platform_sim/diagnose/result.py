@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -38,6 +38,14 @@ class Diagnosis:
         elapsed_s: wall time of the diagnosis [s].
         base_params: the mechanism parameters the model starts from.
         max_effects: the most effects the selection could add (0: no candidate tried).
+        not_fitted: candidates that were only screened, never fitted, each
+            ``{"candidate": str, "reason": str}`` (a verdict resting on them says so).
+        budget_s: the time budget [s] (None: unbounded).
+        budget_ran_out: what the budget cut short (None: it did not run out).
+        discovered: terms found from the data when no named effect accounts for the
+            residual (docs/conventions.md §8 ``discovered``), never effects.
+        outliers: per run, the sample indices set aside as wild samples.
+        theta_dot0: per run, θ̇(0) [rad/s] of the final model (0 for a run from rest).
     """
 
     series: list[Series]
@@ -57,6 +65,12 @@ class Diagnosis:
     elapsed_s: float = 0.0
     base_params: Params = PAPER
     max_effects: int = 4
+    not_fitted: list[dict] = field(default_factory=list)
+    budget_s: float | None = None
+    budget_ran_out: str | None = None
+    discovered: list[dict] = field(default_factory=list)
+    outliers: list[list[int]] = field(default_factory=list)
+    theta_dot0: list[float] = field(default_factory=list)
 
     @property
     def sigma(self) -> float:
@@ -129,6 +143,20 @@ class Diagnosis:
                      f"-{self.margin:g} needed), would bring it to {rm:.4f} deg")
         return head + f"; {100 * self.excess_left():.0f} % of the residual above the noise is left unexplained."
 
+    def runs_json(self) -> list[dict]:
+        """diagnosis.json's ``runs`` (docs/conventions.md §8): per run its initial state
+        in the final model [rad, rad/s], its RMSE before and after [°] and its outliers."""
+        out = []
+        for k, s in enumerate(self.series):
+            out.append({
+                "name": s.name, "theta0": float(self.final.theta0[k]),
+                "theta_dot0": float(self.theta_dot0[k]) if k < len(self.theta_dot0) else 0.0,
+                "rmse_before_deg": math.degrees(_rms(self.before[k] - s.theta)),
+                "rmse_after_deg": math.degrees(_rms(self.after[k] - s.theta)),
+                "outliers": [int(i) for i in self.outliers[k]] if k < len(self.outliers) else [],
+            })
+        return out
+
     def to_json(self) -> dict:
         """diagnosis.json (docs/conventions.md §8), with extra keys that explain it."""
         deg = math.degrees
@@ -184,6 +212,16 @@ class Diagnosis:
             "timestep": {"fit_s": self.fit_dt, "fine_s": self.fine_dt,
                          "fit_vs_fine_rms_over_noise": {"before": self.dt_error_before, "after": self.dt_error_after},
                          "final_fit_s": self.final.dt},
+            "runs": self.runs_json(),
+            "discovered": list(self.discovered),
+            "not_fitted": list(self.not_fitted),
+            "budget": {"time_budget_s": self.budget_s, "ran_out": self.budget_ran_out},
             "elapsed_s": self.elapsed_s,
             "updated_model": "platform_updated.xml",
         }
+
+
+def _rms(r: np.ndarray) -> float:
+    """RMS over the finite samples of r (inf when none is finite)."""
+    r = r[np.isfinite(r)]
+    return float(np.sqrt(np.mean(r**2))) if r.size else float("inf")
