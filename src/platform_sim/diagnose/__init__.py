@@ -3,7 +3,9 @@
 The flow, one module each:
 
 1. :mod:`.runs` — CSV → runs: measurements checked by :func:`platform_sim.data.check` and
-   turned into :class:`Series`; :mod:`.noise` — σ̂ from the data alone.
+   turned into :class:`Series`, with the wild samples set aside (:mod:`.outliers`) and
+   the runs that start moving told apart (:mod:`.start`); :mod:`.noise` — σ̂ from the
+   data alone.
 2. :mod:`.candidates` — the effect registry at every joint, with fit bounds;
    :mod:`.codecs` — their parameters in the optimizer's coordinates.
 3. :mod:`.rollouts` — model → rollouts: every run on MuJoCo models with any effects,
@@ -102,6 +104,8 @@ def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Ca
         after = wf.predictions(final, wf.fine_dt)
         d = Diagnosis(series, wf.noise, sel.baseline, final, sel.rounds, sel.found, before, after, err_before,
                       err_after, _ambiguity(wf, sel, series), margin, wf.fit_dt, wf.fine_dt,
-                      base_params=series[0].params, max_effects=max_effects)
+                      base_params=series[0].params, max_effects=max_effects,
+                      outliers=[s.outliers.tolist() for s in series],
+                      theta_dot0=list(final.theta_dot0) or [0.0] * len(series))
     d.elapsed_s = time.perf_counter() - t0
     return d

@@ -45,7 +45,7 @@ NULL_COMPONENT = 1e-8
 
 @dataclass
 class Fit:
-    """A least-squares fit of a set of effects (and the runs' θ0) to all runs.
+    """A least-squares fit of a set of effects (and the runs' initial states) to all runs.
 
     Attributes:
         cands: the effects fitted, in order.
@@ -59,6 +59,9 @@ class Fit:
             where the data do not determine it).
         ci95: per effect, parameter → half-width of the 95 % interval (None likewise).
         theta0_stderr: per run [rad].
+        theta_dot0: initial rate per run [rad/s]: fitted for a run that starts moving,
+            0 exactly for a run from rest.
+        theta_dot0_stderr: per run [rad/s] (None for a run from rest).
         converged: the optimizer stopped before its iteration cap (read from its trace).
         nfev: trajectories' parameter sets evaluated.
         z: the solution in the optimizer's coordinates.
@@ -78,6 +81,8 @@ class Fit:
     converged: bool = False
     nfev: int = 0
     z: np.ndarray | None = None
+    theta_dot0: list = field(default_factory=list)
+    theta_dot0_stderr: list = field(default_factory=list)
 
     @property
     def rmse(self) -> float:
@@ -138,6 +143,7 @@ def _intervals(f: Fit, problem: Problem, r: np.ndarray, J: np.ndarray) -> None:
     f.stderr = [dict.fromkeys(cd.names) for cd in problem.codecs]
     f.ci95 = [dict.fromkeys(cd.names) for cd in problem.codecs]
     f.theta0_stderr = [None] * len(problem.series)
+    f.theta_dot0_stderr = [None] * len(problem.series)
     cz = covariance(J, r)
     if cz is None:
         return
@@ -165,6 +171,11 @@ def _intervals(f: Fit, problem: Problem, r: np.ndarray, J: np.ndarray) -> None:
         var = cov[i, i]
         if np.isfinite(var) and var >= 0 and cz.determined[i]:
             f.theta0_stderr[k] = math.sqrt(var)
+        i += 1
+    for k in problem.moving:
+        var = cov[i, i]
+        if np.isfinite(var) and var >= 0 and cz.determined[i]:
+            f.theta_dot0_stderr[k] = math.sqrt(var)
         i += 1
 
 
@@ -197,9 +208,9 @@ def fit(problem: Problem, z0: np.ndarray, *, max_iters: int = 40) -> Fit:
     z = np.clip(x, lo, hi)
     r = problem.residuals(z)
     rss = float(r @ r)
-    effs, th0 = problem.unpack(z)
+    effs, th0, dot0 = problem.unpack(z)
     f = Fit(problem.cands, effs, th0, rss, problem.n, problem.k, bic(rss, problem.n, problem.k), problem.dt,
-            nfev=nfev[0], z=z)
+            nfev=nfev[0], z=z, theta_dot0=dot0)
     f.converged = not reached_cap(trace, x, max_iters, XTOL)
     # The Jacobian at the optimum, by the optimizer's own finite differences (public).
     col = z.reshape(-1, 1)
@@ -212,6 +223,7 @@ def fit(problem: Problem, z0: np.ndarray, *, max_iters: int = 40) -> Fit:
 def evaluate(f: Fit, sim: Simulator, sigma: float) -> Fit:
     """f's parameters scored on another simulator's runs (no fitting)."""
     pb = Problem(sim, f.cands, sigma, f.dt)
-    z = pb.to_z(f.values(), f.theta0)
+    z = pb.to_z(f.values(), f.theta0, f.theta_dot0 or None)
     rss = pb.rss(z)
-    return Fit(f.cands, f.effects, f.theta0, rss, pb.n, pb.k, bic(rss, pb.n, pb.k), f.dt, z=z)
+    return Fit(f.cands, f.effects, f.theta0, rss, pb.n, pb.k, bic(rss, pb.n, pb.k), f.dt, z=z,
+               theta_dot0=list(f.theta_dot0))

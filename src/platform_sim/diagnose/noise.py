@@ -14,17 +14,21 @@ Windows evenly spaced to within ``EVEN_RTOL`` of their step use the integer weig
 1, −4, 6, −4, 1 directly: the general weights there differ from them only by rounding,
 and the integer ones make the estimate of evenly sampled data bit for bit the plain
 fourth-difference estimate (times read from decimal text are even to ~1e-13 of the step).
+
+Windows that hold a wild sample set aside (:mod:`.outliers`) are left out: the MAD would
+shrug off a few of them, but they are no noise of the sensor's.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from .runs import Series
+if TYPE_CHECKING:  # runs.py uses this module to prepare a Series
+    from .runs import Series
 
 NOISE_FLOOR = 1e-7
 """Smallest noise estimate [rad] (noise-free synthetic data)."""
@@ -114,8 +118,27 @@ def sigma_of(d: np.ndarray) -> float:
     return max(s, NOISE_FLOOR)
 
 
-def estimate_noise(series: Sequence[Series]) -> NoiseEstimate:
+def run_differences(t: np.ndarray, theta: np.ndarray, outliers: np.ndarray = ()) -> np.ndarray:
+    """:func:`fourth_differences` of one run without the windows that hold one of the
+    ``outliers`` (sample indices), shape (≤ n − 4,)."""
+    d = fourth_differences(t, theta)
+    idx = np.asarray(outliers, dtype=int)
+    if idx.size and d.size:
+        hit = np.zeros(d.size, dtype=bool)
+        for j in range(5):  # window i holds samples i … i + 4
+            w = idx - j
+            hit[w[(w >= 0) & (w < d.size)]] = True
+        d = d[~hit]
+    return d
+
+
+def run_sigma(t: np.ndarray, theta: np.ndarray, outliers: np.ndarray = ()) -> float:
+    """σ̂ [rad] of one run (:func:`sigma_of` of its :func:`run_differences`)."""
+    return sigma_of(run_differences(t, theta, outliers))
+
+
+def estimate_noise(series: Sequence["Series"]) -> NoiseEstimate:
     """The white-noise level of θ, per run and pooled (see the module docstring)."""
-    d = [fourth_differences(s.t, s.theta) for s in series]
+    d = [run_differences(s.t, s.theta, s.outliers) for s in series]
     method = UNEVEN_METHOD if any(uneven_windows(s.t).any() for s in series) else NoiseEstimate.method
     return NoiseEstimate(sigma_of(np.concatenate(d)), tuple(sigma_of(x) for x in d), method)

@@ -1,8 +1,10 @@
 """The least-squares problem: residuals of a set of effects over all runs, and its score.
 
-Residuals are r = (θ_model − θ_measured) / σ̂ over all n samples. With k fitted numbers
-(the effects' parameters plus one θ0 per run), ``BIC = n ln(RSS / n) + k ln n``,
+Residuals are r = (θ_model − θ_measured) / σ̂ over all n samples but the wild ones set
+aside (:mod:`.outliers`). With k fitted numbers (the effects' parameters, one θ0 per run
+and one θ̇0 per run that starts moving, :mod:`.start`), ``BIC = n ln(RSS / n) + k ln n``,
 RSS = Σ r² (Gaussian errors of unknown variance; the σ̂ scaling cancels in every ΔBIC).
+A run from rest is simulated from θ̇0 = 0 exactly; it has no θ̇0 among the k.
 """
 
 from __future__ import annotations
@@ -21,6 +23,11 @@ THETA0_UNIT = 1e-3
 """Scale of the fitted initial angles in the optimizer [rad]."""
 THETA0_RANGE = 0.1
 """θ0 is fitted within ± this of the first measured sample [rad] (±5.7°)."""
+THETA_DOT0_UNIT = 1e-2
+"""Scale of the fitted initial rates in the optimizer [rad/s]."""
+THETA_DOT0_RANGE = 1.0
+"""θ̇0 is fitted within ± this of its estimate from the first samples [rad/s] (±57 °/s;
+the estimate is good to a few °/s)."""
 DIVERGED_PENALTY = 1.0
 """θ error [rad] put on samples of a run that diverged, so the optimizer backs off."""
 
@@ -31,6 +38,8 @@ class Point(NamedTuple):
     effects: list[fx.Effect]
     theta0: list[float]
     """Per run [rad]."""
+    theta_dot0: list[float]
+    """Per run [rad/s] (0 for a run from rest)."""
 
 
 def residual(pred: np.ndarray, theta: np.ndarray, sigma: float) -> np.ndarray:
@@ -49,8 +58,9 @@ class Problem:
     """Least-squares residuals of a set of effects over all runs.
 
     The optimizer's vector z is the effects' coordinates (see
-    :class:`~platform_sim.diagnose.codecs.Codec`) followed by each run's θ0 as an offset
-    from its first sample, in units of ``THETA0_UNIT``.
+    :class:`~platform_sim.diagnose.codecs.Codec`), then each run's θ0 as an offset from
+    its first sample, in units of ``THETA0_UNIT``, then the θ̇0 of each run that starts
+    moving as an offset from its estimate, in units of ``THETA_DOT0_UNIT``.
 
     Args:
         sim: the batched simulator.
@@ -67,9 +77,12 @@ class Problem:
         self.dt = float(dt)
         self.codecs = [codec(c, self.series, self.dt) for c in self.cands]
         self.n_effect = sum(cd.size for cd in self.codecs)
-        self.k = self.n_effect + len(self.series)
-        self.n = sum(s.n for s in self.series)
-        self.labels = [lab for cd in self.codecs for lab in cd.labels] + [f"theta0[{s.name}]" for s in self.series]
+        self.moving = [k for k, s in enumerate(self.series) if s.theta_dot0_guess is not None]
+        self.k = self.n_effect + len(self.series) + len(self.moving)
+        self.n = sum(s.n_kept for s in self.series)
+        self.keep = [s.keep if len(s.outliers) else None for s in self.series]
+        self.labels = ([lab for cd in self.codecs for lab in cd.labels] + [f"theta0[{s.name}]" for s in self.series]
+                       + [f"theta_dot0[{self.series[k].name}]" for k in self.moving])
 
     def bounds_z(self) -> tuple[np.ndarray, np.ndarray]:
         """(lower, upper) bounds of z, each of shape (k,)."""
@@ -81,12 +94,20 @@ class Problem:
         r = THETA0_RANGE / THETA0_UNIT
         los.append(np.full(len(self.series), -r))
         his.append(np.full(len(self.series), r))
+        r = THETA_DOT0_RANGE / THETA_DOT0_UNIT
+        los.append(np.full(len(self.moving), -r))
+        his.append(np.full(len(self.moving), r))
         return np.concatenate(los), np.concatenate(his)
 
-    def to_z(self, values: Sequence[Mapping[str, float]], theta0: Sequence[float]) -> np.ndarray:
-        """The effects' values and the runs' θ0 [rad] as z, shape (k,), within bounds."""
+    def to_z(self, values: Sequence[Mapping[str, float]], theta0: Sequence[float],
+             theta_dot0: Sequence[float] | None = None) -> np.ndarray:
+        """The effects' values, the runs' θ0 [rad] and θ̇0 [rad/s] (None: each moving
+        run's estimate; runs from rest are ignored) as z, shape (k,), within bounds."""
         parts = [cd.encode(v) for cd, v in zip(self.codecs, values)]
         parts.append(np.array([(th - s.theta[0]) / THETA0_UNIT for th, s in zip(theta0, self.series)]))
+        guess = [self.series[k].theta_dot0_guess for k in self.moving]
+        start = guess if theta_dot0 is None else [theta_dot0[k] for k in self.moving]
+        parts.append((np.array(start, dtype=float) - np.array(guess, dtype=float)) / THETA_DOT0_UNIT)
         lo, hi = self.bounds_z()
         return np.clip(np.concatenate(parts), lo, hi)
 
@@ -98,17 +119,26 @@ class Problem:
         return out
 
     def theta0(self, z: np.ndarray) -> list[float]:
-        tail = z[self.n_effect:]
+        tail = z[self.n_effect:self.n_effect + len(self.series)]
         return [float(s.theta[0] + x * THETA0_UNIT) for s, x in zip(self.series, tail)]
+
+    def theta_dot0(self, z: np.ndarray) -> list[float]:
+        """θ̇0 per run [rad/s]: fitted for the moving runs, 0 for the others."""
+        out = [0.0] * len(self.series)
+        for k, x in zip(self.moving, z[self.n_effect + len(self.series):]):
+            out[k] = float(self.series[k].theta_dot0_guess + x * THETA_DOT0_UNIT)
+        return out
 
     def unpack(self, z: np.ndarray) -> Point:
         effs = [fx.make_effect(c.name, c.where, **v) for c, v in zip(self.cands, self.values(z))]
-        return Point(effs, self.theta0(z))
+        return Point(effs, self.theta0(z), self.theta_dot0(z))
 
     def natural(self, z: np.ndarray) -> np.ndarray:
-        """The effects' parameter values and θ0 as one vector (registry units, rad)."""
+        """The effects' parameter values, θ0 and the moving runs' θ̇0 as one vector
+        (registry units, rad, rad/s)."""
         vals = [v[n] for cd, v in zip(self.codecs, self.values(z)) for n in cd.names]
-        return np.array(vals + self.theta0(z))
+        dot0 = self.theta_dot0(z)
+        return np.array(vals + self.theta0(z) + [dot0[k] for k in self.moving])
 
     def predict(self, Z: np.ndarray) -> list[list[np.ndarray]]:
         """Measured-θ predictions [rad] per column of Z (shape (k,) or (k, K)), per run."""
@@ -116,19 +146,22 @@ class Problem:
         nrun = len(self.series)
         jobs, packs = [], []
         for c in range(cols.shape[1]):
-            effs, th0 = self.unpack(cols[:, c])
+            effs, th0, dot0 = self.unpack(cols[:, c])
             packs.append(effs)
-            jobs += [Job(effs, k, th0[k]) for k in range(nrun)]
+            jobs += [Job(effs, k, th0[k], dot0[k]) for k in range(nrun)]
         thetas = self.sim.true_theta(jobs, self.dt)
         return [[fx.measure(thetas[c * nrun + k], packs[c]) for k in range(nrun)] for c in range(cols.shape[1])]
 
     def residual_blocks(self, Z: np.ndarray) -> list[np.ndarray]:
-        """Per run, (θ_pred − θ_meas)/σ̂, shape (n_k, K) (or (n_k,) for a vector Z)."""
+        """Per run, (θ_pred − θ_meas)/σ̂ on the samples kept, shape (n_k, K) (or (n_k,)
+        for a vector Z), n_k the run's samples less its outliers."""
         Z = np.asarray(Z, dtype=float)
         preds = self.predict(Z)
         blocks = []
         for k, s in enumerate(self.series):
-            cols = [residual(pc[k], s.theta, self.sigma) for pc in preds]
+            keep = self.keep[k]
+            cols = [residual(pc[k] if keep is None else pc[k][keep], s.theta if keep is None else s.theta[keep],
+                             self.sigma) for pc in preds]
             blocks.append(np.stack(cols, axis=1) if Z.ndim > 1 else cols[0])
         return blocks
 

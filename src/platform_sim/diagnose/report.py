@@ -59,24 +59,29 @@ def _safe(name: str) -> str:
 
 
 def experiment_figure(d: Diagnosis, k: int) -> Figure:
-    """One run: measured θ against the model before and after (top), residuals (bottom)."""
+    """One run: measured θ against the model before and after (top), residuals (bottom);
+    the wild samples set aside are red crosses on top and left out below."""
     s = d.series[k]
     fig = Figure(figsize=(8.0, 6.0), layout="constrained")
     ax, axr = fig.subplots(2, 1, sharex=True, height_ratios=(3, 2))
     ax.plot(s.t, np.degrees(s.theta), ".", ms=2.5, color="0.35", label="measured")
+    if len(s.outliers):
+        ax.plot(s.t[s.outliers], np.degrees(s.theta[s.outliers]), "x", ms=6, color="red",
+                label=f"wild samples set aside ({len(s.outliers)})")
     ax.plot(s.t, np.degrees(d.before[k]), color="tab:red", lw=1.4, label="model before (baseline)")
     label_after = "model after: " + (", ".join(str(e) for e in d.effects) or "no effect")
     ax.plot(s.t, np.degrees(d.after[k]), color="tab:blue", lw=1.4, ls="--", label=label_after)
     ax.set_ylabel("θ [°]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="best")
-    ax.set_title(f"{s.name}: RMSE {math.degrees(_rms(d.before[k] - s.theta)):.4f}° before, "
-                 f"{math.degrees(_rms(d.after[k] - s.theta)):.4f}° after (noise {math.degrees(d.sigma):.4f}°)",
+    rb, ra = (np.where(s.keep, x - s.theta, np.nan) for x in (d.before[k], d.after[k]))
+    ax.set_title(f"{s.name}: RMSE {math.degrees(_rms(rb)):.4f}° before, "
+                 f"{math.degrees(_rms(ra)):.4f}° after (noise {math.degrees(d.sigma):.4f}°)",
                  fontsize=9)
     sg = math.degrees(d.sigma)
     axr.axhspan(-sg, sg, color="0.85", label="±σ̂ (noise)")
-    axr.plot(s.t, np.degrees(d.before[k] - s.theta), color="tab:red", lw=0.8, label="before")
-    axr.plot(s.t, np.degrees(d.after[k] - s.theta), color="tab:blue", lw=0.8, label="after")
+    axr.plot(s.t, np.degrees(rb), color="tab:red", lw=0.8, label="before")
+    axr.plot(s.t, np.degrees(ra), color="tab:blue", lw=0.8, label="after")
     axr.set_ylabel("model − measured [°]")
     axr.set_xlabel("t [s]")
     axr.grid(alpha=0.3)

@@ -32,7 +32,7 @@ def disagreement(s: Series, pred: np.ndarray, sigma: float) -> dict:
     with a one-line description.
     """
     r = pred - s.theta
-    ok = np.isfinite(r)
+    ok = np.isfinite(r) & s.keep  # the wild samples set aside do not count
     if np.count_nonzero(ok) < 2:
         return _diverged(s)
     r, t, th, pr = r[ok], s.t[ok], s.theta[ok], pred[ok]

@@ -77,17 +77,17 @@ class Diagnosis:
         return self.noise.sigma
 
     def _rmse(self, preds) -> float:
-        r = np.concatenate([p - s.theta for p, s in zip(preds, self.series)])
+        r = np.concatenate([(p - s.theta)[s.keep] for p, s in zip(preds, self.series)])
         return float(np.sqrt(np.nanmean(r**2)))
 
     @property
     def rmse_before(self) -> float:
-        """[rad] over all samples."""
+        """[rad] over all samples but the outliers."""
         return self._rmse(self.before)
 
     @property
     def rmse_after(self) -> float:
-        """[rad] over all samples."""
+        """[rad] over all samples but the outliers."""
         return self._rmse(self.after)
 
     @property
@@ -151,8 +151,8 @@ class Diagnosis:
             out.append({
                 "name": s.name, "theta0": float(self.final.theta0[k]),
                 "theta_dot0": float(self.theta_dot0[k]) if k < len(self.theta_dot0) else 0.0,
-                "rmse_before_deg": math.degrees(_rms(self.before[k] - s.theta)),
-                "rmse_after_deg": math.degrees(_rms(self.after[k] - s.theta)),
+                "rmse_before_deg": math.degrees(_rms((self.before[k] - s.theta)[s.keep])),
+                "rmse_after_deg": math.degrees(_rms((self.after[k] - s.theta)[s.keep])),
                 "outliers": [int(i) for i in self.outliers[k]] if k < len(self.outliers) else [],
             })
         return out

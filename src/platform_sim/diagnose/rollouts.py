@@ -14,7 +14,7 @@ import numpy as np
 from mujoco import rollout as mj_rollout
 
 from .. import effects as fx
-from .. import mjcf, simulation
+from .. import kinematics, mjcf, simulation
 from ..params import PAPER, Params
 from .candidates import dynamic, effect_key
 from .runs import Series
@@ -71,11 +71,13 @@ class SampleGrid:
 
 
 class Job(NamedTuple):
-    """One trajectory to simulate: a set of effects on one run from one initial angle."""
+    """One trajectory to simulate: a set of effects on one run from one initial state."""
 
     effects: Sequence[fx.Effect]
     run: int
     theta0: float
+    theta_dot0: float | None = None
+    """[rad/s]; None: the run's estimate if it starts moving, else 0 (from rest)."""
 
 
 class _Pending(NamedTuple):
@@ -84,7 +86,26 @@ class _Pending(NamedTuple):
     model: mujoco.MjModel
     run: int
     theta0: float
+    theta_dot0: float
     params: Params
+
+
+def start_state(model: mujoco.MjModel, theta0: float, theta_dot0: float, p: Params) -> np.ndarray:
+    """The full physics state at θ0 [rad] moving at θ̇0 [rad/s], shape (nstate,): the
+    loop assembled at θ0 (:func:`simulation.assemble`) with every loop joint at the rate
+    the closed-form kinematics give (α̇ = α'(θ) θ̇, Ṡ = S'(θ) θ̇), so that the loop's
+    velocity constraint holds too. θ̇0 = 0 is :func:`simulation.initial_state` exactly."""
+    if theta_dot0 == 0.0:
+        return simulation.initial_state(model, theta0, p)
+    data = simulation.assemble(model, theta0, p)
+    kin = kinematics.evaluate(theta0, p)
+    data.joint("column_pivot").qvel = theta_dot0
+    data.joint("motor_pivot").qvel = float(kin.dalpha) * theta_dot0
+    data.joint("shaft_slide").qvel = float(kin.dS) * theta_dot0
+    mujoco.mj_forward(model, data)
+    state = np.empty(mujoco.mj_stateSize(model, simulation.FULL))
+    mujoco.mj_getState(model, data, state, simulation.FULL)
+    return state
 
 
 def _signature(model: mujoco.MjModel) -> tuple:
@@ -100,8 +121,8 @@ class Simulator:
     """Runs the measured experiments on MuJoCo models with any set of effects, batched.
 
     Models are built once per (effects, parameters, timestep) and kept; runs are kept by
-    (effects, timestep, run, θ0), so that the finite-difference columns that change one
-    run's θ0 only re-run that run. Every call rolls the runs it needs out in one
+    (effects, timestep, run, θ0, θ̇0), so that the finite-difference columns that change
+    one run's θ0 only re-run that run. Every call rolls the runs it needs out in one
     ``mujoco.rollout`` call per model structure and run length (effects that add bodies
     or actuator states change the structure; short runs are not padded to long ones).
 
@@ -143,11 +164,11 @@ class Simulator:
             g = self._grids[(k, dt)] = SampleGrid(self.series[k], dt)
         return g
 
-    def _state(self, model, sig, p, theta0):
-        key = (sig, p, theta0)
+    def _state(self, model, sig, p, theta0, theta_dot0):
+        key = (sig, p, theta0, theta_dot0)
         s = self._states.get(key)
         if s is None:
-            s = simulation.initial_state(model, theta0, p)
+            s = start_state(model, theta0, theta_dot0, p)
             if len(self._states) > 20000:
                 self._states.clear()
             self._states[key] = s
@@ -165,10 +186,13 @@ class Simulator:
         """
         out: list = [None] * len(jobs)
         todo: dict[tuple, list[_Pending]] = {}
-        for j, (effs, k, th0) in enumerate(jobs):
-            p = self.series[k].params
+        for j, (effs, k, th0, dot0) in enumerate(jobs):
+            s = self.series[k]
+            if dot0 is None:
+                dot0 = 0.0 if s.theta_dot0_guess is None else s.theta_dot0_guess
+            p = s.params
             model = self.model(effs, p, dt)
-            key = (tuple(effect_key(e) for e in dynamic(effs)), dt, k, float(th0))
+            key = (tuple(effect_key(e) for e in dynamic(effs)), dt, k, float(th0), float(dot0))
             hit = self._runs.get(key)
             if hit is not None:
                 out[j] = hit
@@ -177,7 +201,7 @@ class Simulator:
             # short runs to the longest.
             sig = _signature(model)
             todo.setdefault((sig, self.grid(k, model.opt.timestep).nstep), []).append(
-                _Pending(j, key, model, k, float(th0), p))
+                _Pending(j, key, model, k, float(th0), float(dot0), p))
         for (sig, _), items in todo.items():
             # Identical runs asked twice in one call are simulated once.
             uniq: dict[tuple, _Pending] = {}
@@ -196,7 +220,7 @@ class Simulator:
         dt = model0.opt.timestep
         grids = [self.grid(b.run, dt) for b in batch]
         nstep = max(g.nstep for g in grids)
-        states0 = np.stack([self._state(b.model, sig, b.params, b.theta0) for b in batch])
+        states0 = np.stack([self._state(b.model, sig, b.params, b.theta0, b.theta_dot0) for b in batch])
         ctrl = np.empty((len(batch), nstep, model0.nu))
         for b, g in enumerate(grids):
             ctrl[b, : g.nstep, 0] = g.ctrl
@@ -223,8 +247,11 @@ class Simulator:
         return out
 
 
-def predict(sim: Simulator, effects: Sequence[fx.Effect], theta0: Sequence[float], dt: float) -> list[np.ndarray]:
-    """The measured θ [rad] of every run of ``sim`` with ``effects`` from ``theta0`` on
-    timestep dt [s]: the mechanism's θ through the sensor effects (:func:`effects.measure`)."""
-    th = sim.true_theta([Job(effects, k, theta0[k]) for k in range(len(sim.series))], dt)
+def predict(sim: Simulator, effects: Sequence[fx.Effect], theta0: Sequence[float], dt: float,
+            theta_dot0: Sequence[float] | None = None) -> list[np.ndarray]:
+    """The measured θ [rad] of every run of ``sim`` with ``effects`` from ``theta0`` [rad]
+    and ``theta_dot0`` [rad/s] (None: see :class:`Job`) on timestep dt [s]: the
+    mechanism's θ through the sensor effects (:func:`effects.measure`)."""
+    dot0 = [None] * len(sim.series) if theta_dot0 is None else theta_dot0
+    th = sim.true_theta([Job(effects, k, theta0[k], dot0[k]) for k in range(len(sim.series))], dt)
     return [fx.measure(x, effects) for x in th]

@@ -4,7 +4,7 @@ validator) and turned into the :class:`Series` the workflow simulates."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
@@ -13,6 +13,9 @@ from .. import data
 from ..errors import InputError
 from ..kinematics import LoopClosureError, check_closes
 from ..params import PAPER, Params
+from .noise import run_sigma
+from .outliers import find_outliers
+from .start import start_speed
 
 MAX_SAMPLES = 50_000
 """Most samples (all runs together) one diagnosis takes: its work grows with them (every
@@ -35,6 +38,10 @@ class Series:
         force: commanded force at each sample [N], shape (n,); held until the next.
         params: the mechanism's parameters for this run (gravity from the metadata).
         source: where it came from (file path), for messages.
+        outliers: indices of the wild samples set aside (:mod:`.outliers`), increasing.
+        theta_dot0_guess: θ̇(0) from the first samples [rad/s] when the run starts
+            moving (:mod:`.start`), the start of its fit; None for a run from rest,
+            which is simulated from θ̇(0) = 0 exactly.
     """
 
     name: str
@@ -43,15 +50,29 @@ class Series:
     force: np.ndarray
     params: Params
     source: str = ""
+    outliers: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    theta_dot0_guess: float | None = None
 
     @property
     def n(self) -> int:
         return len(self.t)
 
+    @property
+    def keep(self) -> np.ndarray:
+        """The samples that count (all but the outliers), bool, shape (n,)."""
+        keep = np.ones(self.n, dtype=bool)
+        keep[self.outliers] = False
+        return keep
+
+    @property
+    def n_kept(self) -> int:
+        return self.n - len(self.outliers)
+
     def head(self, t_max: float) -> "Series":
         """The samples with t ≤ t_max [s] (at least ``data.MIN_SAMPLES``)."""
         n = max(int(np.searchsorted(self.t, t_max, side="right")), min(data.MIN_SAMPLES, self.n))
-        return Series(self.name, self.t[:n], self.theta[:n], self.force[:n], self.params, self.source)
+        return Series(self.name, self.t[:n], self.theta[:n], self.force[:n], self.params, self.source,
+                      self.outliers[self.outliers < n], self.theta_dot0_guess)
 
 
 def _as_measurement(m, k: int) -> data.Measurement:
@@ -105,5 +126,7 @@ def prepare(measurements: Sequence, base: Params = PAPER) -> list[Series]:
         except LoopClosureError as exc:
             raise InputError(f"{src}: the first sample, theta = {math.degrees(m.theta[0]):g} deg, is outside the "
                              f"mechanism ({exc})") from None
-        out.append(Series(name, m.t, m.theta, m.force, p, src))
+        wild = find_outliers(m.t, m.theta)
+        start = start_speed(m.t, m.theta, m.force, wild, run_sigma(m.t, m.theta, wild))
+        out.append(Series(name, m.t, m.theta, m.force, p, src, wild, start.guess))
     return out

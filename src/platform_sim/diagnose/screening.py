@@ -103,6 +103,7 @@ class GridPoint(NamedTuple):
     values: dict
     effects: list[fx.Effect]
     theta0: list[float]
+    theta_dot0: list[float] | None = None
 
 
 def theta0_for(effects: Sequence[fx.Effect], theta0: Sequence[float]) -> list[float]:
@@ -117,7 +118,8 @@ def theta0_for(effects: Sequence[fx.Effect], theta0: Sequence[float]) -> list[fl
 
 def _run(sim: Simulator, items: Sequence[GridPoint], dt: float) -> list[list[np.ndarray]]:
     nrun = len(sim.series)
-    jobs = [Job(it.effects, k, it.theta0[k]) for it in items for k in range(nrun)]
+    jobs = [Job(it.effects, k, it.theta0[k], it.theta_dot0[k] if it.theta_dot0 else None)
+            for it in items for k in range(nrun)]
     th = sim.true_theta(jobs, dt)
     return [[fx.measure(th[i * nrun + k], it.effects) for k in range(nrun)] for i, it in enumerate(items)]
 
@@ -172,7 +174,7 @@ def screen(pool: Sequence[Candidate], base: Fit, series: Sequence[Series], sim: 
     Returns:
         One :class:`Screen` per candidate that has a grid point, best ΔBIC first.
     """
-    base_pred = predict(sim, base.effects, base.theta0, base.dt)
+    base_pred = predict(sim, base.effects, base.theta0, base.dt, base.theta_dot0 or None)
     points = []
     for c in pool:
         for vals in screen_grid(c, series, base.dt):
@@ -181,7 +183,7 @@ def screen(pool: Sequence[Candidate], base: Fit, series: Sequence[Series], sim: 
             except InputError:
                 continue
             effs = [*base.effects, e]
-            points.append(GridPoint(c, vals, effs, theta0_for(effs, base.theta0)))
+            points.append(GridPoint(c, vals, effs, theta0_for(effs, base.theta0), base.theta_dot0))
     pool = list(dict.fromkeys(pt.cand for pt in points))  # those with a grid point
     preds = _run(sim, points, base.dt)
     dt_of = {c: min(base.dt, steps.need(c, base.dt)) for c in pool}
@@ -203,7 +205,7 @@ def screen(pool: Sequence[Candidate], base: Fit, series: Sequence[Series], sim: 
                 preds[i] = pf
     best: dict[Candidate, Screen] = {}
     for i, pt in enumerate(points):
-        r = np.concatenate([residual(p, s.theta, sigma) for p, s in zip(preds[i], sim.series)])
+        r = np.concatenate([residual(p[s.keep], s.theta[s.keep], sigma) for p, s in zip(preds[i], sim.series)])
         rss = float(r @ r)
         d = bic(rss, base.n, base.k + len(pt.cand.params)) - base.bic
         if pt.cand not in best or d < best[pt.cand].delta_bic:

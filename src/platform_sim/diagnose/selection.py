@@ -177,9 +177,10 @@ class Workflow:
     # -- fits ------------------------------------------------------------------------
 
     def refit(self, cands: Sequence[Candidate], values: Sequence[Mapping], theta0: Sequence[float], dt: float,
-              max_iters: int = POLISH_ITERS, sim: Simulator | None = None) -> Fit:
+              max_iters: int = POLISH_ITERS, sim: Simulator | None = None,
+              theta_dot0: Sequence[float] | None = None) -> Fit:
         pb = Problem(self.sim if sim is None else sim, cands, self.sigma, dt)
-        return fit(pb, pb.to_z(values, theta0), max_iters=max_iters)
+        return fit(pb, pb.to_z(values, theta0, theta_dot0 or None), max_iters=max_iters)
 
     def fit_baseline(self) -> Fit:
         """The model without effects, each run's θ0 fitted.
@@ -202,7 +203,7 @@ class Workflow:
 
     def predictions(self, f: Fit, dt: float | None = None) -> list[np.ndarray]:
         """The model's measured θ per run [rad] (on the fit's timestep unless dt is given)."""
-        return predict(self.sim, f.effects, f.theta0, f.dt if dt is None else dt)
+        return predict(self.sim, f.effects, f.theta0, f.dt if dt is None else dt, f.theta_dot0 or None)
 
     def dt_error(self, f: Fit, dt: float | None = None) -> float:
         """RMS of (θ on timestep dt (default f's) − θ on the fine one) for f, in units of σ̂."""
@@ -220,7 +221,7 @@ class Workflow:
         self.progress(f"  {f.label()}: timestep {f.dt:g} s is off by more than {tol:.3f} x noise; refitting on {dt:g} s")
         for c in f.cands:
             self.steps.require(c, dt)
-        return self.refit(f.cands, f.values(), f.theta0, dt, POLISH_ITERS)
+        return self.refit(f.cands, f.values(), f.theta0, dt, POLISH_ITERS, theta_dot0=f.theta_dot0)
 
     def _fit_candidate(self, current: Fit, sc: Screen, max_iters: int) -> Fit | None:
         """The whole-run fit of current + the screened candidate (None if it fails)."""
@@ -230,17 +231,19 @@ class Workflow:
         try:
             effs = [*current.effects, make_clipped(sc.cand, sc.values)]
             theta0 = theta0_for(effs, current.theta0)
+            theta_dot0 = current.theta_dot0
             t0 = time.perf_counter()
             if self.has_short:
-                fs = self.refit(cands, values, theta0, dt, max_iters=max_iters, sim=self.sim_short)
-                values, theta0 = fs.values(), fs.theta0
-            f = self.refit(cands, values, theta0, dt, max_iters=max_iters)
+                fs = self.refit(cands, values, theta0, dt, max_iters=max_iters, sim=self.sim_short,
+                                theta_dot0=theta_dot0)
+                values, theta0, theta_dot0 = fs.values(), fs.theta0, fs.theta_dot0
+            f = self.refit(cands, values, theta0, dt, max_iters=max_iters, theta_dot0=theta_dot0)
             # A lag pressed against its timestep bound that still helps wants a shorter
             # tau than this step allows: down the ladder with it.
             while f.bic < current.bic and _at_timestep_bound(f) and not self.steps.is_fine(f.dt):
                 finer = self.steps.finer(f.dt)
                 self.steps.require(sc.cand, finer)
-                f = self.refit(cands, f.values(), f.theta0, finer, max_iters=max_iters)
+                f = self.refit(cands, f.values(), f.theta0, finer, max_iters=max_iters, theta_dot0=f.theta_dot0)
             log.debug("fit %s on %g s: %.2f s, %d evaluations, dBIC %.1f%s", sc.cand, f.dt, time.perf_counter() - t0,
                       f.nfev, f.bic - current.bic, "" if f.converged else " (not converged)")
             return f
@@ -283,7 +286,8 @@ class Workflow:
             for r in fitted:
                 if not r.fit.converged and r.delta_bic <= best + window:
                     t1 = time.perf_counter()
-                    f = self.refit(r.fit.cands, r.fit.values(), r.fit.theta0, r.fit.dt, POLISH_ITERS)
+                    f = self.refit(r.fit.cands, r.fit.values(), r.fit.theta0, r.fit.dt, POLISH_ITERS,
+                                   theta_dot0=r.fit.theta_dot0)
                     log.debug("polish %s: %.2f s, %d evaluations, dBIC %.1f", r.cand, time.perf_counter() - t1,
                               f.nfev, f.bic - current.bic)
                     if f.bic <= r.fit.bic:
@@ -317,7 +321,8 @@ class Workflow:
         values = [v for j, v in enumerate(f.values()) if j != i]
         # Undo the removed sensor effect's share of θ0 (see theta0_for).
         theta0 = [float(fx.measure(np.array([th]), [f.effects[i]])[0]) for th in f.theta0]
-        return self.refit(cands, values, theta0, self.steps.for_cands(cands), POLISH_ITERS)
+        return self.refit(cands, values, theta0, self.steps.for_cands(cands), POLISH_ITERS,
+                          theta_dot0=f.theta_dot0)
 
     def prune(self, f: Fit, found: list[Found]) -> Fit:
         """Backward elimination: drops every effect whose removal costs less than the margin

@@ -14,7 +14,7 @@ from .. import effects as fx
 from .. import simulation
 from .candidates import dynamic
 from .result import Diagnosis
-from .rollouts import SampleGrid, build_spec
+from .rollouts import SampleGrid, build_spec, start_state
 
 REPLAY_TOL = 1e-9
 """The updated MJCF, reloaded from its file, must reproduce the fitted run to this [rad]."""
@@ -118,7 +118,7 @@ def model_xml(d: Diagnosis) -> str:
 
 def replay(xml_path: str | Path, d: Diagnosis) -> list[np.ndarray]:
     """Runs the updated MJCF, loaded from its file, on every measured run with the fitted
-    θ0 and the measured force (zero-order hold), and applies the sensor effects.
+    θ0 (and θ̇0) and the measured force (zero-order hold), and applies the sensor effects.
 
     Independent of the fits' simulator: plain :func:`simulation.rollout_batch`.
 
@@ -129,7 +129,7 @@ def replay(xml_path: str | Path, d: Diagnosis) -> list[np.ndarray]:
     out = []
     for k, s in enumerate(d.series):
         g = SampleGrid(s, model.opt.timestep)
-        state = simulation.initial_state(model, d.final.theta0[k], s.params)
+        state = start_state(model, d.final.theta0[k], d.final.theta_dot0[k] if d.final.theta_dot0 else 0.0, s.params)
         (run,) = simulation.rollout_batch(model, state[None], [g.ctrl], g.nstep, nthread=1)
         out.append(fx.measure(g.sample(run.theta), d.effects))
     return out
