@@ -40,7 +40,7 @@ THRESHOLD = 5.0
 """Departure, in robust standard deviations of its side, that both sides must exceed."""
 MAX_PASSES = 5
 """Most passes (each excludes the previous pass's wild samples from the lines)."""
-MAX_SHARE = 0.02
+MAX_SHARE = 0.05
 """A run where more than this share of the samples would be set aside is not spiky but
 not what the criterion assumes (heavy-tailed noise, a rate too low for its dynamics):
 nothing is set aside there, and the residuals speak for themselves."""

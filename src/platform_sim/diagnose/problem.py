@@ -25,9 +25,11 @@ THETA0_RANGE = 0.1
 """θ0 is fitted within ± this of the first measured sample [rad] (±5.7°)."""
 THETA_DOT0_UNIT = 1e-2
 """Scale of the fitted initial rates in the optimizer [rad/s]."""
-THETA_DOT0_RANGE = 1.0
-"""θ̇0 is fitted within ± this of its estimate from the first samples [rad/s] (±57 °/s;
-the estimate is good to a few °/s)."""
+THETA_DOT0_RANGE = 10.0
+"""θ̇0 is fitted within ± this many standard errors of its estimate from the first
+samples (:class:`~platform_sim.diagnose.start.StartSpeed`): room for any estimate
+within reason, none for a model without the effect that makes the data to trade the
+run's start for it (it would start a fall from 4° away, moving the other way)."""
 DIVERGED_PENALTY = 1.0
 """θ error [rad] put on samples of a run that diverged, so the optimizer backs off."""
 
@@ -94,9 +96,9 @@ class Problem:
         r = THETA0_RANGE / THETA0_UNIT
         los.append(np.full(len(self.series), -r))
         his.append(np.full(len(self.series), r))
-        r = THETA_DOT0_RANGE / THETA_DOT0_UNIT
-        los.append(np.full(len(self.moving), -r))
-        his.append(np.full(len(self.moving), r))
+        r = np.array([THETA_DOT0_RANGE * self.series[k].start.stderr / THETA_DOT0_UNIT for k in self.moving])
+        los.append(-r)
+        his.append(r)
         return np.concatenate(los), np.concatenate(his)
 
     def to_z(self, values: Sequence[Mapping[str, float]], theta0: Sequence[float],

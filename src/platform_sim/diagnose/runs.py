@@ -15,7 +15,7 @@ from ..kinematics import LoopClosureError, check_closes
 from ..params import PAPER, Params
 from .noise import run_sigma
 from .outliers import find_outliers
-from .start import start_speed
+from .start import StartSpeed, start_speed
 
 MAX_SAMPLES = 50_000
 """Most samples (all runs together) one diagnosis takes: its work grows with them (every
@@ -39,9 +39,7 @@ class Series:
         params: the mechanism's parameters for this run (gravity from the metadata).
         source: where it came from (file path), for messages.
         outliers: indices of the wild samples set aside (:mod:`.outliers`), increasing.
-        theta_dot0_guess: θ̇(0) from the first samples [rad/s] when the run starts
-            moving (:mod:`.start`), the start of its fit; None for a run from rest,
-            which is simulated from θ̇(0) = 0 exactly.
+        start: what the first samples say about θ̇(0) (:mod:`.start`).
     """
 
     name: str
@@ -51,11 +49,17 @@ class Series:
     params: Params
     source: str = ""
     outliers: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
-    theta_dot0_guess: float | None = None
+    start: StartSpeed = StartSpeed(0.0, math.inf, 0.0, 0.0, None)
 
     @property
     def n(self) -> int:
         return len(self.t)
+
+    @property
+    def theta_dot0_guess(self) -> float | None:
+        """θ̇(0) from the first samples [rad/s] when the run starts moving, the start of
+        its fit; None for a run from rest, which is simulated from θ̇(0) = 0 exactly."""
+        return self.start.guess
 
     @property
     def keep(self) -> np.ndarray:
@@ -72,7 +76,7 @@ class Series:
         """The samples with t ≤ t_max [s] (at least ``data.MIN_SAMPLES``)."""
         n = max(int(np.searchsorted(self.t, t_max, side="right")), min(data.MIN_SAMPLES, self.n))
         return Series(self.name, self.t[:n], self.theta[:n], self.force[:n], self.params, self.source,
-                      self.outliers[self.outliers < n], self.theta_dot0_guess)
+                      self.outliers[self.outliers < n], self.start)
 
 
 def _as_measurement(m, k: int) -> data.Measurement:
@@ -128,5 +132,5 @@ def prepare(measurements: Sequence, base: Params = PAPER) -> list[Series]:
                              f"mechanism ({exc})") from None
         wild = find_outliers(m.t, m.theta)
         start = start_speed(m.t, m.theta, m.force, wild, run_sigma(m.t, m.theta, wild))
-        out.append(Series(name, m.t, m.theta, m.force, p, src, wild, start.guess))
+        out.append(Series(name, m.t, m.theta, m.force, p, src, wild, start))
     return out

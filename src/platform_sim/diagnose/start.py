@@ -45,12 +45,14 @@ class StartSpeed(NamedTuple):
 
     Attributes:
         estimate: the cubic's slope at t = 0 [rad/s] (0 when the window is too short).
+        stderr: its standard error from σ̂ [rad/s] (inf when the window is too short).
         z: √(RSS_from_rest − RSS_cubic) / σ̂, the evidence that the run is moving.
         window: the samples used [s] (0 when too few).
         guess: ``estimate`` when z > ``Z_MOVING``, else None (the run starts from rest).
     """
 
     estimate: float
+    stderr: float
     z: float
     window: float
     guess: float | None
@@ -85,15 +87,17 @@ def start_speed(t: np.ndarray, theta: np.ndarray, force: np.ndarray, outliers: n
     use[:end] = t[:end] <= WINDOW + 1e-12
     use[np.asarray(outliers, dtype=int)] = False
     if np.count_nonzero(use) < MIN_SAMPLES:
-        return StartSpeed(0.0, 0.0, 0.0, None)
+        return StartSpeed(0.0, math.inf, 0.0, 0.0, None)
     T = float(t[use][-1])
     x, y = t[use] / T, theta[use]  # O(1) times for a well-conditioned fit
     one = np.ones_like(x)
-    rss_moving, coef = _rss(np.stack([one, x, x**2, x**3], axis=1), y)
+    A = np.stack([one, x, x**2, x**3], axis=1)
+    rss_moving, coef = _rss(A, y)
+    stderr = sigma * math.sqrt(float(np.linalg.inv(A.T @ A)[1, 1])) / T
     rss_rest = math.inf
     for ts in np.concatenate([[0.0], x[x <= 0.5]]):
         u = np.maximum(x - ts, 0.0)
         rss_rest = min(rss_rest, _rss(np.stack([one, u**2, u**3], axis=1), y)[0])
     z = math.sqrt(max(rss_rest - rss_moving, 0.0)) / sigma
     estimate = float(coef[1]) / T
-    return StartSpeed(estimate, z, T, estimate if z > Z_MOVING else None)
+    return StartSpeed(estimate, stderr, z, T, estimate if z > Z_MOVING else None)
