@@ -61,10 +61,9 @@ def test_injected_spikes_are_found_and_nothing_else(jitter):
 
 
 def test_clean_noise_gives_no_outlier_at_the_stated_rate():
-    # The criterion's false alarm is 4e-10 per interior sample for Gaussian noise
-    # (both departures beyond 5 robust sd, correlation 0.4; see outliers.py): in
-    # 400,000 samples (quantized like the rig's) none is expected (1.6e-4), while a
-    # single-sided 5-sd test would raise ~0.2 per 10⁶ ... and a 3-sd one hundreds.
+    # The criterion's false alarm is 4e-10 per interior sample for Gaussian noise (both
+    # departures beyond 5 robust sd, correlation 0.4; see outliers.py), 6e-7 at the 4
+    # samples at each end: in 400,000 samples (quantized like the rig's) 0.005 expected.
     found = 0
     for seed in range(8):
         t, theta = smooth_run(50_000, seed=seed)
@@ -84,13 +83,17 @@ def test_the_departures_have_the_stated_spread_and_correlation():
 
 
 def test_an_end_stop_impact_and_stick_slip_are_kept():
-    # A fall into a stop at +5°: the platform hits it at ~1.8 rad/s (θ̇ reverses within
-    # one sample: a kink of 3.6 rad/s, 180 σ̂ per sample) and bounces; and a run with
-    # dry friction that sticks. Real dynamics, no wild sample among them.
+    # A fall into a stop at +5°: the platform hits it at ~3.5 rad/s and bounces back at
+    # up to 1.7 rad/s, θ̇ reversing within one sample. The line through the samples
+    # before the corner misses it by more than the threshold (a one-sided test would set
+    # the impact aside); the line from the other side does not. And a run with dry
+    # friction that sticks. Real dynamics, no wild sample among them.
     stop = fx.parse_effect("end_stop@column_pivot:lower=-0.45,upper=0.0873")
     m = ic.make_measurement("mujoco", math.radians(-13.0), 0.0, effects=[stop], sensor=ic.sensor(4), t_end=0.6)
     v = np.diff(m.theta) / np.diff(m.t)
-    assert v.max() > 1.5 and v.min() < -0.3  # it did hit and bounce
+    assert v.max() > 3.0 and v.min() < -1.0  # it did hit and bounce
+    eb, _ = outliers.departures(m.t, m.theta, np.zeros(m.n, dtype=bool))
+    assert np.nanmax(np.abs(eb)) > outliers.THRESHOLD * outliers.robust_scale(eb)
     assert outliers.find_outliers(m.t, m.theta).size == 0
     stick = fx.parse_effect("coulomb_friction@column_pivot:level=0.01")
     m = ic.make_measurement("mujoco", math.radians(-13.0), 0.2, effects=[stick], sensor=ic.sensor(5), t_end=0.6)

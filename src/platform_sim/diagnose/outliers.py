@@ -8,21 +8,22 @@ jitter and dropped samples are no matter). The scale of each side's departures
 e = θ_i − line(t_i) is 1.4826 · MAD(e) over the run (the RMS where the MAD is 0, as in
 :mod:`.noise`).
 
-Why both sides. Real dynamics are continuous in θ: an impact at an end stop, a
-stick-slip transition or a force step is a kink (a jump in θ̇), and a sample at or next to
+Why both sides. Real dynamics are continuous in θ: an impact at an end stop or a
+stick-slip transition is at worst a kink (a jump in θ̇), and a sample at or next to
 a kink lies on the straight continuation of the side it belongs to, so one of its two
 departures is at the noise and it is kept, however sharp the kink. A spike departs from
 both. Curvature moves both departures the same way, by 2.5 θ̈ h² for a line through
-4 samples of step h: at 1 kHz that is below 0.1 σ̂ for |θ̈| < 50 rad/s² at σ̂ = 0.02°,
-and only |θ̈| beyond ~10³ rad/s² sustained over 8 samples (a contact softer than 8
-samples, which is no kink any more but would be resolved by the samples) could reach the
-threshold.
+4 samples of step h: at 1 kHz and σ̂ = 0.02° that is 0.36 σ̂ at |θ̈| = 50 rad/s², and it
+takes |θ̈| > 1,100 rad/s² held over the 9 samples around one (a contact so soft that
+it lasts several samples) to reach the threshold, ~8 σ̂. At lower rates the bias grows
+as h²: this criterion assumes runs sampled finely enough that θ̈ h² is below the noise.
 
-Threshold. For Gaussian noise each departure has about 1.6 σ of spread (the line's
-own error and the sample's) and the two are correlated by ≈ 0.4. ``THRESHOLD`` = 5 robust
-standard deviations on both sides, same sign, is passed by clean noise with a probability
-below 1e-7 per sample (a few in 10⁷: none expected in a diagnosis, which takes at most
-5·10⁴ samples) and is passed by any single sample off by more than ~8 σ̂.
+Threshold. For Gaussian noise each departure has √2.5 σ ≈ 1.6 σ of spread (the line's
+own error, σ² (1/4 + 2.5²/5), and the sample's) and the two are correlated by 1/2.5 =
+0.4. ``THRESHOLD`` = 5 robust standard deviations on both sides, same sign, is passed by
+clean noise with a probability of 4e-10 per sample (bivariate normal), 6e-7 for the
+4 samples at each end that one side decides: none expected in a diagnosis, which takes
+at most 5·10⁴ samples. Any single sample off by more than ~8 σ̂ passes it.
 
 Wild samples set aside are excluded from the lines of the next pass (a sample between two
 spikes would otherwise be pulled off by both); passes repeat until the set no longer
@@ -46,12 +47,20 @@ not what the criterion assumes (heavy-tailed noise, a rate too low for its dynam
 nothing is set aside there, and the residuals speak for themselves."""
 
 
-def _scale(e: np.ndarray) -> float:
+def robust_scale(e: np.ndarray) -> float:
+    """1.4826 · MAD of the finite entries of e (their RMS where the MAD is 0; inf if none)."""
     e = e[np.isfinite(e)]
     if e.size == 0:
         return np.inf
     s = 1.4826 * float(np.median(np.abs(e - np.median(e))))
     return s if s > 0 else float(np.sqrt(np.mean(e**2)))
+
+
+def _standardized(e: np.ndarray) -> np.ndarray:
+    """e over its robust scale; 0 where the scale is 0 (a run without any noise, where no
+    sample can be told wild)."""
+    s = robust_scale(e)
+    return e / s if s > 0 else np.where(np.isfinite(e), 0.0, np.nan)
 
 
 def departures(t: np.ndarray, theta: np.ndarray, wild: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -104,7 +113,7 @@ def find_outliers(t: np.ndarray, theta: np.ndarray) -> np.ndarray:
         return np.zeros(0, dtype=int)
     for _ in range(MAX_PASSES):
         eb, ea = departures(t, theta, wild)
-        zb, za = eb / _scale(eb), ea / _scale(ea)
+        zb, za = _standardized(eb), _standardized(ea)
         both = np.isfinite(zb) & np.isfinite(za)
         hit = np.where(both, (np.minimum(np.abs(zb), np.abs(za)) > THRESHOLD) & (np.sign(zb) == np.sign(za)),
                        np.abs(np.where(np.isfinite(zb), zb, za)) > THRESHOLD)

@@ -177,6 +177,29 @@ def _at_bound(v: float, b: tuple[float, float]) -> bool:
     return min(abs(v - b[0]), abs(v - b[1])) <= 1e-6 * span
 
 
+def _inputs_lines(d: Diagnosis) -> list[str]:
+    """report.md's lines on the wild samples set aside and the runs that start moving
+    (none when there are neither)."""
+    out = []
+    wild = [(s.name, s.outliers) for s in d.series if len(s.outliers)]
+    if wild:
+        out += ["Wild samples set aside (each off the straight lines through its neighbours on both sides by more "
+                "than 5 robust standard deviations; left out of the noise estimate, the fits, the RMSEs and the "
+                "verdict; red crosses in the figures): "
+                + "; ".join(f"{name}: {len(idx)} (samples {', '.join(map(str, idx))})" for name, idx in wild) + ".", ""]
+    moving = [k for k, s in enumerate(d.series) if s.theta_dot0_guess is not None]
+    if moving:
+        parts = []
+        for k in moving:
+            se = d.final.theta_dot0_stderr[k] if k < len(d.final.theta_dot0_stderr) else None
+            parts.append(f"{d.series[k].name}: {math.degrees(d.series[k].theta_dot0_guess):.2f} °/s from its first "
+                         f"{1e3 * d.series[k].start.window:.0f} ms, fitted {math.degrees(d.theta_dot0[k]):.3f}"
+                         + (f" ± {math.degrees(se):.2g}" if se is not None else "") + " °/s")
+        out += ["Runs that start moving (their first samples rule out a start from rest), each fitted with its "
+                "own θ̇(0); the others start from rest, θ̇(0) = 0: " + "; ".join(parts) + ".", ""]
+    return out
+
+
 def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pictures, replay_err: float) -> str:
     """report.md: the verdict, the data, where the model and the data disagree, the
     effects found, the RMSE before and after, the candidate ranking, the figures, the
@@ -199,6 +222,7 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
         ("run", "file", "samples", "duration [s]", "force [N]", "θ(0) measured [°]", "σ̂ [°]"), rows)
     out += ["", f"Noise: {d.noise.method}: σ̂ = {deg(d.sigma):.4f}°. The fourth (divided) difference of a smooth "
             "run sampled at 1 kHz is far below the noise, so it is noise with variance 70 σ².", ""]
+    out += _inputs_lines(d)
 
     out += ["## Where the model and the data disagree (baseline model)", "",
             "The MuJoCo baseline (Table 1, no effect), each run's θ(0) fitted (a nuisance parameter: the "
@@ -294,7 +318,8 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
 
     ts = j["timestep"]
     out += ["## Method", "",
-            "- **Simulation**: each run on the MuJoCo model (RK4), from rest at its fitted θ(0), with the measured "
+            "- **Simulation**: each run on the MuJoCo model (RK4), from rest at its fitted θ(0)"
+            + (" (a run that starts moving: at its fitted θ̇(0) too)" if any(d.theta_dot0) else "") + ", with the measured "
             "force held from each sample to the next; all runs of all parameter sets of an optimizer step in one "
             "`mujoco.rollout` call per model structure.",
             f"- **Fits**: every candidate's parameters, the effects already found and every run's θ(0) jointly, "
