@@ -173,6 +173,11 @@ def test_problem_counts_theta_dot0_only_for_moving_runs_and_no_outliers():
         assert pb.residuals(z).shape == (pb.n,)
     finally:
         sim.close()
+    # a candidate is also tried from the moving run's first samples (see screening)
+    th0, dot0 = start.first_samples_start(series, [1.0, 2.0, 3.0], [0.5, 0.0, 0.0])
+    assert th0 == [series[0].start.theta0, 2.0, 3.0] and dot0 == [series[0].theta_dot0_guess, 0.0, 0.0]
+    assert abs(series[0].start.theta0 - cut.theta[0]) < 3 * SIGMA
+    assert start.first_samples_start(series[1:], [2.0, 3.0], []) is None
 
 
 # ---------------------------------------------------------------------------------------

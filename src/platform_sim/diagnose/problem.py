@@ -28,8 +28,9 @@ THETA_DOT0_UNIT = 1e-2
 THETA_DOT0_RANGE = 10.0
 """θ̇0 is fitted within ± this many standard errors of its estimate from the first
 samples (:class:`~platform_sim.diagnose.start.StartSpeed`): room for any estimate
-within reason, none for a model without the effect that makes the data to trade the
-run's start for it (it would start a fall from 4° away, moving the other way)."""
+within reason, but none for a model that lacks the effect behind the data to trade the
+run's start for it (unbounded, the baseline of a fall cut at 21 °/s, without its
+friction, started it 3.7° away and moving the other way at 26 °/s)."""
 DIVERGED_PENALTY = 1.0
 """θ error [rad] put on samples of a run that diverged, so the optimizer backs off."""
 
@@ -82,7 +83,7 @@ class Problem:
         self.moving = [k for k, s in enumerate(self.series) if s.theta_dot0_guess is not None]
         self.k = self.n_effect + len(self.series) + len(self.moving)
         self.n = sum(s.n_kept for s in self.series)
-        self.keep = [s.keep if len(s.outliers) else None for s in self.series]
+        self.keep = [s.keep for s in self.series]
         self.labels = ([lab for cd in self.codecs for lab in cd.labels] + [f"theta0[{s.name}]" for s in self.series]
                        + [f"theta_dot0[{self.series[k].name}]" for k in self.moving])
 
@@ -162,8 +163,7 @@ class Problem:
         blocks = []
         for k, s in enumerate(self.series):
             keep = self.keep[k]
-            cols = [residual(pc[k] if keep is None else pc[k][keep], s.theta if keep is None else s.theta[keep],
-                             self.sigma) for pc in preds]
+            cols = [residual(pc[k][keep], s.theta[keep], self.sigma) for pc in preds]
             blocks.append(np.stack(cols, axis=1) if Z.ndim > 1 else cols[0])
         return blocks
 

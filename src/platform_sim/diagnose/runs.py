@@ -1,5 +1,6 @@
 """CSV → runs: measurements checked (by :func:`platform_sim.data.check`, the one
-validator) and turned into the :class:`Series` the workflow simulates."""
+validator) and turned into the :class:`Series` the workflow simulates, each with its wild
+samples set aside and its start told (from rest or moving)."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ from ..kinematics import LoopClosureError, check_closes
 from ..params import PAPER, Params
 from .noise import run_sigma
 from .outliers import find_outliers
-from .start import StartSpeed, start_speed
+from .start import AT_REST, StartSpeed, start_speed
 
 MAX_SAMPLES = 50_000
 """Most samples (all runs together) one diagnosis takes: its work grows with them (every
@@ -49,7 +50,7 @@ class Series:
     params: Params
     source: str = ""
     outliers: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
-    start: StartSpeed = StartSpeed(0.0, math.inf, 0.0, 0.0, None)
+    start: StartSpeed = AT_REST
 
     @property
     def n(self) -> int:
@@ -89,7 +90,8 @@ def _as_measurement(m, k: int) -> data.Measurement:
 
 
 def prepare(measurements: Sequence, base: Params = PAPER) -> list[Series]:
-    """Turns measurements into :class:`Series`.
+    """Turns measurements into :class:`Series`, with each run's wild samples
+    (:func:`.outliers.find_outliers`) and whether it starts moving (:func:`.start.start_speed`).
 
     Args:
         measurements: :class:`platform_sim.data.Measurement` s (or objects with ``t``,

@@ -21,6 +21,7 @@ from .fit import Fit
 from .problem import bic, residual
 from .rollouts import Job, Simulator, predict
 from .runs import Series
+from .start import first_samples_start
 from .timestep import Choice, Timesteps, tolerance
 
 SCREEN_STEPS = (0.1, 0.3, 1.0, 3.0, 10.0)
@@ -86,6 +87,9 @@ class Screen:
         dt: the timestep its fit runs on [s].
         dt_error: RMS of (θ on the fit timestep − θ on the fine one) at the grid point
             that moves θ most, in units of σ̂ (0 when the fine step is used anyway).
+        theta0, theta_dot0: the initial state of the best grid point, per run [rad,
+            rad/s] (the current model's, or for runs that start moving their first
+            samples', :func:`.start.first_samples_start`).
     """
 
     cand: Candidate
@@ -94,6 +98,8 @@ class Screen:
     delta_bic: float
     dt: float
     dt_error: float
+    theta0: list[float] | None = None
+    theta_dot0: list[float] | None = None
 
 
 class GridPoint(NamedTuple):
@@ -176,6 +182,7 @@ def screen(pool: Sequence[Candidate], base: Fit, series: Sequence[Series], sim: 
     """
     base_pred = predict(sim, base.effects, base.theta0, base.dt, base.theta_dot0 or None)
     points = []
+    other = first_samples_start(sim.series, base.theta0, base.theta_dot0)
     for c in pool:
         for vals in screen_grid(c, series, base.dt):
             try:
@@ -184,6 +191,8 @@ def screen(pool: Sequence[Candidate], base: Fit, series: Sequence[Series], sim: 
                 continue
             effs = [*base.effects, e]
             points.append(GridPoint(c, vals, effs, theta0_for(effs, base.theta0), base.theta_dot0))
+            if other is not None:  # moving runs also from their first samples
+                points.append(GridPoint(c, vals, effs, theta0_for(effs, other[0]), other[1]))
     pool = list(dict.fromkeys(pt.cand for pt in points))  # those with a grid point
     preds = _run(sim, points, base.dt)
     dt_of = {c: min(base.dt, steps.need(c, base.dt)) for c in pool}
@@ -209,5 +218,6 @@ def screen(pool: Sequence[Candidate], base: Fit, series: Sequence[Series], sim: 
         rss = float(r @ r)
         d = bic(rss, base.n, base.k + len(pt.cand.params)) - base.bic
         if pt.cand not in best or d < best[pt.cand].delta_bic:
-            best[pt.cand] = Screen(pt.cand, dict(pt.values), rss, d, dt_of[pt.cand], err_of[pt.cand])
+            best[pt.cand] = Screen(pt.cand, dict(pt.values), rss, d, dt_of[pt.cand], err_of[pt.cand], pt.theta0,
+                                   pt.theta_dot0)
     return sorted(best.values(), key=lambda s: s.delta_bic)

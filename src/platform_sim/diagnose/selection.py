@@ -230,8 +230,7 @@ class Workflow:
         values = [*current.values(), sc.values]
         try:
             effs = [*current.effects, make_clipped(sc.cand, sc.values)]
-            theta0 = theta0_for(effs, current.theta0)
-            theta_dot0 = current.theta_dot0
+            theta0, theta_dot0 = sc.theta0 or theta0_for(effs, current.theta0), sc.theta_dot0 or current.theta_dot0
             t0 = time.perf_counter()
             if self.has_short:
                 fs = self.refit(cands, values, theta0, dt, max_iters=max_iters, sim=self.sim_short,

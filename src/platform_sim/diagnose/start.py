@@ -28,7 +28,7 @@ friction stay below (1.5 σ̂)².
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -44,6 +44,7 @@ class StartSpeed(NamedTuple):
     """What the first samples say about θ̇(0).
 
     Attributes:
+        theta0: the cubic at t = 0 [rad] (NaN when the window is too short).
         estimate: the cubic's slope at t = 0 [rad/s] (0 when the window is too short).
         stderr: its standard error from σ̂ [rad/s] (inf when the window is too short).
         z: √(RSS_from_rest − RSS_cubic) / σ̂, the evidence that the run is moving.
@@ -51,11 +52,16 @@ class StartSpeed(NamedTuple):
         guess: ``estimate`` when z > ``Z_MOVING``, else None (the run starts from rest).
     """
 
+    theta0: float
     estimate: float
     stderr: float
     z: float
     window: float
     guess: float | None
+
+
+AT_REST = StartSpeed(math.nan, 0.0, math.inf, 0.0, 0.0, None)
+"""The verdict where the first samples are too few to tell."""
 
 
 def _rss(A: np.ndarray, y: np.ndarray) -> tuple[float, np.ndarray]:
@@ -87,7 +93,7 @@ def start_speed(t: np.ndarray, theta: np.ndarray, force: np.ndarray, outliers: n
     use[:end] = t[:end] <= WINDOW + 1e-12
     use[np.asarray(outliers, dtype=int)] = False
     if np.count_nonzero(use) < MIN_SAMPLES:
-        return StartSpeed(0.0, math.inf, 0.0, 0.0, None)
+        return AT_REST
     T = float(t[use][-1])
     x, y = t[use] / T, theta[use]  # O(1) times for a well-conditioned fit
     one = np.ones_like(x)
@@ -100,4 +106,28 @@ def start_speed(t: np.ndarray, theta: np.ndarray, force: np.ndarray, outliers: n
         rss_rest = min(rss_rest, _rss(np.stack([one, u**2, u**3], axis=1), y)[0])
     z = math.sqrt(max(rss_rest - rss_moving, 0.0)) / sigma
     estimate = float(coef[1]) / T
-    return StartSpeed(estimate, stderr, z, T, estimate if z > Z_MOVING else None)
+    return StartSpeed(float(coef[0]), estimate, stderr, z, T, estimate if z > Z_MOVING else None)
+
+
+def first_samples_start(series: Sequence, theta0: Sequence[float],
+                        theta_dot0: Sequence[float]) -> tuple[list[float], list[float]] | None:
+    """A model's initial state per run with each moving run's replaced by its first
+    samples' (the cubic's θ(0) and θ̇(0)); None when no run starts moving.
+
+    A model that lacks the effect behind the data trades a moving run's start for it
+    (within the bounds of :mod:`.problem`); a candidate added to such a model is tried
+    from both starts (see :func:`.screening.screen`), so that the trade does not hide it.
+
+    Args:
+        series: the runs (:class:`~platform_sim.diagnose.runs.Series`).
+        theta0: [rad] per run.
+        theta_dot0: [rad/s] per run (empty: all 0).
+    """
+    moving = [k for k, s in enumerate(series) if s.start.guess is not None]
+    if not moving:
+        return None
+    th0 = list(theta0)
+    dot0 = list(theta_dot0) or [0.0] * len(series)
+    for k in moving:
+        th0[k], dot0[k] = series[k].start.theta0, series[k].start.guess
+    return th0, dot0
