@@ -76,6 +76,15 @@ class ParamInfo:
         neutral: the value at which the effect does nothing (e.g. gain 1, level 0; for
             ``end_stop`` the bound, where the stop is out of reach).
         doc: what it is, in a few words.
+        plausible: (low, high), inclusive [unit]: the values this rig can physically
+            show (paper Table 1 sizes and masses, docs/conventions.md §2), narrower than
+            the bounds, which only keep the models valid. ``diagnose`` does not report a
+            fitted value outside it as found. None: not set (every registered parameter
+            sets it; tests/test_effects.py checks).
+        magnitude: the effect vanishes when this parameter is at ``neutral`` (a level, a
+            mass, a gain); False for one that only places or shapes it (a payload's x and
+            y, a spring's rest, a Stribeck speed): ``diagnose`` asks an effect's
+            magnitudes, not its placements, to differ from neutral.
     """
 
     name: str
@@ -86,6 +95,8 @@ class ParamInfo:
     open_lower: bool = False
     neutral: float = 0.0
     doc: str = ""
+    plausible: tuple[float, float] | None = None
+    magnitude: bool = True
 
     def check(self, value: float, kind: str) -> float:
         """Returns ``value`` as a float, or raises InputError if it is out of bounds."""
@@ -343,12 +354,17 @@ register(
     EffectKind(
         name="coulomb_friction",
         doc="dry friction of that magnitude, opposing the rate across the joint",
-        params=(ParamInfo("level", "N m", 0.0, 0.02, 2e-4, doc="friction torque"),),
+        # Plausible: up to 5e-3 N m, about the 0.2 N command's torque at the platform
+        # (0.2 N x S' = 3.8e-3 to 7.0e-3 N m over ±13°) and twice the largest gravity torque
+        # (2.6e-3 N m at −13°): a bearing that holds more holds the standard runs still.
+        params=(ParamInfo("level", "N m", 0.0, 0.02, 2e-4, doc="friction torque", plausible=(0.0, 5e-3)),),
         joints=JOINTS,
         spec_fn=_coulomb_spec,
         analytic_fn=_coulomb_analytic,
         # At the slide the level is a force; 0.01 N there is ~3e-4 N m at the platform.
-        joint_params={"shaft_slide": (ParamInfo("level", "N", 0.0, 0.5, 0.01, doc="friction force"),)},
+        # Plausible: up to 0.15 N, three quarters of the 0.2 N command (~4e-3 N m at θ).
+        joint_params={"shaft_slide": (ParamInfo("level", "N", 0.0, 0.5, 0.01, doc="friction force",
+                                                plausible=(0.0, 0.15)),)},
     )
 )
 
@@ -356,12 +372,17 @@ register(
     EffectKind(
         name="viscous_friction",
         doc="viscous friction added to the nominal value",
-        params=(ParamInfo("coef", "N m s/rad", 0.0, 0.01, 1e-4, doc="added viscous coefficient"),),
+        # Plausible: up to 1e-3 N m s/rad, 11 x Table 1's c1 (8.7e-5): at the runs' ~3 rad/s
+        # it makes 3e-3 N m, as much as the gravity torque.
+        params=(ParamInfo("coef", "N m s/rad", 0.0, 0.01, 1e-4, doc="added viscous coefficient",
+                          plausible=(0.0, 1e-3)),),
         joints=JOINTS,
         spec_fn=_viscous_spec,
         analytic_fn=_viscous_analytic,
         # S' ~ 0.03 m/rad: 0.1 N s/m at the slide is ~1e-4 N m s/rad at the platform.
-        joint_params={"shaft_slide": (ParamInfo("coef", "N s/m", 0.0, 10.0, 0.1, doc="added viscous coefficient"),)},
+        # Plausible: up to 1 N s/m, ~8e-4 N m s/rad at the platform (the rotary limit).
+        joint_params={"shaft_slide": (ParamInfo("coef", "N s/m", 0.0, 10.0, 0.1, doc="added viscous coefficient",
+                                                plausible=(0.0, 1.0)),)},
     )
 )
 
@@ -393,9 +414,14 @@ register(
         name="payload",
         doc="point mass fixed to the platform at (x, y) in the platform frame",
         params=(
-            ParamInfo("mass", "kg", 0.0, 1.0, 0.02, doc="mass"),
-            ParamInfo("x", "m", -0.1, 0.1, 0.01, doc="position along the platform (towards B)"),
-            ParamInfo("y", "m", -0.1, 0.1, 0.01, doc="height above the platform's axis"),
+            # Plausible: up to 0.15 kg, 1.6 x the platform's 92 g (a small camera); and on the
+            # platform: Table 1's J_p22 and m_p make it a plate √(12 J/m) = 84 mm long, so
+            # |x| ≤ 50 mm (its half-length and a margin), |y| ≤ 50 mm (a sensor on top).
+            ParamInfo("mass", "kg", 0.0, 1.0, 0.02, doc="mass", plausible=(0.0, 0.15)),
+            ParamInfo("x", "m", -0.1, 0.1, 0.01, doc="position along the platform (towards B)",
+                      plausible=(-0.05, 0.05), magnitude=False),
+            ParamInfo("y", "m", -0.1, 0.1, 0.01, doc="height above the platform's axis",
+                      plausible=(-0.05, 0.05), magnitude=False),
         ),
         joints=(),
         spec_fn=_payload_spec,
@@ -453,7 +479,9 @@ register(
     EffectKind(
         name="actuator_gain",
         doc="applied force = gain · F",
-        params=(ParamInfo("gain", "-", 0.0, 5.0, 0.1, neutral=1.0, doc="force gain"),),
+        # Plausible: a force constant within ±50 % of its datasheet value; beyond that the
+        # drive is mis-scaled or mis-wired, another fault.
+        params=(ParamInfo("gain", "-", 0.0, 5.0, 0.1, neutral=1.0, doc="force gain", plausible=(0.5, 1.5)),),
         joints=(),
         spec_fn=_gain_spec,
         analytic_fn=_gain_analytic,
@@ -464,7 +492,8 @@ register(
     EffectKind(
         name="actuator_offset",
         doc="applied force = F + force",
-        params=(ParamInfo("force", "N", -1.0, 1.0, 0.01, doc="force offset"),),
+        # Plausible: up to half the 0.2 N command (an amplifier offset or a cable's pull).
+        params=(ParamInfo("force", "N", -1.0, 1.0, 0.01, doc="force offset", plausible=(-0.1, 0.1)),),
         joints=(),
         spec_fn=_offset_spec,
         analytic_fn=_offset_analytic,
@@ -475,7 +504,10 @@ register(
     EffectKind(
         name="actuator_lag",
         doc="applied force follows F through 1/(tau s + 1), from 0 at t = 0",
-        params=(ParamInfo("tau", "s", 0.0, 0.5, 0.005, open_lower=True, doc="time constant"),),
+        # Plausible: up to 50 ms, a third of a push (a voice coil's L/R is ~1 ms, a
+        # drive's current loop faster; 50 ms is a slow, filtered command).
+        params=(ParamInfo("tau", "s", 0.0, 0.5, 0.005, open_lower=True, doc="time constant",
+                          plausible=(0.0, 0.05)),),
         joints=(),
         spec_fn=_lag_spec,
         analytic_fn=_lag_analytic,
@@ -503,7 +535,8 @@ register(
     EffectKind(
         name="sensor_bias",
         doc="measured theta = true theta + offset",
-        params=(ParamInfo("offset", "rad", -0.2, 0.2, 0.005, doc="angle offset"),),
+        # Plausible: ±0.1 rad (5.7°), an encoder zeroed by eye.
+        params=(ParamInfo("offset", "rad", -0.2, 0.2, 0.005, doc="angle offset", plausible=(-0.1, 0.1)),),
         joints=(),
         spec_fn=_no_spec,
         analytic_fn=_no_analytic,
@@ -531,7 +564,8 @@ register(
     EffectKind(
         name="base_tilt",
         doc="the base is rotated counter-clockwise by angle",
-        params=(ParamInfo("angle", "rad", -0.5, 0.5, 0.02, doc="tilt of the base"),),
+        # Plausible: ±0.1 rad (5.7°), a bench or a robot's trunk levelled by eye.
+        params=(ParamInfo("angle", "rad", -0.5, 0.5, 0.02, doc="tilt of the base", plausible=(-0.1, 0.1)),),
         joints=(),
         spec_fn=_tilt_spec,
         analytic_fn=_tilt_analytic,
@@ -571,8 +605,11 @@ register(
         doc="hard stops of the platform",
         params=(
             # ±0.45 rad lies beyond the 25° end of the standard runs: out of reach.
-            ParamInfo("lower", "rad", -0.45, 0.45, 0.2, neutral=-0.45, doc="lower stop angle"),
-            ParamInfo("upper", "rad", -0.45, 0.45, 0.2, neutral=0.45, doc="upper stop angle"),
+            # Plausible: each stop on its own side of level, anywhere out to ±0.45 rad.
+            ParamInfo("lower", "rad", -0.45, 0.45, 0.2, neutral=-0.45, doc="lower stop angle",
+                      plausible=(-0.45, 0.0)),
+            ParamInfo("upper", "rad", -0.45, 0.45, 0.2, neutral=0.45, doc="upper stop angle",
+                      plausible=(0.0, 0.45)),
         ),
         joints=("column_pivot",),
         spec_fn=_stop_spec,

@@ -137,19 +137,26 @@ fx.register(
         name="stribeck_friction",
         doc="dry friction falling from static at rest to kinetic in motion",
         params=(
-            ParamInfo("static", "N m", 0.0, 0.02, 3e-4, doc="friction torque at rest"),
-            ParamInfo("kinetic", "N m", 0.0, 0.02, 2e-4, doc="friction torque in fast motion"),
+            # Plausible levels as coulomb_friction's; speeds from 1e-3 rad/s to 1 rad/s, below
+            # the runs' few rad/s (a higher one is a viscous shape, a lower one a step).
+            ParamInfo("static", "N m", 0.0, 0.02, 3e-4, doc="friction torque at rest", plausible=(0.0, 5e-3)),
+            ParamInfo("kinetic", "N m", 0.0, 0.02, 2e-4, doc="friction torque in fast motion",
+                      plausible=(0.0, 5e-3), magnitude=False),
             ParamInfo("speed", "rad/s", 0.0, 10.0, 0.1, open_lower=True, neutral=0.1,
-                      doc="Stribeck speed of the fall from static to kinetic"),
+                      doc="Stribeck speed of the fall from static to kinetic", plausible=(1e-3, 1.0),
+                      magnitude=False),
         ),
         joints=fx.JOINTS,
         spec_fn=_stribeck_spec,
         analytic_fn=_stribeck_analytic,
         joint_params={"shaft_slide": (
-            ParamInfo("static", "N", 0.0, 0.5, 0.015, doc="friction force at rest"),
-            ParamInfo("kinetic", "N", 0.0, 0.5, 0.01, doc="friction force in fast motion"),
+            # As at the rotary joints, through S' ~ 0.03 m/rad.
+            ParamInfo("static", "N", 0.0, 0.5, 0.015, doc="friction force at rest", plausible=(0.0, 0.15)),
+            ParamInfo("kinetic", "N", 0.0, 0.5, 0.01, doc="friction force in fast motion", plausible=(0.0, 0.15),
+                      magnitude=False),
             ParamInfo("speed", "m/s", 0.0, 0.3, 0.003, open_lower=True, neutral=0.003,
-                      doc="Stribeck speed of the fall from static to kinetic"),
+                      doc="Stribeck speed of the fall from static to kinetic", plausible=(3e-5, 0.03),
+                      magnitude=False),
         )},
         validate=_stribeck_validate,
     )
@@ -210,16 +217,22 @@ def _spring_analytic(model, where, v):
 
 def _rest_info(where: str) -> ParamInfo:
     if where == "shaft_slide":
+        # Plausible: S(0) ± 20 mm; S spans 50.7 to 73.9 mm over θ = ±25°.
         return ParamInfo("rest", "m", 0.0, 0.2, 0.005, neutral=REST_NEUTRAL[where],
-                         doc="shaft length S at which the spring is relaxed")
+                         doc="shaft length S at which the spring is relaxed", magnitude=False,
+                         plausible=(REST_NEUTRAL[where] - 0.02, REST_NEUTRAL[where] + 0.02))
+    # Plausible: the joint's value at θ = 0 ± 0.5 rad, about twice its travel over ±25°.
     return ParamInfo("rest", "rad", -math.pi, math.pi, 0.125, neutral=REST_NEUTRAL[where],
-                     doc="absolute joint angle at which the spring is relaxed")
+                     doc="absolute joint angle at which the spring is relaxed", magnitude=False,
+                     plausible=(REST_NEUTRAL[where] - 0.5, REST_NEUTRAL[where] + 0.5))
 
 
 # A 0.01 N m/rad spring at the column pivot gives ~2e-3 N m at 13°, a tenth of the
 # gravity torque; at the slide S' ~ 0.03 m/rad makes 10 N/m about 1e-2 N m/rad.
-_ROT_STIFFNESS = ParamInfo("stiffness", "N m/rad", 0.0, 1.0, 0.005, doc="spring stiffness")
-_SLIDE_STIFFNESS = ParamInfo("stiffness", "N/m", 0.0, 1000.0, 5.0, doc="spring stiffness")
+# Plausible: up to 0.05 N m/rad, 1.1e-2 N m at 13°, twice the command's torque (a harness
+# or flexure stiffer than that holds the platform); at the slide 50 N/m (x S'² ~ 0.04).
+_ROT_STIFFNESS = ParamInfo("stiffness", "N m/rad", 0.0, 1.0, 0.005, doc="spring stiffness", plausible=(0.0, 0.05))
+_SLIDE_STIFFNESS = ParamInfo("stiffness", "N/m", 0.0, 1000.0, 5.0, doc="spring stiffness", plausible=(0.0, 50.0))
 
 fx.register(
     EffectKind(
@@ -260,7 +273,9 @@ fx.register(
     EffectKind(
         name="sensor_scale",
         doc="measured theta = factor * true theta",
-        params=(ParamInfo("factor", "-", 0.5, 1.5, 0.02, neutral=1.0, doc="angle scale factor"),),
+        # Plausible: ±20 %, a mis-set gear ratio or potentiometer gain.
+        params=(ParamInfo("factor", "-", 0.5, 1.5, 0.02, neutral=1.0, doc="angle scale factor",
+                          plausible=(0.8, 1.2)),),
         joints=(),
         spec_fn=fx._no_spec,
         analytic_fn=fx._no_analytic,
@@ -272,7 +287,8 @@ fx.register(
     EffectKind(
         name="sensor_delay",
         doc="measured theta(t) = true theta(t - delay); theta(0) before t = delay",
-        params=(ParamInfo("delay", "s", 0.0, 0.1, 0.002, doc="measurement delay"),),
+        # Plausible: up to 20 ms, 20 samples at 1 kHz (a filter or a bus).
+        params=(ParamInfo("delay", "s", 0.0, 0.1, 0.002, doc="measurement delay", plausible=(0.0, 0.02)),),
         joints=(),
         spec_fn=fx._no_spec,
         analytic_fn=fx._no_analytic,

@@ -22,6 +22,8 @@ def _param(info: ParamInfo) -> dict:
         "lower_open": info.open_lower,
         "neutral": info.neutral,
         "typical": info.scale,
+        "plausible": list(info.plausible) if info.plausible is not None else None,
+        "magnitude": info.magnitude,
         "meaning": info.doc,
     }
 
@@ -42,15 +44,22 @@ def describe() -> dict:
 
     Each entry is ``{"name", "where": [joint, ...] ([] for no joint), "meaning",
     "params": [{"name", "unit", "lower", "upper", "lower_open", "neutral", "typical",
-    "meaning"}, ...], "params_at": {joint: [param, ...]}}``. ``typical`` is the
-    registry's scale of the effect (its usual departure from ``neutral``), in the
-    parameter's unit; ``params_at`` lists the joints where units or bounds differ.
+    "plausible", "magnitude", "meaning"}, ...], "params_at": {joint: [param, ...]}}``.
+    ``typical`` is the registry's scale of the effect (its usual departure from
+    ``neutral``), in the parameter's unit; ``plausible`` the [low, high] this rig can
+    physically show (``diagnose`` reports no fitted value outside it as found);
+    ``magnitude`` whether the effect vanishes at ``neutral`` of this parameter (False: it
+    places or shapes the effect); ``params_at`` lists the joints where units or bounds differ.
     """
     return {"syntax": SYNTAX, "effects": [_entry(k) for k in REGISTRY.values()]}
 
 
 def _interval(p: dict) -> str:
     return f"{'(' if p['lower_open'] else '['}{p['lower']:g}, {p['upper']:g}]"
+
+
+def _plausible(p: dict) -> str:
+    return f"[{p['plausible'][0]:g}, {p['plausible'][1]:g}]" if p["plausible"] is not None else "—"
 
 
 def _unit(p: dict) -> str:
@@ -75,10 +84,11 @@ def markdown_table() -> str:
             first = k == 0
             rows.append((
                 f"`{e['name']}`" if first else "", where if first else "", f"`{p['name']}`{label}", _unit(p),
-                _interval(p), f"{p['neutral']:g}", f"{p['typical']:g}",
+                _interval(p), _plausible(p), f"{p['neutral']:g}" + ("" if p["magnitude"] else " (placement)"),
+                f"{p['typical']:g}",
                 f"{e['meaning']} ({p['meaning']})" if first else p["meaning"],
             ))
-    header = ("effect", "where", "parameter", "unit", "bounds", "neutral", "typical", "meaning")
+    header = ("effect", "where", "parameter", "unit", "bounds", "plausible", "neutral", "typical", "meaning")
     return "\n".join(markdown.table(header, rows))
 
 
@@ -90,7 +100,8 @@ def text() -> str:
         out.append(f"{e['name']} {where}: {e['meaning']}")
         for label, p in _param_cells(e):
             out.append(
-                f"    {p['name']}{label.replace('`', '')} [{_unit(p)}] in {_interval(p)}, "
-                f"neutral {p['neutral']:g}, typical {p['typical']:g}: {p['meaning']}"
+                f"    {p['name']}{label.replace('`', '')} [{_unit(p)}] in {_interval(p)}, plausible {_plausible(p)}, "
+                f"neutral {p['neutral']:g}{'' if p['magnitude'] else ' (placement)'}, typical {p['typical']:g}: "
+                f"{p['meaning']}"
             )
     return "\n".join(out)
