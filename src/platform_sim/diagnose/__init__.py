@@ -28,6 +28,7 @@ from typing import Callable, Sequence
 
 from ..params import PAPER, Params
 from .candidates import Candidate, candidate_bounds, catalogue
+from .checks import Check, verdict_checks
 from .design import tell_apart
 from .fit import Fit, covariance, fit
 from .noise import NoiseEstimate, estimate_noise
@@ -41,9 +42,9 @@ from .selection import MARGIN, Workflow
 from .timestep import FIT_DT_MAX
 
 __all__ = [
-    "Candidate", "Diagnosis", "EXPLAINED_RATIO", "FIT_DT_MAX", "Fit", "Job", "MARGIN", "MAX_SAMPLES", "NoiseEstimate",
+    "Candidate", "Check", "Diagnosis", "EXPLAINED_RATIO", "FIT_DT_MAX", "Fit", "Job", "MARGIN", "MAX_SAMPLES", "NoiseEstimate",
     "Problem", "Series", "Simulator", "bic", "build_spec", "candidate_bounds", "catalogue", "covariance", "diagnose",
-    "disagreement", "estimate_noise", "fine_timestep", "fit", "prepare", "screen_grid", "tell_apart",
+    "disagreement", "estimate_noise", "fine_timestep", "fit", "prepare", "screen_grid", "tell_apart", "verdict_checks",
 ]
 
 
@@ -103,5 +104,6 @@ def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Ca
         d = Diagnosis(series, wf.noise, sel.baseline, final, sel.rounds, sel.found, before, after, err_before,
                       err_after, _ambiguity(wf, sel, series), margin, wf.fit_dt, wf.fine_dt,
                       base_params=series[0].params, max_effects=max_effects)
+        d.checks = verdict_checks(wf, d)
     d.elapsed_s = time.perf_counter() - t0
     return d

@@ -9,6 +9,8 @@ import numpy as np
 
 from .. import effects as fx
 from ..params import PAPER, Params
+from . import checks as ck
+from .checks import Check
 from .fit import Fit
 from .noise import NoiseEstimate
 from .residuals import EXPLAINED_RATIO, disagreement
@@ -46,6 +48,9 @@ class Diagnosis:
             residual (docs/conventions.md §8 ``discovered``), never effects.
         outliers: per run, the sample indices set aside as wild samples.
         theta_dot0: per run, θ̇(0) [rad/s] of the final model (0 for a run from rest).
+        checks: the verdict tests (:mod:`.checks`), set by ``diagnose``; where empty, the
+            ones that need no refit are made from the fields above (``consistent`` is then
+            not tested).
     """
 
     series: list[Series]
@@ -71,6 +76,7 @@ class Diagnosis:
     discovered: list[dict] = field(default_factory=list)
     outliers: list[list[int]] = field(default_factory=list)
     theta_dot0: list[float] = field(default_factory=list)
+    checks: list[Check] = field(default_factory=list)
 
     @property
     def sigma(self) -> float:
@@ -90,10 +96,45 @@ class Diagnosis:
         """[rad] over all samples."""
         return self._rmse(self.after)
 
+    def all_checks(self) -> list[Check]:
+        """The verdict tests: ``checks``, or (where ``diagnose`` set none) those that need
+        no refit, made from this diagnosis's runs, predictions and final fit."""
+        if self.checks:
+            return list(self.checks)
+        return (ck.run_checks(self.series, self.after, self.sigma, self.outliers)
+                + ck.effect_checks(self.final, self.found, self.series, self.margin))
+
+    def selection_cut(self) -> bool:
+        """The time budget ran out before the selection ended on its own (its last round
+        still added an effect and more were allowed, or no round ran)."""
+        if self.budget_ran_out is None:
+            return False
+        if not self.rounds:
+            return self.max_effects > 0
+        return self.rounds[-1].accepted is not None and len(self.final.cands) < self.max_effects
+
+    def failures(self) -> list[str]:
+        """Why the data are not explained, one short phrase each (empty: explained): the
+        budget cutting the selection short, candidates the verdict rests on that were
+        never fitted, then every failed verdict test (``discovered`` terms play no part:
+        explained is about named effects)."""
+        out = []
+        if self.selection_cut():
+            out.append(f"the time budget ran out before the selection ended ({self.budget_ran_out})")
+        if self.not_fitted:
+            names = ", ".join(f"{x.get('candidate')} ({x.get('reason')})" for x in self.not_fitted[:3])
+            more = f" and {len(self.not_fitted) - 3} more" if len(self.not_fitted) > 3 else ""
+            out.append(f"it rests on candidates that were never fitted: {names}{more}")
+        out += [f"{c.label()}: {c.detail}" for c in self.all_checks() if not c.passed]
+        return out
+
     @property
     def explained(self) -> bool:
-        """The model with the effects found is within ``EXPLAINED_RATIO`` of the noise."""
-        return self.rmse_after <= EXPLAINED_RATIO * self.sigma
+        """Every verdict test passes (:mod:`.checks`: each run at the noise and white, each
+        effect needed, determined, plausible and off its fit bounds, the effects consistent
+        across runs), the budget did not cut the selection short and no candidate the
+        verdict rests on went unfitted."""
+        return not self.failures()
 
     @property
     def effects(self) -> list[fx.Effect]:
@@ -116,32 +157,43 @@ class Diagnosis:
         return ranked[0] if ranked else None
 
     def verdict(self) -> str:
-        """One paragraph: what was found and whether it explains the data."""
+        """One paragraph: what was found and whether it explains the data; when it does
+        not, which test failed and why."""
         deg = math.degrees
         nb, na, sg = deg(self.rmse_before), deg(self.rmse_after), deg(self.sigma)
         found = ", ".join(str(e) for e in self.effects)
-        if self.explained and not self.effects:
+        fails = self.failures()
+        if not fails and not self.effects:
             return (f"The baseline model explains the data to within the noise (RMSE {nb:.4f} deg, noise {sg:.4f} deg): "
                     "no effect is needed.")
-        if self.explained:
+        if not fails:
             return (f"Found {found}. The RMSE drops from {nb:.4f} deg to {na:.4f} deg, "
                     f"{na / sg:.2f} x the noise ({sg:.4f} deg): the updated model explains the data.")
         if not self.rounds:
-            return (f"No candidate was tried (at most {self.max_effects} effects asked for): the baseline leaves "
+            cut = f" ({fails[0]})" if self.selection_cut() else ""
+            return (f"No candidate was tried (at most {self.max_effects} effects asked for){cut}: the baseline leaves "
                     f"the RMSE at {nb:.4f} deg, {nb / sg:.1f} x the noise ({sg:.4f} deg); "
                     f"{100 * self.excess_left():.0f} % of the residual above the noise is left unexplained.")
-        best = self.best_candidate()
-        if self.effects:
-            head = (f"No set of catalogue effects explains the data. The best, {found}, brings the RMSE from "
-                    f"{nb:.4f} deg to {na:.4f} deg, still {na / sg:.1f} x the noise ({sg:.4f} deg)")
-        else:
-            head = (f"No candidate of the catalogue explains the data: the RMSE stays at {nb:.4f} deg, "
-                    f"{nb / sg:.1f} x the noise ({sg:.4f} deg)")
-        if best is not None and not self.effects:
-            rm = deg(best.fit.rmse * self.sigma)
-            head += (f". The best candidate, {best.cand} (dBIC {best.delta_bic:+.1f}, short of the "
-                     f"-{self.margin:g} needed), would bring it to {rm:.4f} deg")
-        return head + f"; {100 * self.excess_left():.0f} % of the residual above the noise is left unexplained."
+        if self.rmse_after > EXPLAINED_RATIO * self.sigma:
+            best = self.best_candidate()
+            if self.effects:
+                head = (f"No set of catalogue effects explains the data. The best, {found}, brings the RMSE from "
+                        f"{nb:.4f} deg to {na:.4f} deg, still {na / sg:.1f} x the noise ({sg:.4f} deg)")
+            else:
+                head = (f"No candidate of the catalogue explains the data: the RMSE stays at {nb:.4f} deg, "
+                        f"{nb / sg:.1f} x the noise ({sg:.4f} deg)")
+            if best is not None and not self.effects:
+                rm = deg(best.fit.rmse * self.sigma)
+                head += (f". The best candidate, {best.cand} (dBIC {best.delta_bic:+.1f}, short of the "
+                         f"-{self.margin:g} needed), would bring it to {rm:.4f} deg")
+            head += f"; {100 * self.excess_left():.0f} % of the residual above the noise is left unexplained."
+            extra = [f for f in fails if not f.startswith("at_noise")]
+            return head + (f" Also: {extra[0]}." if extra else "")
+        # At the noise overall, yet a test fails: say which, and never that it explains.
+        what = f"With {found}" if self.effects else "With no effect"
+        more = f" ({len(fails) - 2} more tests failed: see checks)" if len(fails) > 2 else ""
+        return (f"{what} the RMSE is {na:.4f} deg, {na / sg:.2f} x the noise ({sg:.4f} deg), but the data are not "
+                f"explained: {'; '.join(fails[:2])}{more}.")
 
     def runs_json(self) -> list[dict]:
         """diagnosis.json's ``runs`` (docs/conventions.md §8): per run its initial state
@@ -161,12 +213,18 @@ class Diagnosis:
         """diagnosis.json (docs/conventions.md §8), with extra keys that explain it."""
         deg = math.degrees
         effects = []
+        checks = self.all_checks()
+        failed = {(c.name, c.subject) for c in checks if not c.passed}
         for i, (e, x) in enumerate(zip(self.final.effects, self.found)):
             entry = {
                 "name": e.name, "where": e.where, "params": dict(e.values),
                 "stderr": dict(self.final.stderr[i]), "ci95": dict(self.final.ci95[i]),
                 "delta_bic": x.delta_bic, "delta_bic_final": -x.delta_bic_final if x.delta_bic_final is not None else None,
                 "round": x.round + 1, "spec": str(e),
+                "needed": ("needed", str(x.cand)) not in failed,
+                "determined": ("determined", str(x.cand)) not in failed,
+                "plausible": ("plausible", str(x.cand)) not in failed,
+                "at_bound": ("off_bounds", str(x.cand)) in failed,
             }
             amb = self.ambiguity[i] if i < len(self.ambiguity) else []
             if amb:
@@ -189,10 +247,19 @@ class Diagnosis:
             "candidates": candidates,
             "explained": self.explained,
             "verdict": self.verdict(),
+            "checks": [c.to_json() for c in checks],
             "excess_residual_left": self.excess_left(),
             "criterion": {"score": "BIC = n ln(RSS/n) + k ln n", "margin": self.margin,
                           "accept": f"dBIC <= -{self.margin:g}",
-                          "explained": f"rmse_after <= {EXPLAINED_RATIO:g} x noise"},
+                          "explained": (f"every check passes: per run, rmse_after <= {EXPLAINED_RATIO:g} x noise "
+                                        f"and a white residual (Ljung-Box over min({ck.WHITE_LAGS}, n/5) lags, "
+                                        f"p >= {ck.WHITE_ALPHA:g} / runs); per effect, needed (removing it costs "
+                                        f"dBIC >= {self.margin:g}), determined (95 % interval of its magnitude "
+                                        "excludes neutral), plausible (in the registry's plausible range) and no "
+                                        "value at a fit bound; consistent leaving each run out (parameters agree "
+                                        "within their intervals or the run is predicted at the noise); no "
+                                        "candidate it rests on left unfitted; the time budget did not cut the "
+                                        "selection short")},
             "noise_estimator": self.noise.method,
             "experiments": [
                 {"name": s.name, "source": s.source, "n": s.n,
