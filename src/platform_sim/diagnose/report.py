@@ -172,6 +172,23 @@ def _at_bound(v: float, b: tuple[float, float]) -> bool:
     return min(abs(v - b[0]), abs(v - b[1])) <= 1e-6 * span
 
 
+def _checks_section(d: Diagnosis) -> list[str]:
+    """The verdict's tests (diagnose/checks.py) as a table, and why it is not explained."""
+    rows = [(c.name, c.subject or "all", "pass" if c.passed and c.tested else "not tested" if c.passed else "**FAIL**",
+             c.detail) for c in d.all_checks()]
+    out = ["## Verdict checks", ""] + markdown.table(("test", "of", "result", "detail"), rows) + [""]
+    out += [f"`at_noise`: the run's RMSE ≤ {EXPLAINED_RATIO:g} σ̂; `white`: Ljung–Box test of the run's residual (level "
+            "Bonferroni-corrected over the runs); `needed`: removing the effect costs ≥ the margin in BIC; "
+            "`determined`: its magnitude's 95 % interval excludes neutral; `plausible`: every value in the "
+            "registry's plausible range (`platform-sim effects`); `off_bounds`: no value at a fit bound; "
+            "`consistent`: refitted leaving each run out, the parameters agree within their intervals or the "
+            "left-out run is predicted at the noise.", ""]
+    extra = [f for f in d.failures() if not any(f.startswith(c.label() + ":") for c in d.all_checks())]
+    if extra:
+        out += [f"Also not explained because {', and '.join(extra)}.", ""]
+    return out
+
+
 def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pictures, replay_err: float) -> str:
     """report.md: the verdict, the data, where the model and the data disagree, the
     effects found, the RMSE before and after, the candidate ranking, the figures, the
@@ -181,8 +198,9 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
            + d.verdict(), ""]
     out += [f"RMSE over all {sum(s.n for s in d.series)} samples: **{j['rmse_before_deg']:.4f}° before, "
             f"{j['rmse_after_deg']:.4f}° after**; noise σ̂ = {j['noise_deg']:.4f}° "
-            f"(criterion for explained: RMSE ≤ {EXPLAINED_RATIO:g} σ̂ = {EXPLAINED_RATIO * j['noise_deg']:.4f}°). "
-            f"{d.elapsed_s:.1f} s of computation.", ""]
+            f"(explained needs every check below to pass; one of them: each run's RMSE ≤ {EXPLAINED_RATIO:g} σ̂ = "
+            f"{EXPLAINED_RATIO * j['noise_deg']:.4f}°). {d.elapsed_s:.1f} s of computation.", ""]
+    out += _checks_section(d)
 
     rows = []
     for k, s in enumerate(d.series):

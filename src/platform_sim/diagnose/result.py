@@ -169,12 +169,12 @@ class Diagnosis:
         if not fails:
             return (f"Found {found}. The RMSE drops from {nb:.4f} deg to {na:.4f} deg, "
                     f"{na / sg:.2f} x the noise ({sg:.4f} deg): the updated model explains the data.")
+        # Not explained: what the RMSE says, then the other tests that failed.
         if not self.rounds:
-            cut = f" ({fails[0]})" if self.selection_cut() else ""
-            return (f"No candidate was tried (at most {self.max_effects} effects asked for){cut}: the baseline leaves "
+            head = (f"No candidate was tried (at most {self.max_effects} effects asked for): the baseline leaves "
                     f"the RMSE at {nb:.4f} deg, {nb / sg:.1f} x the noise ({sg:.4f} deg); "
                     f"{100 * self.excess_left():.0f} % of the residual above the noise is left unexplained.")
-        if self.rmse_after > EXPLAINED_RATIO * self.sigma:
+        elif self.rmse_after > EXPLAINED_RATIO * self.sigma:
             best = self.best_candidate()
             if self.effects:
                 head = (f"No set of catalogue effects explains the data. The best, {found}, brings the RMSE from "
@@ -187,13 +187,15 @@ class Diagnosis:
                 head += (f". The best candidate, {best.cand} (dBIC {best.delta_bic:+.1f}, short of the "
                          f"-{self.margin:g} needed), would bring it to {rm:.4f} deg")
             head += f"; {100 * self.excess_left():.0f} % of the residual above the noise is left unexplained."
-            extra = [f for f in fails if not f.startswith("at_noise")]
-            return head + (f" Also: {extra[0]}." if extra else "")
-        # At the noise overall, yet a test fails: say which, and never that it explains.
-        what = f"With {found}" if self.effects else "With no effect"
-        more = f" ({len(fails) - 2} more tests failed: see checks)" if len(fails) > 2 else ""
-        return (f"{what} the RMSE is {na:.4f} deg, {na / sg:.2f} x the noise ({sg:.4f} deg), but the data are not "
-                f"explained: {'; '.join(fails[:2])}{more}.")
+        else:
+            # At the noise overall, yet a test fails: say which, and never that it explains.
+            what = f"With {found}" if self.effects else "With no effect"
+            more = f" ({len(fails) - 2} more tests failed: see checks)" if len(fails) > 2 else ""
+            return (f"{what} the RMSE is {na:.4f} deg, {na / sg:.2f} x the noise ({sg:.4f} deg), but the data are "
+                    f"not explained: {'; '.join(fails[:2])}{more}.")
+        extra = [f for f in fails if not f.startswith("at_noise")]
+        more = f" ({len(extra) - 1} more: see checks)" if len(extra) > 1 else ""
+        return head + (f" Also: {extra[0]}{more}." if extra else "")
 
     def runs_json(self) -> list[dict]:
         """diagnosis.json's ``runs`` (docs/conventions.md §8): per run its initial state
