@@ -296,8 +296,8 @@ def test_demo_is_explained_with_every_check_passed():
 
 def test_docs_state_the_whiteness_test_as_coded():
     text = (ROOT / "docs" / "diagnose.md").read_text(encoding="utf-8")
-    alpha, lags = re.search(r"Ljung–Box test .*? at a family-wise level of ([\d.e-]+) .*? over min\((\d+), n/5\)",
-                            text, flags=re.S).groups()
+    lags, alpha = re.search(r"Ljung–Box test over min\((\d+), n/5\) lags at a family-wise level of ([\d.e-]*\d)",
+                            text).groups()
     assert float(alpha) == ck.WHITE_ALPHA and int(lags) == ck.WHITE_LAGS
 
 
