@@ -29,13 +29,12 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
-import scipy.stats
 
 from ..errors import InputError
 from ..kinematics import LoopClosureError
 from .. import simulation
 from .candidates import Bounds, Candidate, candidate_bounds
-from .residuals import EXPLAINED_RATIO
+from .residuals import EXPLAINED_RATIO, WHITE_ALPHA, WHITE_LAGS, ljung_box, white_lags  # noqa: F401
 from .rollouts import Simulator, predict
 
 if TYPE_CHECKING:
@@ -43,12 +42,6 @@ if TYPE_CHECKING:
     from .runs import Series
     from .selection import Found, Workflow
 
-WHITE_ALPHA = 1e-3
-"""Family-wise level of the whiteness tests: each of R runs is tested at WHITE_ALPHA / R
-(Bonferroni). A correct model then fails a diagnosis by chance once in a thousand, while a
-structure of a third of the noise's RMS that lasts several samples is rejected."""
-WHITE_LAGS = 10
-"""Ljung–Box lags: min(WHITE_LAGS, n // 5) for a run of n samples (Box & Jenkins' rule)."""
 BOUND_RTOL = (1e-3, 1e-2)
 """A value is at a fit bound when it is within the smaller of 0.1 % of the fit interval
 and 1 % of the parameter's typical size (``ParamInfo.scale``) of it."""
@@ -98,25 +91,6 @@ def _kept(r: np.ndarray, outliers: Sequence[int] | None) -> np.ndarray:
     return r[keep & np.isfinite(r)]
 
 
-def ljung_box(r: np.ndarray, lags: int) -> tuple[float, float]:
-    """Ljung–Box Q = n (n + 2) Σ_{k=1..h} ρ_k² / (n − k) of residual r, shape (n,), and its
-    p-value under white noise (χ² with h degrees of freedom).
-
-    Why this statistic: a model that misses an effect leaves a residual that is smooth on
-    the sample scale (it changes over tens of samples), so ρ_k is positive at every small
-    lag and Q sums that evidence over h lags; white noise (and quantization well below
-    it, as on the demo rig: 0.005° under 0.02°) gives ρ_k ~ N(0, 1/n) at every lag.
-    """
-    n = r.size
-    rc = r - r.mean()
-    den = float(rc @ rc)
-    if n < 3 or lags < 1 or den <= 0:
-        return 0.0, 1.0
-    rho = np.array([float(rc[k:] @ rc[:-k]) / den for k in range(1, lags + 1)])
-    q = float(n * (n + 2) * np.sum(rho**2 / (n - np.arange(1, lags + 1))))
-    return q, float(scipy.stats.chi2.sf(q, lags))
-
-
 def run_checks(series: Sequence["Series"], preds: Sequence[np.ndarray], sigma: float,
                outliers: Sequence[Sequence[int]] = (), alpha: float = WHITE_ALPHA) -> list[Check]:
     """``at_noise`` and ``white`` for every run.
@@ -141,7 +115,7 @@ def run_checks(series: Sequence["Series"], preds: Sequence[np.ndarray], sigma: f
                          f"RMSE {math.degrees(rms):.4f} deg = {ratio:.2f} x the noise "
                          f"({'<=' if ok else '>'} {EXPLAINED_RATIO:g})",
                          {"rmse_deg": math.degrees(rms), "over_noise": ratio, "limit": EXPLAINED_RATIO}))
-        h = max(1, min(WHITE_LAGS, r.size // 5))
+        h = white_lags(r.size)
         q, pv = ljung_box(r, h) if not diverged else (math.inf, 0.0)
         ok = pv >= level
         out.append(Check("white", s.name, ok,

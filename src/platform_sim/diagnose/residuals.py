@@ -1,19 +1,28 @@
 """Residuals: where and how one run's residual (model − measured) departs from white noise.
 
 The breakdown says how large the residual is against the noise, whether it is white
-(lag-1 autocorrelation), where it is worst (time windows, θ bins), and which simple
+(the Ljung–Box test of :func:`ljung_box`, the one the verdict makes, and the lag-1
+autocorrelation), where it is worst (time windows, θ bins), and which simple
 shape carries it (an offset, a drift in t, a term in θ̇).
 """
 
 from __future__ import annotations
 
 import math
+
 import numpy as np
+import scipy.stats
 
 from .runs import Series
 
 EXPLAINED_RATIO = 1.5
 """A residual counts as at the noise when its RMS is ≤ this · σ̂."""
+WHITE_ALPHA = 1e-3
+"""Family-wise level of the whiteness tests: each of R runs is tested at WHITE_ALPHA / R
+(Bonferroni). A correct model then fails a diagnosis by chance once in a thousand, while a
+structure of a third of the noise's RMS that lasts several samples is rejected."""
+WHITE_LAGS = 10
+"""Ljung–Box lags: min(WHITE_LAGS, n // 5) for a run of n samples (Box & Jenkins' rule)."""
 
 
 PHASES = 4
@@ -22,11 +31,37 @@ THETA_BIN_DEG = 5.0
 """Width of the θ bins of the angle breakdown [°]."""
 
 
-def disagreement(s: Series, pred: np.ndarray, sigma: float) -> dict:
+def ljung_box(r: np.ndarray, lags: int) -> tuple[float, float]:
+    """Ljung–Box Q = n (n + 2) Σ_{k=1..h} ρ_k² / (n − k) of residual r, shape (n,), and its
+    p-value under white noise (χ² with h degrees of freedom).
+
+    Why this statistic: a model that misses an effect leaves a residual that is smooth on
+    the sample scale (it changes over tens of samples), so ρ_k is positive at every small
+    lag and Q sums that evidence over h lags; white noise (and quantization well below
+    it, as on the demo rig: 0.005° under 0.02°) gives ρ_k ~ N(0, 1/n) at every lag.
+    """
+    n = r.size
+    rc = r - r.mean()
+    den = float(rc @ rc)
+    if n < 3 or lags < 1 or den <= 0:
+        return 0.0, 1.0
+    rho = np.array([float(rc[k:] @ rc[:-k]) / den for k in range(1, lags + 1)])
+    q = float(n * (n + 2) * np.sum(rho**2 / (n - np.arange(1, lags + 1))))
+    return q, float(scipy.stats.chi2.sf(q, lags))
+
+
+def white_lags(n: int) -> int:
+    """The Ljung–Box lags for a run of n samples: min(WHITE_LAGS, n // 5), at least 1."""
+    return max(1, min(WHITE_LAGS, n // 5))
+
+
+def disagreement(s: Series, pred: np.ndarray, sigma: float, white_level: float = WHITE_ALPHA) -> dict:
     """Where and how one run's residual (model − measured) departs from white noise.
 
     Returns a dict with the RMS and largest residual [°], the RMS in units of σ̂, the
-    lag-1 autocorrelation (≈ 0 for white noise, → 1 for a systematic residual), the worst
+    Ljung–Box p-value (``ljung_p``; white when ≥ ``white_level``, the verdict's level for
+    this run), the lag-1 autocorrelation (≈ 0 for white noise, → 1 for a systematic
+    residual), the worst
     time window and θ bin, and the shares of the residual's mean square carried by an
     offset, a linear trend in t and a term in θ̇ (least squares on 1, t, θ̇ of the model),
     with a one-line description.
@@ -42,6 +77,8 @@ def disagreement(s: Series, pred: np.ndarray, sigma: float) -> dict:
            "rmse_over_noise": rms / sigma}
     rc = r - r.mean()
     out["lag1_autocorr"] = float(rc[1:] @ rc[:-1] / (rc @ rc)) if r.size > 2 and rc @ rc > 0 else 0.0
+    out["ljung_p"] = ljung_box(r, white_lags(r.size))[1]
+    out["white_level"] = white_level
     # Phases: equal time windows.
     edges = np.linspace(t[0], t[-1], PHASES + 1)
     phases = []
@@ -103,7 +140,7 @@ def _diverged(s: Series) -> dict:
     """The breakdown of a run the model could not simulate to its end (no residual)."""
     inf = float("inf")
     phase = {"t_from_s": float(s.t[0]), "t_to_s": float(s.t[-1]), "rmse_deg": inf}
-    return {"rmse_deg": inf, "max_abs_deg": inf, "rmse_over_noise": inf, "lag1_autocorr": 0.0,
+    return {"rmse_deg": inf, "max_abs_deg": inf, "rmse_over_noise": inf, "lag1_autocorr": 0.0, "ljung_p": 0.0,
             "phases": [phase], "worst_phase": phase, "theta_bins": [], "worst_theta_bin": None,
             "shares": {"offset": 0.0, "trend": 0.0, "speed": 0.0},
             "description": "the model diverged on this run: no residual to describe"}
@@ -111,7 +148,8 @@ def _diverged(s: Series) -> dict:
 
 def _describe(d: dict, sigma: float) -> str:
     ratio = d["rmse_over_noise"]
-    if ratio <= EXPLAINED_RATIO and d["lag1_autocorr"] < 0.5:
+    white = d["ljung_p"] >= d["white_level"]
+    if ratio <= EXPLAINED_RATIO and white:
         return f"within the noise (RMSE {ratio:.2f} x noise, residual white: lag-1 autocorrelation {d['lag1_autocorr']:.2f})"
     parts = []
     sh = d["shares"]
@@ -124,5 +162,5 @@ def _describe(d: dict, sigma: float) -> str:
     where = f"worst at t = {w['t_from_s']:.3f}-{w['t_to_s']:.3f} s ({w['rmse_deg']:.3f} deg RMS)"
     if b:
         where += f" and at theta = {b['theta_from_deg']:.0f}..{b['theta_to_deg']:.0f} deg ({b['rmse_deg']:.3f} deg RMS)"
-    kind = "systematic" if d["lag1_autocorr"] >= 0.5 else "noisy"
+    kind = "systematic" if d["lag1_autocorr"] >= 0.5 else "noisy" if white else "structured"
     return f"RMSE {ratio:.1f} x noise, {kind} (lag-1 autocorrelation {d['lag1_autocorr']:.2f}); {struct}; {where}"

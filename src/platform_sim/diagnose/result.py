@@ -267,8 +267,8 @@ class Diagnosis:
                 {"name": s.name, "source": s.source, "n": s.n,
                  "theta0_measured_deg": deg(float(s.theta[0])),
                  "theta0_before_deg": deg(self.baseline.theta0[k]), "theta0_after_deg": deg(self.final.theta0[k]),
-                 "before": disagreement(s, self.before[k], self.sigma),
-                 "after": disagreement(s, self.after[k], self.sigma)}
+                 "before": disagreement(s, self.before[k], self.sigma, ck.WHITE_ALPHA / len(self.series)),
+                 "after": disagreement(s, self.after[k], self.sigma, ck.WHITE_ALPHA / len(self.series))}
                 for k, s in enumerate(self.series)
             ],
             "rounds": [
