@@ -13,7 +13,9 @@ The flow, one module each:
 5. :mod:`.screening`, :mod:`.timestep`, :mod:`.selection` — every candidate screened,
    fitted and scored; stepwise selection with backward elimination.
 6. :mod:`.residuals` — where and how model and data disagree; :mod:`.design` — the
-   standard experiment that tells ambiguous candidates apart.
+   standard experiment that tells ambiguous candidates apart; :mod:`.checks` — the
+   verdict tests (each run at the noise and white, each effect needed, determined,
+   plausible and off its bounds, the effects consistent across runs).
 7. :mod:`.result` — the :class:`Diagnosis` and its diagnosis.json; :mod:`.updated_model`
    — platform_updated.xml; :mod:`.report` — report.md, figures, and writing it all.
 
