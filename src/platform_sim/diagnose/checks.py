@@ -16,9 +16,9 @@ numbers). ``explained`` is true only when every one passes (:mod:`.result`):
 - ``consistent``: with ≥ 2 runs, the final effects refitted leaving each run out agree
   with the full fit within their intervals, or predict the left-out run at the noise.
 
-A parameter at neutral that is one of two magnitudes of its effect, the other one present
-(an end stop out of reach on one side), is *absent*: it is neither asked to be determined
-nor counted as at its bound.
+A magnitude that the data do not tell from neutral while another magnitude of its effect
+is present (an end stop out of reach on one side: the data say only that it was not
+hit) is *absent*: it is neither asked to be determined nor counted as at its bound.
 """
 
 from __future__ import annotations
@@ -157,7 +157,7 @@ def effect_flags(c: Candidate, values: dict, ci95: dict, bounds: Sequence[Bounds
     per = {}
     for pi, b in zip(infos, bounds):
         v = values[pi.name]
-        absent = pi.magnitude and len(mags) > 1 and bool(present) and pi not in present and v == pi.neutral
+        absent = pi.magnitude and len(mags) > 1 and bool(present) and pi not in present
         lo, hi = pi.plausible if pi.plausible is not None else (-math.inf, math.inf)
         per[pi.name] = {
             "plausible": bool(lo <= v <= hi),
