@@ -36,11 +36,14 @@ NOISE_DEG, QUANTUM_DEG, RATE_HZ = 0.02, 0.005, 1000.0
 
 BACKLASH_DEG = 0.3
 """Play of the sensor coupling [°] (7.5 × the noise at half of it)."""
-COGGING_N, COGGING_PITCH_M = 0.02, 0.006
-"""Ripple amplitude [N] (a tenth of the ±0.2 N command) and pitch [m] (S moves by
-±13 mm over the runs' ±25°: about four periods)."""
-STROKE_PER_M = 15.0
-"""k of F (1 + k (S − S0)) [1/m]: ±20 % of the command at the runs' ±13 mm of stroke."""
+COGGING_N, COGGING_PITCH_M = 0.008, 0.006
+"""Ripple amplitude [N] (4 % of the ±0.2 N command) and pitch [m] (S moves by ±13 mm
+over the runs' ±25°: about four periods). Small enough that named effects bring the
+RMSE within 1.5 × the noise (at 0.02 N they stay at 2.3 ×): the RMSE alone would call it
+explained."""
+STROKE_PER_M = 8.0
+"""k of F (1 + k (S − S0)) [1/m]: ±10 % of the command at the runs' ±13 mm of stroke
+(at 15 /m named effects stay at 1.9 × the noise; at 8 /m the RMSE alone cannot tell)."""
 S0 = float(kinematics.evaluate(0.0, PAPER).S)
 
 KINDS = ("backlash", "cogging", "stroke_force")
