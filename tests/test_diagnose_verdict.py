@@ -27,7 +27,7 @@ from platform_sim.diagnose import checks as ck
 from platform_sim.diagnose.candidates import Candidate, candidate_bounds
 from platform_sim.diagnose.fit import Fit
 from platform_sim.diagnose.noise import NoiseEstimate
-from platform_sim.diagnose.selection import Found, Workflow
+from platform_sim.diagnose.selection import Found, Round, Workflow
 from platform_sim.sensor import Sensor
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -226,6 +226,22 @@ def test_unfitted_candidates_and_a_cut_selection_are_never_explained(field, valu
     d = _diagnosis(**{field: value, "max_effects": 4})
     assert not d.explained
     assert said in d.verdict() and d.to_json()["explained"] is False
+
+
+def test_a_payload_pressed_against_its_bound_is_flagged_and_not_explained():
+    # The case: a 1 kg payload (its bound) where only a tiny moment is determined,
+    # its interval running into negative mass; the residual itself at the noise and white.
+    d = _diagnosis(max_effects=4)
+    d.rounds = [Round(d.baseline, [], None)]
+    c = Candidate("payload")
+    d.final = _fit([c], [{"mass": 1.0, "x": 7e-7, "y": 0.0}], [{"mass": 2.0, "x": 1e-6, "y": None}], d.series)
+    d.found = [Found(c, 0, -40.0, delta_bic_final=25.0)]
+    assert not d.explained
+    (e,) = d.to_json()["effects"]
+    assert (e["needed"], e["determined"], e["plausible"], e["at_bound"]) == (True, False, False, True)
+    assert e["ci95_past_bounds"] == ["mass"]
+    v = d.verdict()
+    assert "but the data are not explained" in v and "explains the data" not in v and "payload" in v
 
 
 def test_a_discovered_term_never_makes_it_explained():

@@ -175,7 +175,7 @@ def _fmt_param(c: Candidate, name: str, values: dict, ci95: dict) -> str:
     unit = next(pi.unit for pi in c.params if pi.name == name)
     unit = "" if unit in ("", "-") else f" {unit}"
     w = ci95.get(name)
-    return f"{name} = {values[name]:.4g}" + (f" ± {w:.2g}" if w is not None else " (undetermined)") + unit
+    return f"{name} = {values[name]:.4g}" + (f" ± {w:.2g}{unit}" if w is not None else f"{unit} (undetermined)")
 
 
 def effect_checks(final: "Fit", found: Sequence["Found"], series: Sequence["Series"], margin: float) -> list[Check]:
@@ -194,12 +194,12 @@ def effect_checks(final: "Fit", found: Sequence["Found"], series: Sequence["Seri
                          "not evaluated" if dbic is None else
                          f"removing it raises BIC by {dbic:.1f} ({'>=' if needed else '<'} the margin {margin:g})",
                          {"delta_bic_removed": dbic, "margin": margin}))
-        bad = [n for n, p in per.items() if not p["determined"]]
+        bad = [pi for pi in c.params if not per[pi.name]["determined"]] or [pi for pi in c.params if pi.magnitude]
         out.append(Check("determined", str(c), fl["determined"],
                          "95 % intervals exclude neutral" if fl["determined"] else
-                         "not determined: " + "; ".join(f"{_fmt_param(c, n, vals, ci)} (neutral "
-                                                        f"{next(pi.neutral for pi in c.params if pi.name == n):g})"
-                                                        for n in (bad or [p.name for p in c.params if p.magnitude])),
+                         "not determined: " + "; ".join(_fmt_param(c, pi.name, vals, ci)
+                                                        + (f" (neutral {pi.neutral:g})" if pi.magnitude else "")
+                                                        for pi in bad),
                          {"ci95": ci}))
         bad = [n for n, p in per.items() if not p["plausible"]]
         out.append(Check("plausible", str(c), fl["plausible"],

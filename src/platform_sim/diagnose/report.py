@@ -237,6 +237,8 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
             for pn, v in e.values.items():
                 se, ci = ent["stderr"].get(pn), ent["ci95"].get(pn)
                 interval = "not determined by the data" if ci is None else f"{v - ci:.4g} … {v + ci:.4g}"
+                if pn in ent["ci95_past_bounds"]:
+                    interval += " (runs past the parameter's bounds)"
                 rows.append((i, ent["name"] + ("@" + ent["where"] if ent["where"] else ""), pn,
                              _fmt(v, units.get(pn, "")), _fmt(se), interval, f"{ent['delta_bic']:+.1f}",
                              _fmt(ent["delta_bic_final"])))

@@ -190,7 +190,8 @@ class Diagnosis:
         else:
             # At the noise overall, yet a test fails: say which, and never that it explains.
             what = f"With {found}" if self.effects else "With no effect"
-            more = f" ({len(fails) - 2} more tests failed: see checks)" if len(fails) > 2 else ""
+            more = (f" ({len(fails) - 2} more {'test' if len(fails) == 3 else 'tests'} failed: see checks)"
+                    if len(fails) > 2 else "")
             return (f"{what} the RMSE is {na:.4f} deg, {na / sg:.2f} x the noise ({sg:.4f} deg), but the data are "
                     f"not explained: {'; '.join(fails[:2])}{more}.")
         extra = [f for f in fails if not f.startswith("at_noise")]
@@ -227,6 +228,9 @@ class Diagnosis:
                 "determined": ("determined", str(x.cand)) not in failed,
                 "plausible": ("plausible", str(x.cand)) not in failed,
                 "at_bound": ("off_bounds", str(x.cand)) in failed,
+                "ci95_past_bounds": [pi.name for pi in e.param_infos if self.final.ci95[i].get(pi.name) is not None
+                                     and not pi.lower <= e.values[pi.name] - self.final.ci95[i][pi.name]
+                                     <= e.values[pi.name] + self.final.ci95[i][pi.name] <= pi.upper],
             }
             amb = self.ambiguity[i] if i < len(self.ambiguity) else []
             if amb:
