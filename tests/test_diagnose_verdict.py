@@ -88,6 +88,19 @@ def test_white_noise_passes_the_whiteness_test_at_its_stated_level():
     assert white.passed and white.numbers["level"] == ck.WHITE_ALPHA
 
 
+@pytest.mark.parametrize("n, amplitude", [(300, 0.5), (150, 0.7)])
+def test_the_whiteness_test_rejects_a_smooth_structure_under_the_noise(n, amplitude):
+    # WHITE_ALPHA's docstring: a sine of 40-120 samples' period, of this RMS in units of
+    # the noise, is found in ≥ 90 % of runs at the level of one of three runs.
+    rng = np.random.default_rng(10)
+    hits = 0
+    for _ in range(200):
+        t = np.arange(n)
+        s = amplitude * math.sqrt(2) * np.sin(2 * math.pi * t / rng.uniform(40, 120) + rng.uniform(0, 2 * math.pi))
+        hits += ck.ljung_box(rng.normal(size=n) + s, ck.white_lags(n))[1] < ck.WHITE_ALPHA / 3
+    assert hits / 200 >= 0.9
+
+
 @pytest.mark.parametrize("shape", ["ar1", "sine"])
 def test_structured_residual_at_the_noise_fails_the_whiteness_test(shape):
     rng = np.random.default_rng(5)

@@ -19,8 +19,11 @@ EXPLAINED_RATIO = 1.5
 """A residual counts as at the noise when its RMS is ≤ this · σ̂."""
 WHITE_ALPHA = 1e-3
 """Family-wise level of the whiteness tests: each of R runs is tested at WHITE_ALPHA / R
-(Bonferroni). A correct model then fails a diagnosis by chance once in a thousand, while a
-structure of a third of the noise's RMS that lasts several samples is rejected."""
+(Bonferroni). A correct model then fails a diagnosis by chance once in a thousand (the
+held-out and blind cases must come out explained), while a smooth structure (a sine of
+40 to 120 samples' period) of half the noise's RMS under the noise is rejected in 98 %
+of 300-sample runs and of 0.7 × the noise's RMS in 99 % of 150-sample runs (the demo's
+runs are 135 to 299 samples; measured with R = 3, tests/test_diagnose_verdict.py)."""
 WHITE_LAGS = 10
 """Ljung–Box lags: min(WHITE_LAGS, n // 5) for a run of n samples (Box & Jenkins' rule)."""
 
