@@ -132,6 +132,13 @@ def test_each_run_must_be_at_the_noise_not_only_the_pooled_rmse():
     assert at[1].numbers["over_noise"] == pytest.approx(2.5, rel=0.2)
 
 
+def test_a_run_the_model_diverged_on_fails():
+    series, preds = _run(SIGMA * np.random.default_rng(11).normal(size=300))
+    preds[0][250:] = np.nan
+    by = {c.name: c for c in ck.run_checks(series, preds, SIGMA)}
+    assert not by["at_noise"].passed and not by["white"].passed and "diverged" in by["at_noise"].detail
+
+
 def test_outliers_are_left_out_of_the_run_tests():
     rng = np.random.default_rng(8)
     series, preds = _run(SIGMA * rng.normal(size=300))

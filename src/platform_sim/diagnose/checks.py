@@ -84,11 +84,11 @@ class Check:
 
 
 def _kept(r: np.ndarray, outliers: Sequence[int] | None) -> np.ndarray:
-    """r without the samples set aside and without non-finite ones (diverged)."""
+    """r without the samples set aside (non-finite ones, where the model diverged, kept)."""
     keep = np.ones(r.shape, dtype=bool)
     if outliers is not None and len(outliers):
         keep[np.asarray(outliers, dtype=int)] = False
-    return r[keep & np.isfinite(r)]
+    return r[keep]
 
 
 def run_checks(series: Sequence["Series"], preds: Sequence[np.ndarray], sigma: float,
@@ -106,7 +106,7 @@ def run_checks(series: Sequence["Series"], preds: Sequence[np.ndarray], sigma: f
     level = alpha / max(len(series), 1)
     for k, (s, p) in enumerate(zip(series, preds)):
         r = _kept(np.asarray(p, dtype=float) - s.theta, outliers[k] if k < len(outliers) else None)
-        diverged = r.size < min(3, s.n)
+        diverged = not np.all(np.isfinite(r))
         rms = float(np.sqrt(np.mean(r**2))) if r.size and not diverged else math.inf
         ratio = rms / sigma
         ok = ratio <= EXPLAINED_RATIO
@@ -271,8 +271,8 @@ def consistency(wf: "Workflow", final: "Fit", *, deadline: float | None = None,
         finally:
             sim.close()
         agree, worst = _agree(f, final)
-        r = _kept(pred - s.theta, None)
-        ratio = float(np.sqrt(np.mean(r**2))) / wf.sigma if r.size else math.inf
+        r = pred - s.theta
+        ratio = float(np.sqrt(np.mean(r**2))) / wf.sigma if np.all(np.isfinite(r)) else math.inf
         ok = agree or ratio <= EXPLAINED_RATIO
         per.append({"left_out": s.name, "params_agree": agree, "worst_diff_over_ci": worst,
                     "left_out_over_noise": ratio, "passed": ok, "effects": [str(e) for e in f.effects]})
