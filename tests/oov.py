@@ -35,15 +35,17 @@ RECORD_S = 0.5
 NOISE_DEG, QUANTUM_DEG, RATE_HZ = 0.02, 0.005, 1000.0
 
 BACKLASH_DEG = 0.3
-"""Play of the sensor coupling [°] (7.5 × the noise at half of it)."""
+"""Play of the sensor coupling [°] (half of it is 7.5 × the noise; seed 7: three named
+effects reach 1.42 × the noise)."""
 COGGING_N, COGGING_PITCH_M = 0.008, 0.006
 """Ripple amplitude [N] (4 % of the ±0.2 N command) and pitch [m] (S moves by ±13 mm
-over the runs' ±25°: about four periods). Small enough that named effects bring the
-RMSE within 1.5 × the noise (at 0.02 N they stay at 2.3 ×): the RMSE alone would call it
-explained."""
+over the runs' ±25°: about four periods). Small enough that four named effects bring the
+RMSE to 1.20 × the noise (seed 7; at 0.02 N they stay at 2.3 ×): the RMSE alone would
+call it explained."""
 STROKE_PER_M = 8.0
 """k of F (1 + k (S − S0)) [1/m]: ±10 % of the command at the runs' ±13 mm of stroke
-(at 15 /m named effects stay at 1.9 × the noise; at 8 /m the RMSE alone cannot tell)."""
+(seed 7: four named effects reach 1.09 × the noise, the RMSE alone cannot tell; at
+15 /m they stay at 1.9 ×)."""
 S0 = float(kinematics.evaluate(0.0, PAPER).S)
 
 KINDS = ("backlash", "cogging", "stroke_force")
