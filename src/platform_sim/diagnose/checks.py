@@ -30,9 +30,9 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
+from .. import simulation
 from ..errors import InputError
 from ..kinematics import LoopClosureError
-from .. import simulation
 from .candidates import Bounds, Candidate, candidate_bounds
 from .residuals import EXPLAINED_RATIO, WHITE_ALPHA, WHITE_LAGS, ljung_box, white_lags  # noqa: F401
 from .rollouts import Simulator, predict
