@@ -129,7 +129,9 @@ def run_checks(series: Sequence["Series"], preds: Sequence[np.ndarray], sigma: f
 # each named effect
 
 
-def _at_bound(v: float, b: Bounds, scale: float) -> bool:
+def at_bound(v: float, b: Bounds, scale: float) -> bool:
+    """Whether value v is at a fit bound b, within ``BOUND_RTOL`` (scale: the parameter's
+    typical size, ``ParamInfo.scale``)."""
     tol = min(BOUND_RTOL[0] * (b.hi - b.lo), BOUND_RTOL[1] * scale)
     return v <= b.lo + tol or v >= b.hi - tol
 
@@ -161,7 +163,7 @@ def effect_flags(c: Candidate, values: dict, ci95: dict, bounds: Sequence[Bounds
         lo, hi = pi.plausible if pi.plausible is not None else (-math.inf, math.inf)
         per[pi.name] = {
             "plausible": bool(lo <= v <= hi),
-            "at_bound": bool(not absent and _at_bound(v, b, pi.scale)),
+            "at_bound": bool(not absent and at_bound(v, b, pi.scale)),
             "determined": bool(absent or (clear(pi) if pi.magnitude else ci[pi.name] is not None)),
             "absent": bool(absent),
         }

@@ -26,6 +26,7 @@ from .. import markdown
 from ..errors import CheckFailed, InputError
 from ..outputs import staged_dir
 from .candidates import Candidate, candidate_bounds, dynamic
+from .checks import at_bound
 from .residuals import EXPLAINED_RATIO
 from .result import Diagnosis
 from .selection import SHORT_HORIZON
@@ -167,11 +168,6 @@ def _units(e) -> dict[str, str]:
     return {pi.name: pi.unit for pi in Candidate(e.name, e.where).params}
 
 
-def _at_bound(v: float, b: tuple[float, float]) -> bool:
-    span = max(b[1] - b[0], 1e-300)
-    return min(abs(v - b[0]), abs(v - b[1])) <= 1e-6 * span
-
-
 def _checks_section(d: Diagnosis) -> list[str]:
     """The verdict's tests (diagnose/checks.py) as a table, and why it is not explained."""
     rows = [(c.name, c.subject or "all", "pass" if c.passed and c.tested else "not tested" if c.passed else "**FAIL**",
@@ -276,8 +272,8 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
         for r, rk in enumerate(rd.ranking, 1):
             vals = rk.fit.effects[-1].values if rk.fit else rk.screen.values
             bounds = candidate_bounds(rk.cand, d.series, rk.fit.dt if rk.fit else d.fit_dt)
-            txt = ", ".join(f"{k}={v:.4g}" + (" (at its bound)" if _at_bound(v, b) else "")
-                            for (k, v), b in zip(vals.items(), bounds))
+            txt = ", ".join(f"{k}={v:.4g}" + (" (at its bound)" if at_bound(v, b, pi.scale) else "")
+                            for (k, v), b, pi in zip(vals.items(), bounds, rk.cand.params))
             rm = f"{deg(rk.fit.rmse * d.sigma):.4f}" if rk.fit else "—"
             rows.append((r, rk.cand, f"{rk.delta_bic:+.1f}", "fit" if rk.fit else "screen", txt, rm))
         out += [f"### Round {i + 1}: from {rd.base.label()}, {acc} ({rd.seconds:.1f} s)", ""] + markdown.table(
