@@ -15,7 +15,9 @@ The flow, one module each:
 5. :mod:`.screening`, :mod:`.timestep`, :mod:`.selection` — every candidate screened,
    fitted and scored; stepwise selection with backward elimination.
 6. :mod:`.residuals` — where and how model and data disagree; :mod:`.design` — the
-   standard experiment that tells ambiguous candidates apart.
+   standard experiment that tells ambiguous candidates apart; :mod:`.checks` — the
+   verdict tests (each run at the noise and white, each effect needed, determined,
+   plausible and off its bounds, the effects consistent across runs).
 7. :mod:`.result` — the :class:`Diagnosis` and its diagnosis.json; :mod:`.updated_model`
    — platform_updated.xml; :mod:`.report` — report.md, figures, and writing it all.
 
@@ -30,6 +32,7 @@ from typing import Callable, Sequence
 
 from ..params import PAPER, Params
 from .candidates import Candidate, candidate_bounds, catalogue
+from .checks import Check, verdict_checks
 from .design import tell_apart
 from .fit import Fit, covariance, fit
 from .noise import NoiseEstimate, estimate_noise
@@ -43,9 +46,9 @@ from .selection import MARGIN, Workflow
 from .timestep import FIT_DT_MAX
 
 __all__ = [
-    "Candidate", "Diagnosis", "EXPLAINED_RATIO", "FIT_DT_MAX", "Fit", "Job", "MARGIN", "MAX_SAMPLES", "NoiseEstimate",
+    "Candidate", "Check", "Diagnosis", "EXPLAINED_RATIO", "FIT_DT_MAX", "Fit", "Job", "MARGIN", "MAX_SAMPLES", "NoiseEstimate",
     "Problem", "Series", "Simulator", "bic", "build_spec", "candidate_bounds", "catalogue", "covariance", "diagnose",
-    "disagreement", "estimate_noise", "fine_timestep", "fit", "prepare", "screen_grid", "tell_apart",
+    "disagreement", "estimate_noise", "fine_timestep", "fit", "prepare", "screen_grid", "tell_apart", "verdict_checks",
 ]
 
 
@@ -107,5 +110,6 @@ def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Ca
                       base_params=series[0].params, max_effects=max_effects,
                       outliers=[s.outliers.tolist() for s in series],
                       theta_dot0=list(final.theta_dot0) or [0.0] * len(series))
+        d.checks = verdict_checks(wf, d)
     d.elapsed_s = time.perf_counter() - t0
     return d

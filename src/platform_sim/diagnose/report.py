@@ -26,6 +26,7 @@ from .. import markdown
 from ..errors import CheckFailed, InputError
 from ..outputs import staged_dir
 from .candidates import Candidate, candidate_bounds, dynamic
+from .checks import at_bound
 from .residuals import EXPLAINED_RATIO
 from .result import Diagnosis
 from .selection import SHORT_HORIZON
@@ -172,9 +173,21 @@ def _units(e) -> dict[str, str]:
     return {pi.name: pi.unit for pi in Candidate(e.name, e.where).params}
 
 
-def _at_bound(v: float, b: tuple[float, float]) -> bool:
-    span = max(b[1] - b[0], 1e-300)
-    return min(abs(v - b[0]), abs(v - b[1])) <= 1e-6 * span
+def _checks_section(d: Diagnosis) -> list[str]:
+    """The verdict's tests (diagnose/checks.py) as a table, and why it is not explained."""
+    rows = [(c.name, c.subject or "all", "pass" if c.passed and c.tested else "not tested" if c.passed else "**FAIL**",
+             c.detail) for c in d.all_checks()]
+    out = ["## Verdict checks", ""] + markdown.table(("test", "of", "result", "detail"), rows) + [""]
+    out += [f"`at_noise`: the run's RMSE ≤ {EXPLAINED_RATIO:g} σ̂; `white`: Ljung–Box test of the run's residual (level "
+            "Bonferroni-corrected over the runs); `needed`: removing the effect costs ≥ the margin in BIC; "
+            "`determined`: its magnitude's 95 % interval excludes neutral; `plausible`: every value in the "
+            "registry's plausible range (`platform-sim effects`); `off_bounds`: no value at a fit bound; "
+            "`consistent`: refitted leaving each run out, the parameters agree within their intervals or the "
+            "left-out run is predicted at the noise.", ""]
+    extra = [f for f in d.failures() if not any(f.startswith(c.label() + ":") for c in d.all_checks())]
+    if extra:
+        out += [f"Also not explained because {', and '.join(extra)}.", ""]
+    return out
 
 
 def _inputs_lines(d: Diagnosis) -> list[str]:
@@ -209,8 +222,9 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
            + d.verdict(), ""]
     out += [f"RMSE over all {sum(s.n for s in d.series)} samples: **{j['rmse_before_deg']:.4f}° before, "
             f"{j['rmse_after_deg']:.4f}° after**; noise σ̂ = {j['noise_deg']:.4f}° "
-            f"(criterion for explained: RMSE ≤ {EXPLAINED_RATIO:g} σ̂ = {EXPLAINED_RATIO * j['noise_deg']:.4f}°). "
-            f"{d.elapsed_s:.1f} s of computation.", ""]
+            f"(explained needs every check below to pass; one of them: each run's RMSE ≤ {EXPLAINED_RATIO:g} σ̂ = "
+            f"{EXPLAINED_RATIO * j['noise_deg']:.4f}°). {d.elapsed_s:.1f} s of computation.", ""]
+    out += _checks_section(d)
 
     rows = []
     for k, s in enumerate(d.series):
@@ -248,6 +262,8 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
             for pn, v in e.values.items():
                 se, ci = ent["stderr"].get(pn), ent["ci95"].get(pn)
                 interval = "not determined by the data" if ci is None else f"{v - ci:.4g} … {v + ci:.4g}"
+                if pn in ent["ci95_past_bounds"]:
+                    interval += " (runs past the parameter's bounds)"
                 rows.append((i, ent["name"] + ("@" + ent["where"] if ent["where"] else ""), pn,
                              _fmt(v, units.get(pn, "")), _fmt(se), interval, f"{ent['delta_bic']:+.1f}",
                              _fmt(ent["delta_bic_final"])))
@@ -285,8 +301,8 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
         for r, rk in enumerate(rd.ranking, 1):
             vals = rk.fit.effects[-1].values if rk.fit else rk.screen.values
             bounds = candidate_bounds(rk.cand, d.series, rk.fit.dt if rk.fit else d.fit_dt)
-            txt = ", ".join(f"{k}={v:.4g}" + (" (at its bound)" if _at_bound(v, b) else "")
-                            for (k, v), b in zip(vals.items(), bounds))
+            txt = ", ".join(f"{k}={v:.4g}" + (" (at its bound)" if at_bound(v, b, pi.scale) else "")
+                            for (k, v), b, pi in zip(vals.items(), bounds, rk.cand.params))
             rm = f"{deg(rk.fit.rmse * d.sigma):.4f}" if rk.fit else "—"
             rows.append((r, rk.cand, f"{rk.delta_bic:+.1f}", "fit" if rk.fit else "screen", txt, rm))
         out += [f"### Round {i + 1}: from {rd.base.label()}, {acc} ({rd.seconds:.1f} s)", ""] + markdown.table(
