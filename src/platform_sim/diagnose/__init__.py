@@ -29,6 +29,7 @@ from typing import Callable, Sequence
 from ..params import PAPER, Params
 from .candidates import Candidate, candidate_bounds, catalogue
 from .design import tell_apart
+from .discovery import discover
 from .fit import Fit, covariance, fit
 from .noise import NoiseEstimate, estimate_noise
 from .problem import Problem, bic
@@ -103,5 +104,6 @@ def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Ca
         d = Diagnosis(series, wf.noise, sel.baseline, final, sel.rounds, sel.found, before, after, err_before,
                       err_after, _ambiguity(wf, sel, series), margin, wf.fit_dt, wf.fine_dt,
                       base_params=series[0].params, max_effects=max_effects)
+    discover(d)
     d.elapsed_s = time.perf_counter() - t0
     return d

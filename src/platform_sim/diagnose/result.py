@@ -46,6 +46,8 @@ class Diagnosis:
             residual (docs/conventions.md §8 ``discovered``), never effects.
         outliers: per run, the sample indices set aside as wild samples.
         theta_dot0: per run, θ̇(0) [rad/s] of the final model (0 for a run from rest).
+        discovery: the :class:`~platform_sim.diagnose.discovery.Discovery` behind
+            ``discovered`` (its arrays, for the figures and the updated model), or None.
     """
 
     series: list[Series]
@@ -71,6 +73,7 @@ class Diagnosis:
     discovered: list[dict] = field(default_factory=list)
     outliers: list[list[int]] = field(default_factory=list)
     theta_dot0: list[float] = field(default_factory=list)
+    discovery: object | None = None
 
     @property
     def sigma(self) -> float:
