@@ -392,7 +392,7 @@ def simulate_term(series: Sequence[Series], effects: Sequence[fx.Effect], theta0
                     for t, c in rest:
                         data.qfrc_applied[dofs[t.acts_on]] += c * float(t.fn(v))
                 mujoco.mj_step(model, data)
-        out.append(fx.measure(g.sample(rows), effects, s.t))
+        out.append(fx.measure(g.sample(rows), effects))
     return out
 
 

@@ -25,6 +25,7 @@ from matplotlib.figure import Figure
 from .. import markdown
 from ..errors import CheckFailed, InputError
 from ..outputs import staged_dir
+from . import discovery_report
 from .candidates import Candidate, candidate_bounds, dynamic
 from .residuals import EXPLAINED_RATIO
 from .result import Diagnosis
@@ -32,7 +33,7 @@ from .selection import SHORT_HORIZON
 from .updated_model import REPLAY_TOL, model_xml, replay_error
 
 OUR_FILES = ("diagnosis.json", "report.md", "platform_updated.xml", "candidates.png", "experiment_*.png",
-             "mechanism_*.png")
+             "mechanism_*.png") + discovery_report.FILE_PATTERNS
 """The names a diagnosis writes into its folder (a previous one's are replaced)."""
 
 
@@ -122,6 +123,7 @@ def figures(d: Diagnosis) -> dict[str, Figured]:
     if d.rounds:
         out["candidates.png"] = Figured(candidates_figure(d), "Candidate ranking, every round (ΔBIC; green: added, "
                                         "orange: ambiguous with it, grey: ranked by its screening only)")
+    out.update({k: Figured(*v) for k, v in discovery_report.figures(d, _safe).items()})
     return out
 
 
@@ -239,6 +241,8 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
                     line += " No standard experiment could be run on both to tell them apart."
                 out.append(line)
         out.append("")
+
+    out += discovery_report.section(d)
 
     rows = [(e["name"], f"{e['before']['rmse_deg']:.4f}", f"{e['after']['rmse_deg']:.4f}",
              f"{e['after']['rmse_over_noise']:.2f}", f"{e['theta0_after_deg'] - e['theta0_measured_deg']:+.4f}",

@@ -13,6 +13,7 @@ import numpy as np
 from .. import effects as fx
 from .. import simulation
 from .candidates import dynamic
+from .discovery import ACTUATOR, add_to_spec
 from .result import Diagnosis
 from .rollouts import SampleGrid, build_spec
 
@@ -35,10 +36,27 @@ def updated_spec(d: Diagnosis) -> mujoco.MjSpec:
     custom text field ``platform_sim_effects`` as spec strings, so that a reader can
     apply them.
     """
-    spec = build_spec(d.base_params, dynamic(d.effects))
-    text = "; ".join(str(e) for e in d.effects) or "none"
+    disc = d.discovery
+    named = d.effects if disc is None else disc.base_effects
+    spec = build_spec(d.base_params, dynamic(named))
+    text = "; ".join(str(e) for e in named) or "none"
     spec.add_text(name="platform_sim_effects", data=text)
+    if disc is not None:
+        add_to_spec(spec, disc.selected, discovered_text(disc))
     return spec
+
+
+def discovered_text(disc) -> str:
+    """What the custom text ``platform_sim_discovered`` says: the whole discovered term,
+    which part the actuator carries, and what a user must add by hand."""
+    carried = [f"{t.expression} ({c:.10g} {t.unit})" for t, c in disc.selected if t.affine is not None]
+    rest = [f"{t.expression} ({c:.10g} {t.unit}) at {t.acts_on}" for t, c in disc.selected if t.affine is None]
+    return ("discovered (not a named effect): " + " | ".join(f"{e['acts_on']}: {e['expression']}" for e in disc.entries)
+            + f"; on top of: {'; '.join(str(e) for e in disc.base_effects) or 'the baseline (no named effect)'}"
+            + f"; carried by actuator {ACTUATOR} (gain 0, affine bias c0 + c1 q + c2 qdot on column_pivot): "
+            + (", ".join(carried) or "nothing")
+            + "; NOT carried by this MJCF (apply as qfrc_applied, S-terms as a force on shaft_slide): "
+            + (", ".join(rest) or "nothing"))
 
 
 def _numbers(text: str) -> np.ndarray | None:
@@ -112,13 +130,21 @@ class _Inertial:
 
 
 def model_xml(d: Diagnosis) -> str:
-    """platform_updated.xml: the spec with the effects found, at full float precision."""
-    return full_precision_xml(updated_spec(d))
+    """platform_updated.xml: the spec with the effects found, at full float precision
+    (with a discovered term: preceded by a comment that says what the file carries of it)."""
+    xml = full_precision_xml(updated_spec(d))
+    if d.discovery is None:
+        return xml
+    note = discovered_text(d.discovery).replace("--", "- -")
+    head, sep, tail = xml.partition(">")
+    return head + sep + f"\n  <!-- {note} -->" + tail
 
 
 def replay(xml_path: str | Path, d: Diagnosis) -> list[np.ndarray]:
     """Runs the updated MJCF, loaded from its file, on every measured run with the fitted
-    θ0 and the measured force (zero-order hold), and applies the sensor effects.
+    θ0 and the measured force (zero-order hold), and applies the sensor effects. With a
+    discovered term, the MJCF is its base model with the term's affine part: the target is
+    ``Discovery.xml_after``.
 
     Independent of the fits' simulator: plain :func:`simulation.rollout_batch`.
 
@@ -126,12 +152,20 @@ def replay(xml_path: str | Path, d: Diagnosis) -> list[np.ndarray]:
         Per run, the measured θ at the sample times [rad].
     """
     model = mujoco.MjModel.from_xml_path(str(xml_path))
+    disc = d.discovery
+    named, theta0 = (d.effects, d.final.theta0) if disc is None else (disc.base_effects, disc.theta0)
     out = []
     for k, s in enumerate(d.series):
         g = SampleGrid(s, model.opt.timestep)
-        state = simulation.initial_state(model, d.final.theta0[k], s.params)
-        (run,) = simulation.rollout_batch(model, state[None], [g.ctrl], g.nstep, nthread=1)
-        out.append(fx.measure(g.sample(run.theta), d.effects))
+        state = simulation.initial_state(model, theta0[k], s.params)
+        # The motor's command; a discovered term's actuator (gain 0) gets 0.
+        ctrl = np.zeros((1, g.nstep, model.nu))
+        ctrl[0, :, 0] = g.ctrl
+        with simulation.collect_warnings():
+            (run,), _ = simulation.rollout_runs(model, state[None], ctrl, mujoco.MjData(model))
+        if simulation.first_divergence(run) is not None:
+            raise simulation.SimulationError("platform_updated.xml diverged on replay")
+        out.append(fx.measure(g.sample(run.theta), named))
     return out
 
 
@@ -141,4 +175,5 @@ def replay_error(xml_path: str | Path, d: Diagnosis) -> float:
         rep = replay(xml_path, d)
     except simulation.SimulationError:
         return math.inf
-    return max(float(np.nanmax(np.abs(a - b))) for a, b in zip(rep, d.after))
+    target = d.after if d.discovery is None else d.discovery.xml_after
+    return max(float(np.nanmax(np.abs(a - b))) for a, b in zip(rep, target))
