@@ -305,9 +305,9 @@ def library(est: Sequence[Estimate]) -> tuple[list[Term], np.ndarray, np.ndarray
 
 def independent(X: np.ndarray) -> list[int]:
     """The columns of X, in library order, that the ones kept before do not already
-    reproduce (uncentered R² ≤ ``COLLINEAR_R2``): over ±25° cos θ is 1 to within 10 %, and
-    S − S0 is θ S'(0) to within a few %, so a least-squares fit could trade one for the
-    other with large cancelling coefficients; the simpler term, listed first, is kept."""
+    reproduce (uncentered R² ≤ ``COLLINEAR_R2``): over ±25° cos θ is 1 to within 10 %, so
+    a least-squares fit could trade one for the other with large cancelling coefficients;
+    the simpler term, listed first, is kept."""
     keep: list[int] = []
     for j in range(X.shape[1]):
         x = X[:, j]
