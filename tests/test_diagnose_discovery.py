@@ -20,7 +20,7 @@ import pytest
 from platform_sim import PAPER, analytic, data, kinematics
 from platform_sim import diagnose as dg
 from platform_sim.diagnose import discovery as dc
-from platform_sim.diagnose.discovery_library import evaluate_vars
+from platform_sim.diagnose.discovery_sim import ACTUATOR
 from platform_sim.diagnose.report import write
 from platform_sim.sensor import Sensor
 
@@ -163,7 +163,7 @@ def test_spring_term_is_an_actuator_in_the_xml(tmp_path):
     (entry,) = j["discovered"]
     assert entry["resembles"] == "joint_stiffness@column_pivot"
     model = mujoco.MjModel.from_xml_path(str(tmp_path / "platform_updated.xml"))
-    act = model.actuator(dc.ACTUATOR)
+    act = model.actuator(ACTUATOR)
     assert act.gainprm[0] == 0.0
     assert act.biasprm[0] == pytest.approx(K_SPRING * REST, rel=0.05)
     assert act.biasprm[1] == pytest.approx(-K_SPRING, rel=0.05)

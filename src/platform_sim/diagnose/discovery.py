@@ -44,19 +44,18 @@ import warnings
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Sequence
 
-import mujoco
 import numpy as np
 from scipy.interpolate import UnivariateSpline
-from scipy.optimize import least_squares, minimize_scalar
+from scipy.optimize import minimize_scalar
 
-from .. import analytic, kinematics, simulation
+from .. import analytic
 from .. import effects as fx
 from .candidates import dynamic
 from .discovery_library import (BASE_TERMS, PITCHES, Term, Vars, cogging_terms, evaluate_vars, matrix, resemblance,
                                 signatures)
+from .discovery_sim import refine, simulate_term
 from .problem import bic
 from .residuals import EXPLAINED_RATIO, disagreement
-from .rollouts import SampleGrid, build_spec
 from .runs import Series
 
 if TYPE_CHECKING:
@@ -72,12 +71,6 @@ THRESHOLDS = tuple(np.geomspace(1e-3, 2.0, 40))
 """STLSQ thresholds on the standardized coefficients (coefficient × column RMS / RMS of τ)."""
 COLLINEAR_R2 = 0.99
 """A library column that the columns before it reproduce to this share is left out."""
-REFINE_NFEV = 8
-"""Most evaluations of the output-error refinement's residual (each one simulates every run)."""
-ACTUATOR = "discovered_affine"
-"""Name of the actuator that carries the affine part in the MJCF."""
-TEXT = "platform_sim_discovered"
-"""Name of the custom text that describes the whole discovered term in the MJCF."""
 
 
 # ---------------------------------------------------------------------------------------
@@ -321,115 +314,6 @@ def independent(X: np.ndarray) -> list[int]:
                 continue
         keep.append(j)
     return keep
-
-
-# ---------------------------------------------------------------------------------------
-# 4: the term in the MuJoCo model, simulated forward
-
-
-def affine_part(selected: Sequence[tuple[Term, float]]) -> np.ndarray | None:
-    """(c0, c1, c2) of the terms MuJoCo's affine bias carries, or None if none is selected."""
-    c = np.zeros(3)
-    hit = False
-    for term, coef in selected:
-        if term.affine is not None:
-            c[term.affine] += coef
-            hit = True
-    return c if hit else None
-
-
-def add_to_spec(spec: mujoco.MjSpec, selected: Sequence[tuple[Term, float]], text: str | None = None) -> None:
-    """Adds the affine part of the discovered term to the spec as a ``general`` actuator
-    on ``column_pivot`` (gain 0, bias c0 + c1 q + c2 q̇: its force does not depend on its
-    control) and, with ``text``, the description of the whole term as a custom text."""
-    c = affine_part(selected)
-    if c is not None:
-        spec.add_actuator(name=ACTUATOR, target="column_pivot", trntype=mujoco.mjtTrn.mjTRN_JOINT,
-                          gaintype=mujoco.mjtGain.mjGAIN_FIXED, gainprm=[0.0] * 10,
-                          biastype=mujoco.mjtBias.mjBIAS_AFFINE, biasprm=list(c) + [0.0] * 7)
-    if text is not None:
-        spec.add_text(name=TEXT, data=text)
-
-
-def simulate_term(series: Sequence[Series], effects: Sequence[fx.Effect], theta0: Sequence[float], dt: float,
-                  selected: Sequence[tuple[Term, float]], affine_only: bool = False) -> list[np.ndarray]:
-    """The measured θ [rad] of every run on the MuJoCo model with ``effects`` and the
-    discovered term (see the module doc), from rest at theta0, on timestep dt [s].
-
-    The non-affine terms are applied where they act: a column-pivot term as a torque on
-    that joint, a slide term as a force on ``shaft_slide`` (its generalized force is then
-    S' times it, with no kinematics to evaluate per step). With ``affine_only`` they are
-    left out: what platform_updated.xml carries. NaN from where a run diverges.
-    """
-    rest = [] if affine_only else [(t, c) for t, c in selected if t.affine is None]
-    out = []
-    models: dict = {}
-    for k, s in enumerate(series):
-        model = models.get(s.params)
-        if model is None:
-            spec = build_spec(s.params, dynamic(effects), dt)
-            add_to_spec(spec, selected)
-            model = models[s.params] = spec.compile()
-        data = mujoco.MjData(model)
-        mujoco.mj_setState(model, data, simulation.initial_state(model, theta0[k], s.params), simulation.FULL)
-        g = SampleGrid(s, dt)
-        col, sl = data.joint("column_pivot"), data.joint("shaft_slide")
-        dofs = {j: int(model.joint(j).dofadr[0]) for j in ("column_pivot", "shaft_slide")}
-        S0 = kinematics.rest_length(s.params)
-        rows = np.full(g.nstep, np.nan)
-        ctrl = np.zeros(model.nu)
-        with simulation.collect_warnings():
-            for i in range(g.nstep):
-                th = float(col.qpos[0])
-                if not (math.isfinite(th) and abs(th) < math.pi / 2):
-                    break
-                rows[i] = th
-                ctrl[0] = g.ctrl[i]
-                data.ctrl = ctrl
-                if rest:
-                    v = Vars(th, float(col.qvel[0]), float(sl.qpos[0]), 1.0, S0, float(g.ctrl[i]))
-                    data.qfrc_applied[:] = 0.0
-                    for t, c in rest:
-                        data.qfrc_applied[dofs[t.acts_on]] += c * float(t.fn(v))
-                mujoco.mj_step(model, data)
-        out.append(fx.measure(g.sample(rows), effects))
-    return out
-
-
-def refine(series: Sequence[Series], effects: Sequence[fx.Effect], theta0: Sequence[float], dt: float,
-           selected: Sequence[tuple[Term, float]], sigma: float, max_nfev: int = REFINE_NFEV
-           ) -> tuple[list[tuple[Term, float]], list[float]]:
-    """The term's coefficients (and a cogging pitch) and every run's θ(0) refitted by least
-    squares on θ simulated forward (:func:`simulate_term`), from the equation-error fit:
-    that fit sees θ̈ through the spline, which flattens the fast parts (a cogging ripple)
-    and whose θ(0) is not the one the model needs.
-
-    Returns:
-        (the selected terms with refitted coefficients, θ(0) per run [rad]).
-    """
-    terms = [t for t, _ in selected]
-    c0 = np.array([c for _, c in selected])
-    pitch = next((t.pitch for t in terms if t.pitch is not None), None)
-    scale = np.where(np.abs(c0) > 0, np.abs(c0), 1.0)
-    nrun = len(series)
-
-    def unpack(z):
-        ts = terms
-        if pitch is not None:
-            pair = cogging_terms(pitch * math.exp(z[-1]))
-            ts = [pair[0] if t.pitch is not None and t.name.startswith("sin") else
-                  pair[1] if t.pitch is not None else t for t in terms]
-        return list(zip(ts, z[: len(terms)] * scale)), list(np.asarray(theta0) + z[len(terms): len(terms) + nrun])
-
-    def resid(z):
-        sel, th0 = unpack(z)
-        pr = simulate_term(series, effects, th0, dt, sel)
-        r = np.concatenate([(p - s.theta) / sigma for p, s in zip(pr, series)])
-        return np.where(np.isfinite(r), r, 1e3)
-
-    z0 = np.concatenate([c0 / scale, np.zeros(nrun), [0.0] if pitch is not None else []])
-    res = least_squares(resid, z0, method="trf", x_scale="jac", diff_step=1e-4, max_nfev=max_nfev)
-    return unpack(res.x if res.cost < 0.5 * float(resid(z0) @ resid(z0)) else z0)
 
 
 # ---------------------------------------------------------------------------------------

@@ -9,7 +9,8 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from .. import markdown
-from .discovery import ACTUATOR, Discovery
+from .discovery import Discovery
+from .discovery_sim import ACTUATOR
 
 FILE_PATTERNS = ("discovered_force.png", "discovered_gap_*.png")
 """The files of this module (report.py's OUR_FILES lists them)."""

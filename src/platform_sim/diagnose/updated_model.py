@@ -13,7 +13,7 @@ import numpy as np
 from .. import effects as fx
 from .. import simulation
 from .candidates import dynamic
-from .discovery import ACTUATOR, add_to_spec
+from .discovery_sim import ACTUATOR, add_to_spec
 from .result import Diagnosis
 from .rollouts import SampleGrid, build_spec
 
