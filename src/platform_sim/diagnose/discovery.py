@@ -333,7 +333,8 @@ class Discovery:
         fit: the sparse fit.
         entries: the §8 ``discovered`` entries.
         fitted: per run, the fitted term along ``estimates[k].t`` [N m].
-        theta0: per run, the θ(0) of the base model [rad].
+        theta0: per run, θ(0) of the model with the term [rad] (refitted).
+        dtheta0: per run, θ̇(0) [rad/s] (the diagnosis's; None: from rest).
         before_term: per run, measured θ of the base model without the term [rad].
         after_term: per run, measured θ of the base model with the term [rad] (None: not simulated).
         xml_after: per run, the same with only the part the MJCF carries [rad].
@@ -351,6 +352,7 @@ class Discovery:
     theta0: list[float]
     before_term: list[np.ndarray]
     groups: list[list[int]]
+    dtheta0: list[float] | None = None
     after_term: list[np.ndarray] | None = None
     xml_after: list[np.ndarray] | None = None
     bic_named: float | None = None
@@ -392,7 +394,8 @@ def _n_numbers(selected: Sequence[tuple[Term, float]]) -> int:
     return len(selected) + any(t.pitch is not None for t, _ in selected)
 
 
-def _candidate(d: "Diagnosis", reason: str, base: list[fx.Effect], before, k0: int, outl) -> Discovery | None:
+def _candidate(d: "Diagnosis", reason: str, base: list[fx.Effect], before, k0: int, outl, dtheta0,
+               deadline: float | None) -> Discovery | None:
     """Discovery on top of the named effects ``base`` (``before``: that model's θ)."""
     est = [missing_force(s, base, d.sigma, o) for s, o in zip(d.series, outl)]
     est = [e for e in est if e.t.size >= 10]
@@ -402,7 +405,8 @@ def _candidate(d: "Diagnosis", reason: str, base: list[fx.Effect], before, k0: i
     fit = sparse_fit(X, y, terms)
     if not fit.support:
         return None
-    sel, theta0 = refine(d.series, base, [float(s.theta[0]) for s in d.series], d.fine_dt, fit.selected, d.sigma)
+    sel, theta0 = refine(d.series, base, [float(s.theta[0]) for s in d.series], d.fine_dt, fit.selected, d.sigma,
+                         dtheta0=dtheta0, deadline=deadline)
     for i, (t, _) in zip(fit.support, sel):
         fit.terms[i] = t
     fit.coef = np.array([c for _, c in sel])
@@ -417,13 +421,14 @@ def _candidate(d: "Diagnosis", reason: str, base: list[fx.Effect], before, k0: i
         part = [sel[j] for j in g]
         like, r2 = resemblance(matrix([t for t, _ in part], v_all) @ np.array([c for _, c in part]), sig)
         entries.append({"expression": _expression(part), "acts_on": part[0][0].acts_on,
-                        "coefficients": {t.name: c for t, c in part}, "units": {t.name: t.unit for t, _ in part},
-                        "resembles": like, "resemblance_r2": r2, "delta_bic": None,
+                        "coefficients": {t.name: float(c) for t, c in part}, "units": {t.name: t.unit for t, _ in part},
+                        "resembles": like, "resemblance_r2": float(r2), "delta_bic": None,
                         "on_top_of": [str(e) for e in base]})
     fitted = [matrix([t for t, _ in sel], e.vars) @ fit.coef for e in est]
     disc = Discovery(reason, base, est, fit, entries, fitted, theta0, before, list(groups.values()))
     disc.bic_without = _theta_bic(before, d.series, d.sigma, k0)
-    disc.after_term = simulate_term(d.series, base, theta0, d.fine_dt, sel)
+    disc.dtheta0 = dtheta0
+    disc.after_term = simulate_term(d.series, base, theta0, d.fine_dt, sel, dtheta0=dtheta0)
     disc.bic_with = _theta_bic(disc.after_term, d.series, d.sigma, k0 + _n_numbers(sel))
     return disc
 
@@ -435,11 +440,12 @@ def _finish(d: "Diagnosis", disc: Discovery, k0: int) -> None:
     for entry, g in zip(disc.entries, disc.groups):
         others = [sel[j] for j in range(len(sel)) if j not in g]
         without = disc.bic_without if not others else _theta_bic(
-            simulate_term(d.series, disc.base_effects, disc.theta0, d.fine_dt, others), d.series, d.sigma,
+            simulate_term(d.series, disc.base_effects, disc.theta0, d.fine_dt, others, dtheta0=disc.dtheta0), d.series, d.sigma,
             k0 + _n_numbers(others))
         entry["delta_bic"] = disc.bic_with - without
     disc.xml_after = (disc.after_term if all(t.affine is not None for t, _ in sel) else
-                      simulate_term(d.series, disc.base_effects, disc.theta0, d.fine_dt, sel, affine_only=True))
+                      simulate_term(d.series, disc.base_effects, disc.theta0, d.fine_dt, sel, affine_only=True,
+                                    dtheta0=disc.dtheta0))
 
 
 def discover(d: "Diagnosis", deadline: float | None = None) -> Discovery | None:
@@ -463,6 +469,7 @@ def discover(d: "Diagnosis", deadline: float | None = None) -> Discovery | None:
     if reason is None:
         return None
     outl = d.outliers if len(d.outliers) == len(d.series) else [()] * len(d.series)
+    dtheta0 = d.theta_dot0 if len(d.theta_dot0) == len(d.series) else None
     bases = [(list(d.effects), d.after, d.final.k)]
     if d.effects:
         bases.append(([], d.before, d.baseline.k))
@@ -471,7 +478,7 @@ def discover(d: "Diagnosis", deadline: float | None = None) -> Discovery | None:
         if deadline is not None and time.perf_counter() > deadline:
             stopped = "discovery on top of " + (", ".join(map(str, base)) or "the baseline") + " (time budget)"
             break
-        cand = _candidate(d, reason, base, before, k0, outl)
+        cand = _candidate(d, reason, base, before, k0, outl, dtheta0, deadline)
         if cand is not None and (best is None or cand.bic_with < best[0].bic_with):
             best = (cand, k0)
     if best is None or not best[0].bic_with < best[0].bic_without:

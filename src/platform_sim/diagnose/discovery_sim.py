@@ -5,6 +5,7 @@ of its coefficients."""
 from __future__ import annotations
 
 import math
+import time
 from typing import Sequence
 
 import mujoco
@@ -50,10 +51,28 @@ def add_to_spec(spec: mujoco.MjSpec, selected: Sequence[tuple[Term, float]], tex
         spec.add_text(name=TEXT, data=text)
 
 
+def initial_state(model: mujoco.MjModel, theta0: float, dtheta0: float, p) -> np.ndarray:
+    """The assembled state at θ0 [rad] moving at θ̇0 [rad/s]: every joint's rate from the
+    loop closure (α̇ = α' θ̇, Ṡ = S' θ̇)."""
+    state = simulation.initial_state(model, theta0, p)
+    if dtheta0 == 0:
+        return state
+    data = mujoco.MjData(model)
+    mujoco.mj_setState(model, data, state, simulation.FULL)
+    kin = kinematics.evaluate(theta0, p)
+    data.joint("column_pivot").qvel = dtheta0
+    data.joint("motor_pivot").qvel = float(kin.dalpha) * dtheta0
+    data.joint("shaft_slide").qvel = float(kin.dS) * dtheta0
+    mujoco.mj_getState(model, data, state, simulation.FULL)
+    return state
+
+
 def simulate_term(series: Sequence[Series], effects: Sequence[fx.Effect], theta0: Sequence[float], dt: float,
-                  selected: Sequence[tuple[Term, float]], affine_only: bool = False) -> list[np.ndarray]:
+                  selected: Sequence[tuple[Term, float]], affine_only: bool = False,
+                  dtheta0: Sequence[float] | None = None) -> list[np.ndarray]:
     """The measured θ [rad] of every run on the MuJoCo model with ``effects`` and the
-    discovered term (see the module doc), from rest at theta0, on timestep dt [s].
+    discovered term (see the module doc), from θ0 [rad] and θ̇0 [rad/s] (default: rest),
+    on timestep dt [s].
 
     The non-affine terms are applied where they act: a column-pivot term as a torque on
     that joint, a slide term as a force on ``shaft_slide`` (its generalized force is then
@@ -70,7 +89,8 @@ def simulate_term(series: Sequence[Series], effects: Sequence[fx.Effect], theta0
             add_to_spec(spec, selected)
             model = models[s.params] = spec.compile()
         data = mujoco.MjData(model)
-        mujoco.mj_setState(model, data, simulation.initial_state(model, theta0[k], s.params), simulation.FULL)
+        w0 = 0.0 if dtheta0 is None else float(dtheta0[k])
+        mujoco.mj_setState(model, data, initial_state(model, theta0[k], w0, s.params), simulation.FULL)
         g = SampleGrid(s, dt)
         col, sl = data.joint("column_pivot"), data.joint("shaft_slide")
         dofs = {j: int(model.joint(j).dofadr[0]) for j in ("column_pivot", "shaft_slide")}
@@ -95,13 +115,19 @@ def simulate_term(series: Sequence[Series], effects: Sequence[fx.Effect], theta0
     return out
 
 
+class _OutOfTime(Exception):
+    pass
+
+
 def refine(series: Sequence[Series], effects: Sequence[fx.Effect], theta0: Sequence[float], dt: float,
-           selected: Sequence[tuple[Term, float]], sigma: float, max_nfev: int = REFINE_NFEV
+           selected: Sequence[tuple[Term, float]], sigma: float, max_nfev: int = REFINE_NFEV,
+           dtheta0: Sequence[float] | None = None, deadline: float | None = None
            ) -> tuple[list[tuple[Term, float]], list[float]]:
     """The term's coefficients (and a cogging pitch) and every run's θ(0) refitted by least
-    squares on θ simulated forward (:func:`simulate_term`), from the equation-error fit:
-    that fit sees θ̈ through the spline, which flattens the fast parts (a cogging ripple)
-    and whose θ(0) is not the one the model needs.
+    squares on θ simulated forward (:func:`simulate_term`, θ̇(0) held), from the
+    equation-error fit: that fit sees θ̈ through the spline, which flattens the fast parts
+    (a cogging ripple), and its θ(0) is not the one the model needs. Past the deadline (a
+    ``time.perf_counter()`` value) the best point so far is returned.
 
     Returns:
         (the selected terms with refitted coefficients, θ(0) per run [rad]).
@@ -120,12 +146,22 @@ def refine(series: Sequence[Series], effects: Sequence[fx.Effect], theta0: Seque
                   pair[1] if t.pitch is not None else t for t in terms]
         return list(zip(ts, z[: len(terms)] * scale)), list(np.asarray(theta0) + z[len(terms): len(terms) + nrun])
 
+    best = [math.inf, None]
+
     def resid(z):
+        if deadline is not None and time.perf_counter() > deadline:
+            raise _OutOfTime
         sel, th0 = unpack(z)
-        pr = simulate_term(series, effects, th0, dt, sel)
+        pr = simulate_term(series, effects, th0, dt, sel, dtheta0=dtheta0)
         r = np.concatenate([(p - s.theta) / sigma for p, s in zip(pr, series)])
-        return np.where(np.isfinite(r), r, 1e3)
+        r = np.where(np.isfinite(r), r, 1e3)
+        if float(r @ r) < best[0]:
+            best[:] = [float(r @ r), np.array(z)]
+        return r
 
     z0 = np.concatenate([c0 / scale, np.zeros(nrun), [0.0] if pitch is not None else []])
-    res = least_squares(resid, z0, method="trf", x_scale="jac", diff_step=1e-4, max_nfev=max_nfev)
-    return unpack(res.x if res.cost < 0.5 * float(resid(z0) @ resid(z0)) else z0)
+    try:
+        least_squares(resid, z0, method="trf", x_scale="jac", diff_step=1e-4, max_nfev=max_nfev)
+    except _OutOfTime:
+        pass
+    return unpack(z0 if best[1] is None else best[1])

@@ -13,7 +13,7 @@ import numpy as np
 from .. import effects as fx
 from .. import simulation
 from .candidates import dynamic
-from .discovery_sim import ACTUATOR, add_to_spec
+from .discovery_sim import ACTUATOR, add_to_spec, initial_state
 from .result import Diagnosis
 from .rollouts import SampleGrid, build_spec
 
@@ -157,7 +157,10 @@ def replay(xml_path: str | Path, d: Diagnosis) -> list[np.ndarray]:
     out = []
     for k, s in enumerate(d.series):
         g = SampleGrid(s, model.opt.timestep)
-        state = simulation.initial_state(model, theta0[k], s.params)
+        if disc is None or disc.dtheta0 is None:
+            state = simulation.initial_state(model, theta0[k], s.params)
+        else:
+            state = initial_state(model, theta0[k], disc.dtheta0[k], s.params)
         # The motor's command; a discovered term's actuator (gain 0) gets 0.
         ctrl = np.zeros((1, g.nstep, model.nu))
         ctrl[0, :, 0] = g.ctrl
