@@ -34,7 +34,10 @@ def updated_spec(d: Diagnosis) -> mujoco.MjSpec:
 
     Sensor effects do not change the model; every effect found is also recorded in the
     custom text field ``platform_sim_effects`` as spec strings, so that a reader can
-    apply them.
+    apply them. With a discovered term (``d.discovery``) the spec is built on the named
+    effects the term was found on top of, with the term's affine part as an actuator and
+    the whole term described in the custom text ``platform_sim_discovered``
+    (:func:`platform_sim.diagnose.discovery_sim.add_to_spec`).
     """
     disc = d.discovery
     named = d.effects if disc is None else disc.base_effects
@@ -146,7 +149,8 @@ def replay(xml_path: str | Path, d: Diagnosis) -> list[np.ndarray]:
     discovered term, the MJCF is its base model with the term's affine part: the target is
     ``Discovery.xml_after``.
 
-    Independent of the fits' simulator: plain :func:`simulation.rollout_batch`.
+    Independent of the fits' simulator: plain :func:`simulation.rollout_runs`, every
+    actuator's control but the motor's 0 (``rollout_batch`` sets only the motor's).
 
     Returns:
         Per run, the measured θ at the sample times [rad].
