@@ -336,6 +336,7 @@ class Discovery:
         theta0: per run, θ(0) of the model with the term [rad] (refitted).
         dtheta0: per run, θ̇(0) [rad/s] (the diagnosis's; None: from rest).
         before_term: per run, measured θ of the base model without the term [rad].
+        groups: per entry, the indices of its terms in ``selected``.
         after_term: per run, measured θ of the base model with the term [rad] (None: not simulated).
         xml_after: per run, the same with only the part the MJCF carries [rad].
         bic_named: BIC of θ with the effects found (the diagnosis's final model).
@@ -405,8 +406,9 @@ def _candidate(d: "Diagnosis", reason: str, base: list[fx.Effect], before, k0: i
     fit = sparse_fit(X, y, terms)
     if not fit.support:
         return None
-    sel, theta0 = refine(d.series, base, [float(s.theta[0]) for s in d.series], d.fine_dt, fit.selected, d.sigma,
-                         dtheta0=dtheta0, deadline=deadline)
+    a, b, _ = _sensor_inverse(base)
+    start = [(float(s.theta[0]) - b) / a for s in d.series]  # the first sample, through the sensor effects
+    sel, theta0 = refine(d.series, base, start, d.fine_dt, fit.selected, d.sigma, dtheta0=dtheta0, deadline=deadline)
     for i, (t, _) in zip(fit.support, sel):
         fit.terms[i] = t
     fit.coef = np.array([c for _, c in sel])
@@ -437,15 +439,17 @@ def _finish(d: "Diagnosis", disc: Discovery, k0: int) -> None:
     """Each entry's ΔBIC (the model with every term minus the model without this entry's)
     and the run of the part the MJCF carries."""
     sel = disc.selected
+
+    def run(subset, affine_only=False):
+        return simulate_term(d.series, disc.base_effects, disc.theta0, d.fine_dt, subset, affine_only,
+                             dtheta0=disc.dtheta0)
+
     for entry, g in zip(disc.entries, disc.groups):
         others = [sel[j] for j in range(len(sel)) if j not in g]
-        without = disc.bic_without if not others else _theta_bic(
-            simulate_term(d.series, disc.base_effects, disc.theta0, d.fine_dt, others, dtheta0=disc.dtheta0), d.series, d.sigma,
-            k0 + _n_numbers(others))
+        without = (_theta_bic(run(others), d.series, d.sigma, k0 + _n_numbers(others)) if others
+                   else disc.bic_without)
         entry["delta_bic"] = disc.bic_with - without
-    disc.xml_after = (disc.after_term if all(t.affine is not None for t, _ in sel) else
-                      simulate_term(d.series, disc.base_effects, disc.theta0, d.fine_dt, sel, affine_only=True,
-                                    dtheta0=disc.dtheta0))
+    disc.xml_after = disc.after_term if all(t.affine is not None for t, _ in sel) else run(sel, True)
 
 
 def discover(d: "Diagnosis", deadline: float | None = None) -> Discovery | None:

@@ -94,10 +94,10 @@ def section(d) -> list[str]:
     out = ["## Discovered term (not a named effect)", "",
            f"Discovery ran because {disc.reason}. The missing generalized force about the column pivot was "
            "estimated along each run by inverse dynamics on the smoothed θ (quintic smoothing spline, "
-           "Σ residual² = n σ̂²), against the analytic three-body model with " + base + ", and fitted by sequentially "
-           "thresholded least squares on a library of candidate functions (threshold by BIC), then refitted on "
-           "θ simulated forward. It is listed under `discovered` in diagnosis.json, never under `effects`, and "
-           "it does not make the diagnosis explained: it names no mechanism.", ""]
+           "Σ residual² = n σ̂²), against the analytic three-body model with " + base + ", and fitted by "
+           "sequentially thresholded least squares on a library of candidate functions (threshold by BIC), then "
+           "refitted on θ simulated forward. It is listed under `discovered` in diagnosis.json, never under "
+           "`effects`, and it does not make the diagnosis explained: it names no mechanism.", ""]
     rows = []
     for e in disc.entries:
         dbic = "—" if e["delta_bic"] is None else f"{e['delta_bic']:+.1f}"
