@@ -177,11 +177,16 @@ def test_clean_data_trigger_no_discovery():
     assert d.explained and d.discovered == [] and d.discovery is None
 
 
+def _rmse(preds, series) -> float:
+    return math.sqrt(np.mean(np.concatenate([(p - s.theta) ** 2 for p, s in zip(preds, series)])))
+
+
 @pytest.mark.slow
 def test_cogging_diagnosed_blind():
     """Cogging (outside every vocabulary), diagnosed blind with the whole catalogue: not
     explained, a discovered sin/cos pair in S on the slide with the pitch within 5 % and
-    the amplitude within 25 %, and the RMSE with the term below that of the effects found."""
+    the amplitude within 25 % (seen: 6.07 mm, 0.044 N), and the RMSE with the term below
+    that of the effects found."""
     d = dg.diagnose(runs("cogging"))
     j = d.to_json()
     assert j["explained"] is False
@@ -190,9 +195,23 @@ def test_cogging_diagnosed_blind():
     assert len(pair) == 2 and pair[0].pitch == pytest.approx(COG_P, rel=0.05)
     amp = math.hypot(*(c for t, c in d.discovery.selected if t.pitch is not None))
     assert amp == pytest.approx(COG_A, rel=0.25)
-    assert entry["delta_bic"] < 0
-    rmse = lambda preds: math.sqrt(np.mean(np.concatenate([(p - s.theta) ** 2 for p, s in zip(preds, d.series)])))
-    assert rmse(d.discovery.after_term) < rmse(d.after)
+    assert entry["delta_bic"] < 0 and entry["delta_bic_vs_effects_found"] < 0
+    assert _rmse(d.discovery.after_term, d.series) < _rmse(d.after, d.series)
+
+
+@pytest.mark.slow
+def test_stroke_force_diagnosed_blind():
+    """The stroke-dependent motor force, diagnosed blind with the whole catalogue: not
+    explained; the named effects found stand in for it, so the term is found on top of the
+    baseline (``on_top_of`` empty), F·(S − S0) within 3 % (seen: 0.1 %), and the model with
+    it beats the effects found (BIC) and is within 1.5 × the noise on every run."""
+    d = dg.diagnose(runs("stroke"))
+    assert d.to_json()["explained"] is False
+    (entry,) = d.discovered
+    assert entry["on_top_of"] == [] and entry["delta_bic_vs_effects_found"] < 0
+    assert entry["coefficients"]["F*(S-S0) [1/m]"] == pytest.approx(K_STROKE, rel=0.03)
+    for s, p in zip(d.series, d.discovery.after_term):
+        assert _rmse([p], [s]) < 1.5 * d.sigma
 
 
 def test_irregular_times_leave_the_estimate():
