@@ -381,8 +381,9 @@ def needs_discovery(d: "Diagnosis") -> str | None:
 
 
 def _theta_bic(preds: Sequence[np.ndarray], series: Sequence[Series], sigma: float, k: int) -> float:
-    """BIC of measured θ (residuals in units of σ̂) over all samples, as the fits score it."""
-    r = np.concatenate([(p - s.theta) / sigma for p, s in zip(preds, series)])
+    """BIC of measured θ (residuals in units of σ̂) over all samples but the wild ones, as
+    the fits score it."""
+    r = np.concatenate([((p - s.theta) / sigma)[s.keep] for p, s in zip(preds, series)])
     return bic(float(r @ r), r.size, k) if np.all(np.isfinite(r)) else math.inf
 
 
@@ -473,12 +474,12 @@ def discover(d: "Diagnosis", deadline: float | None = None) -> Discovery | None:
     if reason is None:
         return None
     outl = d.outliers if len(d.outliers) == len(d.series) else [()] * len(d.series)
-    dtheta0 = d.theta_dot0 if len(d.theta_dot0) == len(d.series) else None
-    bases = [(list(d.effects), d.after, d.final.k)]
+    bases = [(list(d.effects), d.after, d.final)]
     if d.effects:
-        bases.append(([], d.before, d.baseline.k))
+        bases.append(([], d.before, d.baseline))
     best, stopped = None, None
-    for base, before, k0 in bases:
+    for base, before, f in bases:
+        k0, dtheta0 = f.k, [float(x) for x in f.theta_dot0] or None
         if deadline is not None and time.perf_counter() > deadline:
             stopped = "discovery on top of " + (", ".join(map(str, base)) or "the baseline") + " (time budget)"
             break

@@ -39,6 +39,8 @@ def force_figure(disc: Discovery) -> Figure:
 def gap_figure(d, disc: Discovery, k: int) -> Figure:
     """One run: measured θ, the model without and with the discovered term (top), residuals (bottom)."""
     s = d.series[k]
+    rb = np.where(s.keep, disc.before_term[k] - s.theta, np.nan)  # the wild samples set aside are left out
+    ra = None if disc.after_term is None else np.where(s.keep, disc.after_term[k] - s.theta, np.nan)
     fig = Figure(figsize=(8.0, 6.0), layout="constrained")
     ax, axr = fig.subplots(2, 1, sharex=True, height_ratios=(3, 2))
     ax.plot(s.t, np.degrees(s.theta), ".", ms=2.5, color="0.35", label="measured")
@@ -48,15 +50,14 @@ def gap_figure(d, disc: Discovery, k: int) -> Figure:
     ax.set_ylabel("θ [°]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    rb, ra = _rms(disc.before_term[k] - s.theta), (_rms(disc.after_term[k] - s.theta) if disc.after_term else None)
-    ax.set_title(f"{s.name}: RMSE {math.degrees(rb):.4f}° without the term"
-                 + (f", {math.degrees(ra):.4f}° with it" if ra is not None else "")
+    ax.set_title(f"{s.name}: RMSE {math.degrees(_rms(rb)):.4f}° without the term"
+                 + (f", {math.degrees(_rms(ra)):.4f}° with it" if ra is not None else "")
                  + f" (noise {math.degrees(d.sigma):.4f}°)", fontsize=9)
     sg = math.degrees(d.sigma)
     axr.axhspan(-sg, sg, color="0.85", label="±σ̂")
-    axr.plot(s.t, np.degrees(disc.before_term[k] - s.theta), color="tab:red", lw=0.8, label="model")
-    if disc.after_term is not None:
-        axr.plot(s.t, np.degrees(disc.after_term[k] - s.theta), color="tab:green", lw=0.8, label="model + term")
+    axr.plot(s.t, np.degrees(rb), color="tab:red", lw=0.8, label="model")
+    if ra is not None:
+        axr.plot(s.t, np.degrees(ra), color="tab:green", lw=0.8, label="model + term")
     axr.set_ylabel("model − measured [°]")
     axr.set_xlabel("t [s]")
     axr.grid(alpha=0.3)
@@ -105,8 +106,8 @@ def section(d) -> list[str]:
                      dbic))
     out += markdown.table(("acts on", "term", "resembles", "ΔBIC (simulated, with − without)"), rows) + [""]
     if disc.after_term is not None:
-        rows = [(s.name, f"{deg(_rms(b - s.theta)):.4f}", f"{deg(_rms(a - s.theta)):.4f}",
-                 f"{_rms(a - s.theta) / d.sigma:.2f}")
+        rows = [(s.name, f"{deg(_rms((b - s.theta)[s.keep])):.4f}", f"{deg(_rms((a - s.theta)[s.keep])):.4f}",
+                 f"{_rms((a - s.theta)[s.keep]) / d.sigma:.2f}")
                 for s, b, a in zip(d.series, disc.before_term, disc.after_term)]
         out += markdown.table(("run", "RMSE without the term [°]", "RMSE with the term [°]", "with / noise"), rows)
         out += ["", f"BIC of θ: {disc.bic_with:.1f} with the term, {disc.bic_without:.1f} without it, "

@@ -16,7 +16,7 @@ from .. import effects as fx
 from .. import kinematics, simulation
 from .candidates import dynamic
 from .discovery_library import Term, Vars, cogging_terms
-from .rollouts import SampleGrid, build_spec
+from .rollouts import SampleGrid, build_spec, start_state
 from .runs import Series
 
 REFINE_NFEV = 8
@@ -51,22 +51,6 @@ def add_to_spec(spec: mujoco.MjSpec, selected: Sequence[tuple[Term, float]], tex
         spec.add_text(name=TEXT, data=text)
 
 
-def initial_state(model: mujoco.MjModel, theta0: float, dtheta0: float, p) -> np.ndarray:
-    """The assembled state at θ0 [rad] moving at θ̇0 [rad/s]: every joint's rate from the
-    loop closure (α̇ = α' θ̇, Ṡ = S' θ̇)."""
-    state = simulation.initial_state(model, theta0, p)
-    if dtheta0 == 0:
-        return state
-    data = mujoco.MjData(model)
-    mujoco.mj_setState(model, data, state, simulation.FULL)
-    kin = kinematics.evaluate(theta0, p)
-    data.joint("column_pivot").qvel = dtheta0
-    data.joint("motor_pivot").qvel = float(kin.dalpha) * dtheta0
-    data.joint("shaft_slide").qvel = float(kin.dS) * dtheta0
-    mujoco.mj_getState(model, data, state, simulation.FULL)
-    return state
-
-
 def simulate_term(series: Sequence[Series], effects: Sequence[fx.Effect], theta0: Sequence[float], dt: float,
                   selected: Sequence[tuple[Term, float]], affine_only: bool = False,
                   dtheta0: Sequence[float] | None = None) -> list[np.ndarray]:
@@ -90,7 +74,7 @@ def simulate_term(series: Sequence[Series], effects: Sequence[fx.Effect], theta0
             model = models[s.params] = spec.compile()
         data = mujoco.MjData(model)
         w0 = 0.0 if dtheta0 is None else float(dtheta0[k])
-        mujoco.mj_setState(model, data, initial_state(model, theta0[k], w0, s.params), simulation.FULL)
+        mujoco.mj_setState(model, data, start_state(model, theta0[k], w0, s.params), simulation.FULL)
         g = SampleGrid(s, dt)
         col, sl = data.joint("column_pivot"), data.joint("shaft_slide")
         dofs = {j: int(model.joint(j).dofadr[0]) for j in ("column_pivot", "shaft_slide")}
@@ -153,7 +137,7 @@ def refine(series: Sequence[Series], effects: Sequence[fx.Effect], theta0: Seque
             raise _OutOfTime
         sel, th0 = unpack(z)
         pr = simulate_term(series, effects, th0, dt, sel, dtheta0=dtheta0)
-        r = np.concatenate([(p - s.theta) / sigma for p, s in zip(pr, series)])
+        r = np.concatenate([((p - s.theta) / sigma)[s.keep] for p, s in zip(pr, series)])
         r = np.where(np.isfinite(r), r, 1e3)
         if float(r @ r) < best[0]:
             best[:] = [float(r @ r), np.array(z)]

@@ -60,24 +60,29 @@ def _safe(name: str) -> str:
 
 
 def experiment_figure(d: Diagnosis, k: int) -> Figure:
-    """One run: measured θ against the model before and after (top), residuals (bottom)."""
+    """One run: measured θ against the model before and after (top), residuals (bottom);
+    the wild samples set aside are red crosses on top and left out below."""
     s = d.series[k]
     fig = Figure(figsize=(8.0, 6.0), layout="constrained")
     ax, axr = fig.subplots(2, 1, sharex=True, height_ratios=(3, 2))
     ax.plot(s.t, np.degrees(s.theta), ".", ms=2.5, color="0.35", label="measured")
+    if len(s.outliers):
+        ax.plot(s.t[s.outliers], np.degrees(s.theta[s.outliers]), "x", ms=6, color="red",
+                label=f"wild samples set aside ({len(s.outliers)})")
     ax.plot(s.t, np.degrees(d.before[k]), color="tab:red", lw=1.4, label="model before (baseline)")
     label_after = "model after: " + (", ".join(str(e) for e in d.effects) or "no effect")
     ax.plot(s.t, np.degrees(d.after[k]), color="tab:blue", lw=1.4, ls="--", label=label_after)
     ax.set_ylabel("θ [°]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="best")
-    ax.set_title(f"{s.name}: RMSE {math.degrees(_rms(d.before[k] - s.theta)):.4f}° before, "
-                 f"{math.degrees(_rms(d.after[k] - s.theta)):.4f}° after (noise {math.degrees(d.sigma):.4f}°)",
+    rb, ra = (np.where(s.keep, x - s.theta, np.nan) for x in (d.before[k], d.after[k]))
+    ax.set_title(f"{s.name}: RMSE {math.degrees(_rms(rb)):.4f}° before, "
+                 f"{math.degrees(_rms(ra)):.4f}° after (noise {math.degrees(d.sigma):.4f}°)",
                  fontsize=9)
     sg = math.degrees(d.sigma)
     axr.axhspan(-sg, sg, color="0.85", label="±σ̂ (noise)")
-    axr.plot(s.t, np.degrees(d.before[k] - s.theta), color="tab:red", lw=0.8, label="before")
-    axr.plot(s.t, np.degrees(d.after[k] - s.theta), color="tab:blue", lw=0.8, label="after")
+    axr.plot(s.t, np.degrees(rb), color="tab:red", lw=0.8, label="before")
+    axr.plot(s.t, np.degrees(ra), color="tab:blue", lw=0.8, label="after")
     axr.set_ylabel("model − measured [°]")
     axr.set_xlabel("t [s]")
     axr.grid(alpha=0.3)
@@ -174,6 +179,29 @@ def _at_bound(v: float, b: tuple[float, float]) -> bool:
     return min(abs(v - b[0]), abs(v - b[1])) <= 1e-6 * span
 
 
+def _inputs_lines(d: Diagnosis) -> list[str]:
+    """report.md's lines on the wild samples set aside and the runs that start moving
+    (none when there are neither)."""
+    out = []
+    wild = [(s.name, s.outliers) for s in d.series if len(s.outliers)]
+    if wild:
+        out += ["Wild samples set aside (each off the straight lines through its neighbours on both sides by more "
+                "than 5 robust standard deviations; left out of the noise estimate, the fits, the RMSEs and the "
+                "verdict; red crosses in the figures): "
+                + "; ".join(f"{name}: {len(idx)} (samples {', '.join(map(str, idx))})" for name, idx in wild) + ".", ""]
+    moving = [k for k, s in enumerate(d.series) if s.theta_dot0_guess is not None]
+    if moving:
+        parts = []
+        for k in moving:
+            se = d.final.theta_dot0_stderr[k] if k < len(d.final.theta_dot0_stderr) else None
+            parts.append(f"{d.series[k].name}: {math.degrees(d.series[k].theta_dot0_guess):.2f} °/s from its first "
+                         f"{1e3 * d.series[k].start.window:.0f} ms, fitted {math.degrees(d.theta_dot0[k]):.3f}"
+                         + (f" ± {math.degrees(se):.2g}" if se is not None else "") + " °/s")
+        out += ["Runs that start moving (their first samples rule out a start from rest), each fitted with its "
+                "own θ̇(0); the others start from rest, θ̇(0) = 0: " + "; ".join(parts) + ".", ""]
+    return out
+
+
 def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pictures, replay_err: float) -> str:
     """report.md: the verdict, the data, where the model and the data disagree, the
     effects found, the RMSE before and after, the candidate ranking, the figures, the
@@ -196,6 +224,7 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
         ("run", "file", "samples", "duration [s]", "force [N]", "θ(0) measured [°]", "σ̂ [°]"), rows)
     out += ["", f"Noise: {d.noise.method}: σ̂ = {deg(d.sigma):.4f}°. The fourth (divided) difference of a smooth "
             "run sampled at 1 kHz is far below the noise, so it is noise with variance 70 σ².", ""]
+    out += _inputs_lines(d)
 
     out += ["## Where the model and the data disagree (baseline model)", "",
             "The MuJoCo baseline (Table 1, no effect), each run's θ(0) fitted (a nuisance parameter: the "
@@ -293,7 +322,8 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
 
     ts = j["timestep"]
     out += ["## Method", "",
-            "- **Simulation**: each run on the MuJoCo model (RK4), from rest at its fitted θ(0), with the measured "
+            "- **Simulation**: each run on the MuJoCo model (RK4), from rest at its fitted θ(0)"
+            + (" (a run that starts moving: at its fitted θ̇(0) too)" if any(d.theta_dot0) else "") + ", with the measured "
             "force held from each sample to the next; all runs of all parameter sets of an optimizer step in one "
             "`mujoco.rollout` call per model structure.",
             f"- **Fits**: every candidate's parameters, the effects already found and every run's θ(0) jointly, "

@@ -1,10 +1,11 @@
 """CSV → runs: measurements checked (by :func:`platform_sim.data.check`, the one
-validator) and turned into the :class:`Series` the workflow simulates."""
+validator) and turned into the :class:`Series` the workflow simulates, each with its wild
+samples set aside and its start told (from rest or moving)."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
@@ -13,6 +14,9 @@ from .. import data
 from ..errors import InputError
 from ..kinematics import LoopClosureError, check_closes
 from ..params import PAPER, Params
+from .noise import run_sigma
+from .outliers import find_outliers
+from .start import AT_REST, StartSpeed, start_speed
 
 MAX_SAMPLES = 50_000
 """Most samples (all runs together) one diagnosis takes: its work grows with them (every
@@ -35,6 +39,8 @@ class Series:
         force: commanded force at each sample [N], shape (n,); held until the next.
         params: the mechanism's parameters for this run (gravity from the metadata).
         source: where it came from (file path), for messages.
+        outliers: indices of the wild samples set aside (:mod:`.outliers`), increasing.
+        start: what the first samples say about θ̇(0) (:mod:`.start`).
     """
 
     name: str
@@ -43,15 +49,35 @@ class Series:
     force: np.ndarray
     params: Params
     source: str = ""
+    outliers: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    start: StartSpeed = AT_REST
 
     @property
     def n(self) -> int:
         return len(self.t)
 
+    @property
+    def theta_dot0_guess(self) -> float | None:
+        """θ̇(0) from the first samples [rad/s] when the run starts moving, the start of
+        its fit; None for a run from rest, which is simulated from θ̇(0) = 0 exactly."""
+        return self.start.guess
+
+    @property
+    def keep(self) -> np.ndarray:
+        """The samples that count (all but the outliers), bool, shape (n,)."""
+        keep = np.ones(self.n, dtype=bool)
+        keep[self.outliers] = False
+        return keep
+
+    @property
+    def n_kept(self) -> int:
+        return self.n - len(self.outliers)
+
     def head(self, t_max: float) -> "Series":
         """The samples with t ≤ t_max [s] (at least ``data.MIN_SAMPLES``)."""
         n = max(int(np.searchsorted(self.t, t_max, side="right")), min(data.MIN_SAMPLES, self.n))
-        return Series(self.name, self.t[:n], self.theta[:n], self.force[:n], self.params, self.source)
+        return Series(self.name, self.t[:n], self.theta[:n], self.force[:n], self.params, self.source,
+                      self.outliers[self.outliers < n], self.start)
 
 
 def _as_measurement(m, k: int) -> data.Measurement:
@@ -64,7 +90,8 @@ def _as_measurement(m, k: int) -> data.Measurement:
 
 
 def prepare(measurements: Sequence, base: Params = PAPER) -> list[Series]:
-    """Turns measurements into :class:`Series`.
+    """Turns measurements into :class:`Series`, with each run's wild samples
+    (:func:`.outliers.find_outliers`) and whether it starts moving (:func:`.start.start_speed`).
 
     Args:
         measurements: :class:`platform_sim.data.Measurement` s (or objects with ``t``,
@@ -105,5 +132,7 @@ def prepare(measurements: Sequence, base: Params = PAPER) -> list[Series]:
         except LoopClosureError as exc:
             raise InputError(f"{src}: the first sample, theta = {math.degrees(m.theta[0]):g} deg, is outside the "
                              f"mechanism ({exc})") from None
-        out.append(Series(name, m.t, m.theta, m.force, p, src))
+        wild = find_outliers(m.t, m.theta)
+        start = start_speed(m.t, m.theta, m.force, wild, run_sigma(m.t, m.theta, wild))
+        out.append(Series(name, m.t, m.theta, m.force, p, src, wild, start))
     return out

@@ -13,9 +13,9 @@ import numpy as np
 from .. import effects as fx
 from .. import simulation
 from .candidates import dynamic
-from .discovery_sim import ACTUATOR, add_to_spec, initial_state
+from .discovery_sim import ACTUATOR, add_to_spec
 from .result import Diagnosis
-from .rollouts import SampleGrid, build_spec
+from .rollouts import SampleGrid, build_spec, start_state
 
 REPLAY_TOL = 1e-9
 """The updated MJCF, reloaded from its file, must reproduce the fitted run to this [rad]."""
@@ -145,9 +145,9 @@ def model_xml(d: Diagnosis) -> str:
 
 def replay(xml_path: str | Path, d: Diagnosis) -> list[np.ndarray]:
     """Runs the updated MJCF, loaded from its file, on every measured run with the fitted
-    θ0 and the measured force (zero-order hold), and applies the sensor effects. With a
-    discovered term, the MJCF is its base model with the term's affine part: the target is
-    ``Discovery.xml_after``.
+    θ0 (and θ̇0) and the measured force (zero-order hold), and applies the sensor effects.
+    With a discovered term, the MJCF is its base model with the term's affine part: the
+    target is ``Discovery.xml_after``.
 
     Independent of the fits' simulator: plain :func:`simulation.rollout_runs`, every
     actuator's control but the motor's 0 (``rollout_batch`` sets only the motor's).
@@ -161,10 +161,8 @@ def replay(xml_path: str | Path, d: Diagnosis) -> list[np.ndarray]:
     out = []
     for k, s in enumerate(d.series):
         g = SampleGrid(s, model.opt.timestep)
-        if disc is None or disc.dtheta0 is None:
-            state = simulation.initial_state(model, theta0[k], s.params)
-        else:
-            state = initial_state(model, theta0[k], disc.dtheta0[k], s.params)
+        dot0 = d.final.theta_dot0 if disc is None else disc.dtheta0
+        state = start_state(model, theta0[k], float(dot0[k]) if dot0 else 0.0, s.params)
         # The motor's command; a discovered term's actuator (gain 0) gets 0.
         ctrl = np.zeros((1, g.nstep, model.nu))
         ctrl[0, :, 0] = g.ctrl
