@@ -34,6 +34,7 @@ from ..params import PAPER, Params
 from .candidates import Candidate, candidate_bounds, catalogue
 from .checks import Check, verdict_checks
 from .design import tell_apart
+from .discovery import discover
 from .fit import Fit, covariance, fit
 from .noise import NoiseEstimate, estimate_noise
 from .problem import Problem, bic
@@ -111,5 +112,6 @@ def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Ca
                       outliers=[s.outliers.tolist() for s in series],
                       theta_dot0=list(final.theta_dot0) or [0.0] * len(series))
         d.checks = verdict_checks(wf, d)
+    discover(d)
     d.elapsed_s = time.perf_counter() - t0
     return d

@@ -51,6 +51,8 @@ class Diagnosis:
         checks: the verdict tests (:mod:`.checks`), set by ``diagnose``; where empty, the
             ones that need no refit are made from the fields above (``consistent`` is then
             not tested).
+        discovery: the :class:`~platform_sim.diagnose.discovery.Discovery` behind
+            ``discovered`` (its arrays, for the figures and the updated model), or None.
     """
 
     series: list[Series]
@@ -77,6 +79,7 @@ class Diagnosis:
     outliers: list[list[int]] = field(default_factory=list)
     theta_dot0: list[float] = field(default_factory=list)
     checks: list[Check] = field(default_factory=list)
+    discovery: object | None = None
 
     @property
     def sigma(self) -> float:
