@@ -22,13 +22,13 @@ Nothing here compiles a MuJoCo model at import time.
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Callable, Sequence
 
 from ..params import PAPER, Params
+from .budget import DEFAULT_TIME_BUDGET, Budget, check_time_budget
 from .candidates import Candidate, candidate_bounds, catalogue
-from .design import tell_apart
+from .design import over_noise, tell_apart
 from .fit import Fit, covariance, fit
 from .noise import NoiseEstimate, estimate_noise
 from .problem import Problem, bic
@@ -44,11 +44,13 @@ __all__ = [
     "Candidate", "Diagnosis", "EXPLAINED_RATIO", "FIT_DT_MAX", "Fit", "Job", "MARGIN", "MAX_SAMPLES", "NoiseEstimate",
     "Problem", "Series", "Simulator", "bic", "build_spec", "candidate_bounds", "catalogue", "covariance", "diagnose",
     "disagreement", "estimate_noise", "fine_timestep", "fit", "prepare", "screen_grid", "tell_apart",
+    "Budget", "DEFAULT_TIME_BUDGET", "check_time_budget",
 ]
 
 
 def _ambiguity(wf: Workflow, sel, series: Sequence[Series]) -> list[list[dict]]:
-    """Per found effect, the ambiguous alternatives with the experiment that tells each apart."""
+    """Per found effect, the ambiguous alternatives with the standard experiment and the
+    force profile that tell each apart (while the budget lasts)."""
     out = []
     for x in sel.found:
         rd = sel.rounds[x.round]
@@ -56,9 +58,10 @@ def _ambiguity(wf: Workflow, sel, series: Sequence[Series]) -> list[list[dict]]:
         for r in x.ambiguous:
             alt = {"name": r.cand.name, "where": r.cand.where, "delta_bic": r.delta_bic,
                    "params": dict(r.fit.effects[-1].values)}
-            ta = tell_apart(rd.accepted.fit.effects, r.fit.effects, series[0].params)
-            if ta is not None:
-                ta["over_noise"] = math.radians(ta["rms_diff_deg"]) / wf.sigma
+            ta = None
+            if not wf.out_of_time("the ambiguities: no run proposed to tell some apart"):
+                ta = tell_apart(rd.accepted.fit.effects, r.fit.effects, series[0].params, wf.budget.deadline)
+                over_noise(ta, wf.sigma)
             alt["tell_apart"] = ta
             alts.append(alt)
         out.append(alts)
@@ -67,7 +70,8 @@ def _ambiguity(wf: Workflow, sel, series: Sequence[Series]) -> list[list[dict]]:
 
 def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Candidate] | None = None,
              margin: float = MARGIN, fit_dt_max: float = FIT_DT_MAX, max_effects: int = 4,
-             nthread: int | None = None, progress: Callable[[str], None] | None = None) -> Diagnosis:
+             nthread: int | None = None, progress: Callable[[str], None] | None = None,
+             time_budget: float | None = None) -> Diagnosis:
     """The discrepancy workflow on measured runs (see the package docstring).
 
     Args:
@@ -80,6 +84,12 @@ def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Ca
         max_effects: most effects to add (0: none is tried).
         nthread: rollout threads.
         progress: called with a line of text per step.
+        time_budget: seconds the work may take (None, the default: unbounded, so that
+            the same inputs give the same diagnosis however busy the machine; the
+            command line's default is ``DEFAULT_TIME_BUDGET``). It is checked between
+            fits (:mod:`.budget`): once spent, the selection stops where it is, the
+            diagnosis is finished from what was fitted, and ``budget_ran_out`` and
+            ``not_fitted`` say what was cut short.
 
     Returns:
         The :class:`Diagnosis`.
@@ -89,19 +99,23 @@ def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Ca
             run on which the baseline model itself diverges.
     """
     t0 = time.perf_counter()
+    budget = Budget(time_budget)
     series = prepare(measurements, base)
     with Workflow(series, cands=cands, margin=margin, fit_dt_max=fit_dt_max, max_effects=max_effects,
-                  nthread=nthread, progress=progress) as wf:
+                  nthread=nthread, progress=progress, budget=budget) as wf:
         sel = wf.select()
-        final = wf.checked(sel.final)
-        if final is not sel.final:
-            wf.finalize(final, sel.found)
+        final = sel.final
+        if not wf.out_of_time("the final model: not refitted on its accurate timestep"):
+            final = wf.checked(sel.final)
+            if final is not sel.final:
+                wf.finalize(final, sel.found)
         err_after = wf.dt_error(final)
         err_before = wf.dt_error(sel.baseline)
         before = wf.predictions(sel.baseline, wf.fine_dt)
         after = wf.predictions(final, wf.fine_dt)
         d = Diagnosis(series, wf.noise, sel.baseline, final, sel.rounds, sel.found, before, after, err_before,
                       err_after, _ambiguity(wf, sel, series), margin, wf.fit_dt, wf.fine_dt,
-                      base_params=series[0].params, max_effects=max_effects)
+                      base_params=series[0].params, max_effects=max_effects, not_fitted=sel.not_fitted,
+                      budget_s=budget.seconds, budget_ran_out=budget.ran_out)
     d.elapsed_s = time.perf_counter() - t0
     return d

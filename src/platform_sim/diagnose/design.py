@@ -1,53 +1,128 @@
-"""Experiment design: the standard experiment that tells two fitted models apart."""
+"""Experiment design: the run that tells two fitted models apart.
+
+Two designs are proposed for every ambiguity: the standard experiment (docs/conventions.md
+§5) on which the two models differ most, and the force profile (:mod:`platform_sim.force_profiles`,
+as ``simulate --force-profile`` takes it) on which they differ most, a run a user can
+make on the rig.
+"""
 
 from __future__ import annotations
 
 import math
+import shlex
+import time
 from typing import Sequence
 
 import numpy as np
 
 from .. import effects as fx
 from .. import experiments as ex
-from .. import mjcf, simulation
+from .. import force_profiles, mjcf, simulation
 from ..errors import InputError
 from ..kinematics import LoopClosureError
 from ..params import PAPER, Params
 from .candidates import dynamic
 
 TELL_APART_T_MAX = 0.5
-"""Longest standard experiment run when comparing two fitted models [s]."""
+"""Longest run when comparing two fitted models [s]."""
+PROFILE_HOLD = 1e-3
+"""Control sample of the proposed force profiles [s]: the 1 kHz of ``simulate``'s default
+rate, a whole number of MuJoCo steps."""
+PROFILES = (
+    "step:level=0.2,at=0.1",
+    "step:level=-0.2,at=0.1",
+    "square:amp=0.2,freq_hz=5",
+    "square:amp=0.2,freq_hz=10",
+    f"chirp:amp=0.2,f0_hz=2,f1_hz=20,t1={TELL_APART_T_MAX:g}",
+    "prbs:amp=0.2,period=0.02",
+)
+"""The force profiles tried, each from rest at ±``PROFILE_THETA0_DEG``: the standard
+experiments' 0.2 N, switched in the ways a rig's identification run can (a step, square
+waves, a sweep, a pseudo-random sequence)."""
+PROFILE_THETA0_DEG = (-13.0, 13.0)
+"""Start angles of the profile runs [°] (the standard experiments')."""
 
 
-def tell_apart(effects_a: Sequence[fx.Effect], effects_b: Sequence[fx.Effect], base: Params = PAPER) -> dict | None:
-    """The standard experiment (docs/conventions.md §5) on which two fitted models differ most.
+def _difference(effects_a: Sequence[fx.Effect], effects_b: Sequence[fx.Effect], p: Params, extra: Sequence[fx.Effect],
+                theta0: float, force) -> tuple[float, float, float] | None:
+    """(RMS [°], max [°], duration [s]) of the difference of the two models' measured θ over
+    their common samples, each run from rest at theta0 [rad] under force on the full-accuracy
+    MuJoCo model until |θ| = 25° or ``TELL_APART_T_MAX``; None if either cannot be run."""
+    runs = []
+    for effs in (effects_a, effects_b):
+        try:
+            model = mjcf.build_model(p, effects=[*extra, *dynamic(effs)])
+            with simulation.collect_warnings():
+                run = simulation.simulate(model, theta0, force, p=p, t_max=TELL_APART_T_MAX)
+            runs.append((run.t, fx.measure(run.theta, effs)))
+        except (simulation.SimulationError, LoopClosureError, InputError):
+            return None
+    n = min(len(runs[0][1]), len(runs[1][1]))
+    d = runs[0][1][:n] - runs[1][1][:n]
+    return math.degrees(float(np.sqrt(np.mean(d**2)))), math.degrees(float(np.max(np.abs(d)))), float(runs[0][0][n - 1])
+
+
+def best_profile(effects_a: Sequence[fx.Effect], effects_b: Sequence[fx.Effect], base: Params = PAPER,
+                 deadline: float = math.inf) -> dict | None:
+    """The force profile of ``PROFILES`` (from ±13°) on which two fitted models differ most.
+
+    Args:
+        effects_a, effects_b: the two models' effects.
+        base: the mechanism's parameters (gravity and friction as they are).
+        deadline: ``time.perf_counter()`` value after which no further profile is run.
+
+    Returns:
+        {"force_profile": spec, "theta0_deg", "t_end_s", "simulate": the ``platform-sim
+        simulate`` command of the run (add ``--effect`` and ``--out``), "rms_diff_deg",
+        "max_diff_deg"} of the largest RMS difference, or None if none runs on both.
+    """
+    best = None
+    for spec in PROFILES:
+        force = force_profiles.parse(spec, hold=PROFILE_HOLD)
+        for th0 in PROFILE_THETA0_DEG:
+            if time.perf_counter() > deadline:
+                return best
+            got = _difference(effects_a, effects_b, base, (), math.radians(th0), force)
+            if got is None or (best is not None and got[0] <= best["rms_diff_deg"]):
+                continue
+            rms, mx, t_end = got
+            t_end = math.floor(t_end / PROFILE_HOLD + 1e-9) * PROFILE_HOLD
+            best = {"force_profile": spec, "theta0_deg": th0, "t_end_s": round(t_end, 6),
+                    "simulate": (f"platform-sim simulate --model mujoco --theta0-deg={th0:g} --force-profile "
+                                 f"{shlex.quote(spec)} --t-end {t_end:g}"),
+                    "rms_diff_deg": rms, "max_diff_deg": mx}
+    return best
+
+
+def tell_apart(effects_a: Sequence[fx.Effect], effects_b: Sequence[fx.Effect], base: Params = PAPER,
+               deadline: float = math.inf) -> dict | None:
+    """The standard experiment (docs/conventions.md §5) on which two fitted models differ
+    most, and the force profile (:func:`best_profile`).
 
     Both run from rest until |θ| = 25° (at most ``TELL_APART_T_MAX``) on the full-accuracy
     MuJoCo model; their measured θ is compared over the common samples.
 
     Returns:
-        {"experiment", "rms_diff_deg", "max_diff_deg"} of the largest RMS difference, or
-        None if no standard experiment runs on both.
+        {"experiment", "rms_diff_deg", "max_diff_deg", "profile": :func:`best_profile` or
+        None} of the standard experiment with the largest RMS difference, or None if no
+        standard experiment runs on both.
     """
     best = None
     for exp in ex.standard_experiments():
-        p = exp.params(base)
-        pays = ex.payload_effects(exp.payloads)
-        runs = []
-        for effs in (effects_a, effects_b):
-            try:
-                model = mjcf.build_model(p, effects=[*pays, *dynamic(effs)])
-                with simulation.collect_warnings():
-                    run = simulation.simulate(model, exp.theta0, exp.force, p=p, t_max=TELL_APART_T_MAX)
-                runs.append(fx.measure(run.theta, effs))
-            except (simulation.SimulationError, LoopClosureError, InputError):
-                runs = []
-                break
-        if len(runs) < 2:
-            continue
-        n = min(len(runs[0]), len(runs[1]))
-        d = runs[0][:n] - runs[1][:n]
-        rms = math.degrees(float(np.sqrt(np.mean(d**2))))
-        if best is None or rms > best["rms_diff_deg"]:
-            best = {"experiment": exp.name, "rms_diff_deg": rms, "max_diff_deg": math.degrees(float(np.max(np.abs(d))))}
+        if time.perf_counter() > deadline:
+            break
+        got = _difference(effects_a, effects_b, exp.params(base), ex.payload_effects(exp.payloads), exp.theta0,
+                          exp.force)
+        if got is not None and (best is None or got[0] > best["rms_diff_deg"]):
+            best = {"experiment": exp.name, "rms_diff_deg": got[0], "max_diff_deg": got[1]}
+    if best is not None:
+        best["profile"] = best_profile(effects_a, effects_b, base, deadline)
     return best
+
+
+def over_noise(ta: dict | None, sigma: float) -> None:
+    """Adds ``over_noise`` (the RMS difference over σ̂ [rad]) to a :func:`tell_apart`
+    result and to its profile, in place."""
+    for d in (ta, (ta or {}).get("profile")):
+        if d is not None:
+            d["over_noise"] = math.radians(d["rms_diff_deg"]) / sigma

@@ -235,6 +235,14 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
                     line += (f" The standard experiment `{ta['experiment']}` tells them apart: the two fitted models "
                              f"differ there by {ta['rms_diff_deg']:.4f}° RMS (max {ta['max_diff_deg']:.4f}°, "
                              f"{ta['over_noise']:.1f} × noise).")
+                    pr = ta.get("profile")
+                    if pr:
+                        line += (f" Of the force profiles, `{pr['force_profile']}` from {pr['theta0_deg']:g}° splits "
+                                 f"them best: {pr['rms_diff_deg']:.4f}° RMS over {pr['t_end_s']:g} s "
+                                 f"({pr['over_noise']:.1f} × noise); run it on the rig, or simulate it with "
+                                 f"`{pr['simulate']}`.")
+                elif d.budget_ran_out:
+                    line += " The time budget ran out before a run to tell them apart was proposed."
                 else:
                     line += " No standard experiment could be run on both to tell them apart."
                 out.append(line)

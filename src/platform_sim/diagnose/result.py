@@ -92,8 +92,25 @@ class Diagnosis:
 
     @property
     def explained(self) -> bool:
-        """The model with the effects found is within ``EXPLAINED_RATIO`` of the noise."""
-        return self.rmse_after <= EXPLAINED_RATIO * self.sigma
+        """The model with the effects found is within ``EXPLAINED_RATIO`` of the noise,
+        and no effect was picked against candidates the time budget left unfitted."""
+        return self.rmse_after <= EXPLAINED_RATIO * self.sigma and not self.pick_unfinished()
+
+    def pick_unfinished(self) -> bool:
+        """A round that added an effect left candidates unfitted for lack of time."""
+        return any(nf.get("reason") == "time budget" and nf.get("round", 0) <= len(self.rounds)
+                   and self.rounds[nf["round"] - 1].accepted is not None for nf in self.not_fitted)
+
+    def budget_clause(self) -> str:
+        """The verdict's last sentence on what was not fitted and why ('' if all were)."""
+        if not self.not_fitted:
+            return ""
+        names = ", ".join(dict.fromkeys(nf["candidate"] for nf in self.not_fitted))
+        why = (f"the time budget ({self.budget_s:g} s) ran out ({self.budget_ran_out})" if self.budget_ran_out
+               else "their fits could not start or failed")
+        out = f" {len(self.not_fitted)} candidate fits were not made because {why}: {names} (see not_fitted)"
+        return out + ("; an effect was picked without them, so the data are not called explained." if
+                      self.pick_unfinished() else ".")
 
     @property
     def effects(self) -> list[fx.Effect]:
@@ -116,7 +133,11 @@ class Diagnosis:
         return ranked[0] if ranked else None
 
     def verdict(self) -> str:
-        """One paragraph: what was found and whether it explains the data."""
+        """One paragraph: what was found and whether it explains the data, and what the
+        time budget cut short."""
+        return self._verdict() + self.budget_clause()
+
+    def _verdict(self) -> str:
         deg = math.degrees
         nb, na, sg = deg(self.rmse_before), deg(self.rmse_after), deg(self.sigma)
         found = ", ".join(str(e) for e in self.effects)

@@ -5,6 +5,13 @@ its bounds, scored with BIC, and the best is added only if it lowers BIC by ``MA
 (ΔBIC ≤ −10); after each addition any effect the others make unnecessary is dropped
 (backward elimination); the selection stops when no candidate helps. Every candidate is
 first fitted on each run's first ``SHORT_HORIZON`` seconds, then on the whole run.
+
+Every candidate of a round is fitted, in screening order, while the time budget lasts
+(:mod:`.budget`): the screening score comes from the first ``SHORT_HORIZON`` seconds on
+a grid, and says little about a fit on the whole runs (dry friction that sticks at every
+velocity reversal of a square-wave force scores badly on the grid and best once
+fitted), so it only orders the fits. A candidate left unfitted (the budget ran out, its
+fit failed, no grid value was admissible) is listed in ``Round.not_fitted`` with why.
 """
 
 from __future__ import annotations
@@ -21,6 +28,7 @@ from .. import effects as fx
 from .. import simulation
 from ..errors import InputError
 from ..kinematics import LoopClosureError
+from .budget import Budget
 from .candidates import LAG_MIN_STEPS, Candidate, catalogue, make_clipped
 from .fit import Fit, evaluate, fit
 from .noise import NOISE_FLOOR, estimate_noise
@@ -38,8 +46,10 @@ STAGE_A_ITERS = 8
 POLISH_ITERS = 40
 """Further iterations for the contenders (see ``POLISH_WINDOW``)."""
 POLISH_WINDOW = (3.0, 0.05)
-"""A candidate not yet converged is fitted on when its ΔBIC is within
-max(a · margin, b · |best ΔBIC|) of the round's best."""
+"""The contenders of a round: the leader and the candidates whose ΔBIC is within
+max((a − 1) · margin, b · |best ΔBIC|) of what decides the round (−margin, or the leader's
+ΔBIC + margin once it passes the margin). They are settled: refitted on their accurate
+timestep, or fitted on (``POLISH_ITERS``) when not yet converged."""
 SHORT_HORIZON = 0.2
 """[s] Every candidate is first fitted on each run's first 0.2 s, then on the whole run:
 long runs that stick and slip depend so sharply on friction that a fit started from a
@@ -57,12 +67,17 @@ class Ranked:
         delta_bic: BIC of (current model + cand) minus the current model's.
         fit: its fit (None if it was not fitted: then delta_bic is the screen's).
         screen: its screening result.
+        settled: see below.
     """
 
     cand: Candidate
     delta_bic: float
     fit: Fit | None
     screen: Screen
+    settled: bool = False
+    """Its fit is on its accurate timestep and polished (a contender of its round);
+    otherwise it is the first fit on the fit timestep, scored against the current model
+    there."""
 
 
 @dataclass
@@ -75,6 +90,8 @@ class Round:
     accepted: Ranked | None
     ambiguous: list[Ranked] = field(default_factory=list)
     seconds: float = 0.0
+    not_fitted: list[dict] = field(default_factory=list)
+    """The candidates of the round never fitted: ``{"candidate", "reason", "round"}``."""
 
 
 @dataclass
@@ -105,6 +122,8 @@ class Selection:
     final: Fit
     rounds: list[Round]
     found: list[Found]
+    not_fitted: list[dict] = field(default_factory=list)
+    """Every candidate of every round (started or not) never fitted, with why."""
 
 
 def _allowed(c: Candidate, present: Sequence[Candidate]) -> bool:
@@ -131,12 +150,13 @@ class Workflow:
         max_effects: most effects forward selection adds.
         nthread: rollout threads.
         progress: called with one line of text per step (or None).
+        budget: the time budget the selection checks between fits (default: unbounded).
     """
 
     def __init__(
         self, series: Sequence[Series], *, cands: Sequence[Candidate] | None = None, margin: float = MARGIN,
         fit_dt_max: float = FIT_DT_MAX, max_effects: int = 4, nthread: int | None = None,
-        progress: Callable[[str], None] | None = None,
+        progress: Callable[[str], None] | None = None, budget: Budget | None = None,
     ):
         self.series = list(series)
         self.cands = list(catalogue() if cands is None else cands)
@@ -154,6 +174,7 @@ class Workflow:
         self.sim_short = Simulator(short, nthread=nthread) if self.has_short else self.sim
         self.steps = Timesteps(self.series, fit_dt_max, fine_timestep())
         self.progress = progress or (lambda msg: None)
+        self.budget = Budget() if budget is None else budget
 
     @property
     def fit_dt(self) -> float:
@@ -222,10 +243,11 @@ class Workflow:
             self.steps.require(c, dt)
         return self.refit(f.cands, f.values(), f.theta0, dt, POLISH_ITERS)
 
-    def _fit_candidate(self, current: Fit, sc: Screen, max_iters: int) -> Fit | None:
-        """The whole-run fit of current + the screened candidate (None if it fails)."""
+    def _fit_candidate(self, current: Fit, sc: Screen, max_iters: int) -> Fit | str:
+        """The whole-run fit of current + the screened candidate on current's timestep
+        (if it fails: why)."""
         cands = [*current.cands, sc.cand]
-        dt = min(current.dt, sc.dt)
+        dt = current.dt
         values = [*current.values(), sc.values]
         try:
             effs = [*current.effects, make_clipped(sc.cand, sc.values)]
@@ -246,68 +268,112 @@ class Workflow:
             return f
         except (InputError, simulation.SimulationError, LoopClosureError) as exc:
             log.info("fit of %s failed: %s", sc.cand, exc)
-            return None
+            return f"its fit failed: {exc}"
 
-    def _window(self, best: float) -> float:
-        return max(POLISH_WINDOW[0] * self.margin, POLISH_WINDOW[1] * abs(best))
+    def _contends(self, r: Ranked, fitted: Sequence[Ranked]) -> bool:
+        """r could decide its round: it leads, or it comes within ``POLISH_WINDOW`` of the
+        score that matters (the margin when nothing reaches it; else the leader's score
+        plus the margin, the ambiguity bound)."""
+        lead = min(x.delta_bic for x in fitted)
+        bar = -self.margin if lead > -self.margin else lead + self.margin
+        window = max((POLISH_WINDOW[0] - 1) * self.margin, POLISH_WINDOW[1] * abs(lead))
+        return r.delta_bic <= max(lead, bar + window)
+
+    def on_fit_step(self, current: Fit) -> Fit:
+        """current on the fit timestep: itself, or refitted there when it needs a finer one
+        (if that fails: itself)."""
+        if current.dt >= self.fit_dt * (1 - 1e-9):
+            return current
+        try:
+            return self.refit(current.cands, current.values(), current.theta0, self.fit_dt, STAGE_A_ITERS)
+        except (InputError, simulation.SimulationError, LoopClosureError) as exc:
+            log.info("refit of %s on the fit timestep failed: %s", current.label(), exc)
+            return current
+
+    def settle(self, r: Ranked, current: Fit) -> None:
+        """A contender's fit on its accurate timestep (refitted down the ladder if the fit
+        timestep is off for it, else polished if not converged), scored against current."""
+        g = self.checked(r.fit)
+        if g is r.fit and not g.converged:
+            t1 = time.perf_counter()
+            g = self.refit(g.cands, g.values(), g.theta0, g.dt, POLISH_ITERS)
+            log.debug("polish %s: %.2f s, %d evaluations, dBIC %.1f", r.cand, time.perf_counter() - t1,
+                      g.nfev, g.bic - current.bic)
+            if g.bic > r.fit.bic:
+                g = r.fit
+        r.fit, r.delta_bic, r.settled = g, g.bic - current.bic, True
+
+    def out_of_time(self, what: str) -> bool:
+        """The budget has run out (recording ``what`` it cuts short, the first time)."""
+        if not self.budget.expired():
+            return False
+        self.budget.cut(what)
+        return True
 
     # -- one round -------------------------------------------------------------------
 
     def round(self, current: Fit, number: int) -> Round | None:
-        """One forward-selection step from ``current`` (None when no candidate is left)."""
+        """One forward-selection step from ``current`` (None when no candidate is left).
+
+        Every candidate is fitted on the fit timestep (``current`` refitted there if it
+        needs a finer one), most promising screening score first, until the budget runs
+        out; the rest are ranked by their screening score and listed in ``not_fitted``.
+        Then the contenders, those within the window of the best, are settled on their
+        accurate timestep, again and again as the lead changes, while the budget lasts.
+        """
         t0 = time.perf_counter()
-        pool = [c for c in self.cands if _allowed(c, current.cands)]
-        if not pool or len(current.cands) >= self.max_effects:
+        pool = self.pool(current)
+        if not pool:
             return None
-        base = evaluate(current, self.sim_short, self.sigma) if self.has_short else current
+        coarse = self.on_fit_step(current)
+        base = evaluate(coarse, self.sim_short, self.sigma) if self.has_short else coarse
         screens = screen(pool, base, self.series, self.sim_short, self.sigma, self.steps)
         if not screens:
             return None
         log.debug("screening: %.2f s", time.perf_counter() - t0)
-        # Every candidate on the fit timestep is fitted. One that needs a finer step (up
-        # to 10x dearer) is fitted only when its screening score comes within the window
-        # of the best screening score of the round (grid points against grid points).
-        best_screen = min(sc.delta_bic for sc in screens)
+        screened = {sc.cand for sc in screens}
+        not_fitted = [{"candidate": str(c), "reason": "no admissible value to start its fit from", "round": number}
+                      for c in pool if c not in screened]
         ranking = []
-        for sc in screens:
-            dear = sc.dt < self.fit_dt * (1 - 1e-9)
-            if dear and sc.delta_bic > best_screen + self._window(best_screen):
-                ranking.append(Ranked(sc.cand, sc.delta_bic, None, sc))
-                continue
-            f = self._fit_candidate(current, sc, STAGE_A_ITERS)
-            ranking.append(Ranked(sc.cand, sc.delta_bic if f is None else f.bic - current.bic, f, sc))
+        for i, sc in enumerate(screens):
+            f = None
+            if self.out_of_time(f"round {number}: {len(screens) - i} of {len(screens)} candidates not fitted"):
+                not_fitted.append({"candidate": str(sc.cand), "reason": "time budget", "round": number})
+            else:
+                f = self._fit_candidate(coarse, sc, STAGE_A_ITERS)
+                if isinstance(f, str):
+                    not_fitted.append({"candidate": str(sc.cand), "reason": f, "round": number})
+                    f = None
+            ranking.append(Ranked(sc.cand, sc.delta_bic if f is None else f.bic - coarse.bic, f, sc))
         fitted = [r for r in ranking if r.fit is not None]
-        if fitted:
-            best = min(r.delta_bic for r in fitted)
-            window = self._window(best)
-            for r in fitted:
-                if not r.fit.converged and r.delta_bic <= best + window:
-                    t1 = time.perf_counter()
-                    f = self.refit(r.fit.cands, r.fit.values(), r.fit.theta0, r.fit.dt, POLISH_ITERS)
-                    log.debug("polish %s: %.2f s, %d evaluations, dBIC %.1f", r.cand, time.perf_counter() - t1,
-                              f.nfev, f.bic - current.bic)
-                    if f.bic <= r.fit.bic:
-                        r.fit, r.delta_bic = f, f.bic - current.bic
-            # The fits that decide the round, checked for their timestep on the whole runs.
-            lead = min(r.delta_bic for r in fitted)
-            for r in sorted(fitted, key=lambda r: r.delta_bic):
-                if r.delta_bic - lead < self.margin:
-                    g = self.checked(r.fit)
-                    if g is not r.fit:
-                        r.fit, r.delta_bic = g, g.bic - current.bic
-        # The ranking in ΔBIC order; the screened-only scores (upper bounds) among them.
+        while fitted:
+            todo = sorted((r for r in fitted if not r.settled and self._contends(r, fitted)), key=lambda r: r.delta_bic)
+            if not todo or self.out_of_time(f"round {number}: {len(todo)} contenders not settled on their "
+                                             "accurate timestep"):
+                break
+            self.settle(todo[0], current)
+        # The ranking in ΔBIC order; the screened-only scores among them.
         ranking.sort(key=lambda r: r.delta_bic)
         fitted = [r for r in ranking if r.fit is not None]
         top = fitted[0] if fitted else None
-        accepted = top if top is not None and top.delta_bic <= -self.margin else None
-        rd = Round(current, ranking, accepted)
+        # Only a settled fit is added: an unsettled one (the budget ran out) may owe its
+        # score to the fit timestep's error.
+        accepted = top if top is not None and top.settled and top.delta_bic <= -self.margin else None
+        rd = Round(current, ranking, accepted, not_fitted=not_fitted)
         if accepted is not None:
             rd.ambiguous = [r for r in fitted[1:] if r.delta_bic - accepted.delta_bic < self.margin]
         rd.seconds = time.perf_counter() - t0
-        shown = ", ".join(f"{r.cand} {r.delta_bic:+.1f}" for r in ranking[:3])
-        self.progress(f"round {number} ({rd.seconds:.1f} s): {shown}"
+        shown = ", ".join(f"{r.cand} {r.delta_bic:+.1f}" for r in fitted[:3])
+        unfit = f", {len(ranking) - len(fitted)} of {len(ranking)} not fitted" if len(fitted) < len(ranking) else ""
+        self.progress(f"round {number} ({rd.seconds:.1f} s): {shown}{unfit}"
                       + (f" -> add {accepted.cand}" if accepted else " -> nothing helps"))
         return rd
+
+    def pool(self, current: Fit) -> list[Candidate]:
+        """The candidates a round from ``current`` tries (none once it has the most effects)."""
+        if len(current.cands) >= self.max_effects:
+            return []
+        return [c for c in self.cands if _allowed(c, current.cands)]
 
     # -- elimination and the whole selection ------------------------------------------
 
@@ -339,12 +405,24 @@ class Workflow:
                       f"noise {math.degrees(self.sigma):.4f} deg")
         rounds: list[Round] = []
         found: list[Found] = []
+        not_fitted: list[dict] = []
         tried: set[tuple] = set()
         while len(rounds) < 2 * self.max_effects + 1:
-            rd = self.round(current, len(rounds) + 1)
+            number = len(rounds) + 1
+            if self.budget.expired():
+                # The round that would come next is not started: its candidates are not
+                # reached (none when the model has the most effects it may have).
+                pool = self.pool(current)
+                if pool:
+                    self.budget.cut(f"round {number} not started: its {len(pool)} candidates not fitted")
+                    not_fitted += [{"candidate": str(c), "reason": "time budget", "round": number} for c in pool]
+                    self.progress(f"time budget ({self.budget.seconds:g} s) spent: round {number} not started")
+                break
+            rd = self.round(current, number)
             if rd is None:
                 break
             rounds.append(rd)
+            not_fitted += rd.not_fitted
             if rd.accepted is None:
                 break
             key = tuple(sorted(map(str, rd.accepted.fit.cands)))
@@ -352,11 +430,17 @@ class Workflow:
                 break
             tried.add(key)
             found.append(Found(rd.accepted.cand, len(rounds) - 1, rd.accepted.delta_bic, ambiguous=rd.ambiguous))
-            current = self.prune(rd.accepted.fit, found)
+            current = rd.accepted.fit
+            if not self.out_of_time(f"round {number}: backward elimination not done"):
+                current = self.prune(current, found)
         self.finalize(current, found)
-        return Selection(baseline, current, rounds, found)
+        return Selection(baseline, current, rounds, found, not_fitted)
 
     def finalize(self, final: Fit, found: Sequence[Found]) -> None:
-        """Sets each found effect's ΔBIC in the final model (the final model without it)."""
+        """Sets each found effect's ΔBIC in the final model (the final model without it),
+        while the budget lasts (None where it ran out)."""
         for x in found:
+            x.delta_bic_final = None
+            if self.out_of_time(f"the final model: {x.cand} not refitted without it (is it needed?)"):
+                continue
             x.delta_bic_final = self.without(final, final.cands.index(x.cand)).bic - final.bic
