@@ -1,0 +1,204 @@
+"""Bounded, honest work (issue 11, item 5): every candidate a verdict rests on is fitted or
+listed in ``not_fitted`` with why; ``--time-budget``; and the force profile that splits
+an ambiguity (item 4).
+
+The time-varying-force case is blind: data made with ``simulate``'s machinery and a
+force profile of :mod:`platform_sim.force_profiles`, the effect withheld from the workflow.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from platform_sim import data, force_profiles
+from platform_sim import diagnose as dg
+from platform_sim import effects as fx
+from platform_sim import experiments as ex
+from platform_sim.diagnose import budget as budget_mod
+from platform_sim.diagnose import design, report
+from platform_sim.diagnose.design import PROFILES, best_profile, tell_apart
+from platform_sim.errors import InputError
+from platform_sim.diagnose.selection import POLISH_WINDOW
+from platform_sim.sensor import Sensor
+from platform_sim.synthesis import make_measurement
+
+ROOT = Path(__file__).resolve().parents[1]
+DEMO = ROOT / "validation" / "data"
+FRICTION = 6e-4
+"""[N m] the hidden dry friction at the motor pivot (3 registry scales)."""
+PROFILE_RUNS = (("square", "square:amp=0.2,freq_hz=5,offset=-0.07"),
+                ("chirp", "chirp:amp=0.2,f0_hz=3,f1_hz=15,t1=0.6,offset=-0.07"))
+"""0.2 N square waves at 5 Hz and a 3-15 Hz chirp about the -0.07 N that holds the platform
+near level, from 0°: the platform swings through about ±20° and reverses 3 to 5 times, so
+the friction sticks at every reversal."""
+
+
+@lru_cache(maxsize=None)
+def square_and_chirp():
+    hidden = [fx.make_effect("coulomb_friction", "motor_pivot", level=FRICTION)]
+    return [make_measurement("mujoco", 0.0, force_profiles.parse(spec, hold=1e-3), t_end=0.6, effects=hidden,
+                             sensor=Sensor.from_degrees(1000.0, 0.02, 0.005, 7 + k), name=name)
+            for k, (name, spec) in enumerate(PROFILE_RUNS)]
+
+
+@lru_cache(maxsize=None)
+def square_and_chirp_diagnosis():
+    # One effect at most: the round after it (nothing helps, every fit on the 0.1 ms step
+    # dry friction needs) is the clean-data tests' concern, and costs minutes here.
+    return dg.diagnose(square_and_chirp(), max_effects=1)
+
+
+def test_the_data_swing_and_reverse_under_the_force_profiles():
+    for m in square_and_chirp():
+        assert np.ptp(m.force) == pytest.approx(0.4, abs=1e-3)  # ± 0.2 N
+        reversals = np.count_nonzero(np.diff(np.sign(np.diff(m.theta[::10]))))
+        assert reversals >= 3 and np.max(np.abs(np.degrees(m.theta))) < 30
+
+
+def test_dry_friction_at_the_motor_pivot_under_square_waves_and_a_chirp_is_found():
+    d = square_and_chirp_diagnosis()
+    (e,) = d.effects
+    assert (e.name, e.where) == ("coulomb_friction", "motor_pivot")
+    ci = d.final.ci95[0]["level"]
+    assert ci is not None and abs(e.values["level"] - FRICTION) <= ci
+    assert d.rmse_after <= dg.EXPLAINED_RATIO * d.sigma and d.explained
+    assert d.not_fitted == [] and d.budget_ran_out is None
+    # Every candidate of the round was fitted; the true one was not the screening's pick:
+    # on the first 0.2 s grid it scores outside the window that once decided which
+    # candidates needing a finer timestep were fitted at all.
+    (rd,) = d.rounds
+    assert all(r.fit is not None for r in rd.ranking)
+    true = next(r for r in rd.ranking if r.cand == rd.accepted.cand)
+    best_screen = min(r.screen.delta_bic for r in rd.ranking)
+    window = max(POLISH_WINDOW[0] * d.margin, POLISH_WINDOW[1] * abs(best_screen))
+    assert true.screen.delta_bic > best_screen + window
+    assert true.settled and true.fit.dt < d.fit_dt  # refitted on the finer step it needs
+
+
+class Clock:
+    """A fake ``time.perf_counter`` that advances 1 s per reading."""
+
+    def __init__(self):
+        self.t = 0.0
+
+    def perf_counter(self):
+        self.t += 1.0
+        return self.t
+
+
+def test_a_budget_cut_stops_the_round_where_it_is_and_lists_what_was_not_fitted(monkeypatch):
+    # The budget is read once when it starts and once before each fit: 6 s on a clock
+    # that advances 1 s per reading leaves time for the first 5 readings (the round's start
+    # and 4 fits), the rest of the round is cut.
+    monkeypatch.setattr(budget_mod, "time", Clock())
+    ms = data.read_dataset(DEMO)
+    d = dg.diagnose(ms, time_budget=6.0)
+    assert d.budget_s == 6.0 and d.budget_ran_out.startswith("round 1:")
+    (rd,) = d.rounds
+    fitted = [r for r in rd.ranking if r.fit is not None]
+    assert len(fitted) == 4
+    cut = [nf for nf in d.not_fitted if nf["reason"] == "time budget"]
+    assert len(cut) == len(rd.ranking) - 4 and all(nf["round"] == 1 for nf in cut)
+    # The cut candidates are those the screening ranked last.
+    order = sorted(rd.ranking, key=lambda r: r.screen.delta_bic)
+    assert [nf["candidate"] for nf in cut] == [str(r.cand) for r in order[4:]]
+    # No leader could be settled on its timestep: nothing is added, nothing explained.
+    assert rd.accepted is None and d.effects == [] and not d.explained
+    assert "time budget (6 s) ran out" in d.verdict() and "not_fitted" in d.verdict()
+
+
+def test_time_budget_spent_writes_the_result_so_far(cli, tmp_path):
+    out = tmp_path / "out"
+    code, stdout, err = cli("diagnose", DEMO, "--out", out, "--time-budget", "0.001", "--no-render")
+    assert code == 0 and "Traceback" not in err
+    assert "round 1 not started" in err  # the progress says why
+    j = json.loads((out / "diagnosis.json").read_text())
+    assert j["budget"] == {"time_budget_s": 0.001, "ran_out": f"round 1 not started: its {len(dg.catalogue())} "
+                                                             "candidates not fitted"}
+    assert sorted(nf["candidate"] for nf in j["not_fitted"]) == sorted(map(str, dg.catalogue()))
+    assert {nf["reason"] for nf in j["not_fitted"]} == {"time budget"}
+    assert j["effects"] == [] and j["explained"] is False and "time budget" in j["verdict"]
+    assert (out / "report.md").exists() and (out / "platform_updated.xml").exists()
+
+
+@pytest.mark.parametrize("value, message", [
+    ("0", "--time-budget must be a finite number of seconds > 0, got '0'"),
+    ("-5", "--time-budget must be a finite number of seconds > 0, got '-5'"),
+    ("nan", "--time-budget must be a finite number of seconds > 0, got 'nan'"),
+    ("inf", "--time-budget must be a finite number of seconds > 0, got 'inf'"),
+    ("ten", "--time-budget must be a number of seconds > 0, got 'ten'"),
+])
+def test_bad_time_budget_is_one_line_exit_2_and_writes_nothing(cli, tmp_path, value, message):
+    out = tmp_path / "out"
+    code, _, err = cli("diagnose", DEMO, "--out", out, f"--time-budget={value}")
+    assert code == 2 and err.count("\n") == 1 and "Traceback" not in err
+    assert message in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("value", [0.0, -1.0, math.nan, math.inf, "x", None])
+def test_library_refuses_a_bad_budget(value):
+    if value is None:
+        assert budget_mod.Budget(None).left() == math.inf
+        return
+    with pytest.raises(InputError, match="--time-budget"):
+        budget_mod.check_time_budget(value)
+
+
+# -- the force profile that splits an ambiguity -----------------------------------------
+
+GAIN = [fx.make_effect("actuator_gain", gain=1.2)]
+OFFSET = [fx.make_effect("actuator_offset", force=0.04)]
+"""At the standard push's constant 0.2 N, a gain of 1.2 and an offset of 0.04 N apply the
+same force: the pair no constant-force run can split."""
+
+
+def _theta(cli, tmp_path, command: str, effects, name: str) -> np.ndarray:
+    argv = command.split()[1:]  # the command as the report gives it, less "platform-sim"
+    argv = [a.strip("'") for a in argv]
+    out = tmp_path / f"{name}.csv"
+    code, _, err = cli(*argv, *[f"--effect={e}" for e in effects], "--out", out)
+    assert code == 0, err
+    return data.read_csv(out).theta
+
+
+def test_the_proposed_profile_splits_a_pair_the_standard_push_cannot(cli, tmp_path):
+    ta = tell_apart(GAIN, OFFSET)
+    push = next(e for e in ex.standard_experiments() if e.name == "push_gravity_friction")
+    same = design._difference(GAIN, OFFSET, push.params(), (), push.theta0, push.force)
+    assert same[0] < 1e-9  # identical at constant 0.2 N
+    pr = ta["profile"]
+    assert pr["force_profile"] in PROFILES and pr["rms_diff_deg"] > 0.5
+    # The run it names, made with `platform-sim simulate` as a user would (1 kHz samples
+    # of the same runs), differs by the RMS it reports.
+    a = _theta(cli, tmp_path, pr["simulate"], GAIN, "gain")
+    b = _theta(cli, tmp_path, pr["simulate"], OFFSET, "offset")
+    rms = math.degrees(float(np.sqrt(np.mean((a - b) ** 2))))
+    assert rms == pytest.approx(pr["rms_diff_deg"], rel=0.05)
+
+
+def test_identical_models_have_nothing_to_split():
+    pr = best_profile(GAIN, [fx.make_effect("actuator_gain", gain=1.2)])
+    assert pr["rms_diff_deg"] == 0.0
+
+
+def test_an_ambiguity_in_the_report_names_the_profile(tmp_path):
+    ms = [make_measurement("mujoco", math.radians(-13.0), 0.2, effects=GAIN,
+                           sensor=Sensor.from_degrees(1000.0, 0.02, 0.005, 31), name="push")]
+    d = dg.diagnose(ms)
+    (amb,) = d.ambiguity
+    other = {"actuator_gain": "actuator_offset", "actuator_offset": "actuator_gain"}[d.effects[0].name]
+    a = next(a for a in amb if a["name"] == other)
+    pr = a["tell_apart"]["profile"]
+    assert pr["over_noise"] == pytest.approx(math.radians(pr["rms_diff_deg"]) / d.sigma, rel=1e-12)
+    assert pr["over_noise"] > 10
+    report.write(d, tmp_path / "out", render=False)
+    j = json.loads((tmp_path / "out" / "diagnosis.json").read_text())
+    assert j["effects"][0]["ambiguous_with"][0]["tell_apart"]["profile"]["force_profile"] == pr["force_profile"]
+    assert f"`{pr['force_profile']}`" in (tmp_path / "out" / "report.md").read_text()
