@@ -286,7 +286,8 @@ def demo_out(tmp_path_factory):
         (out / name).write_text("earlier")
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
-        code = main(["diagnose", str(DEMO), "--out", str(out), "--no-render"])
+        # The docs quote the demo's whole diagnosis: a busy machine must not cut it short.
+        code = main(["diagnose", str(DEMO), "--out", str(out), "--no-render", "--time-budget", "600"])
     assert code == 0
     (out.parent / "printed.txt").write_text(printed.getvalue())
     return out

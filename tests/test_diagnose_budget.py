@@ -108,9 +108,12 @@ def test_a_budget_cut_stops_the_round_where_it_is_and_lists_what_was_not_fitted(
     # The cut candidates are those the screening ranked last.
     order = sorted(rd.ranking, key=lambda r: r.screen.delta_bic)
     assert [nf["candidate"] for nf in cut] == [str(r.cand) for r in order[4:]]
-    # No leader could be settled on its timestep: nothing is added, nothing explained.
+    # No leader could be settled on its timestep: nothing is added, nothing explained,
+    # and the leader is listed as fitted on the fit timestep only.
     assert rd.accepted is None and d.effects == [] and not d.explained
-    assert "time budget (6 s) ran out" in d.verdict() and "not_fitted" in d.verdict()
+    unsettled = [nf["candidate"] for nf in d.not_fitted if "not settled" in nf["reason"]]
+    assert str(min(fitted, key=lambda r: r.delta_bic).cand) in unsettled
+    assert "The time budget (6 s) ran out: round 1:" in d.verdict() and "not_fitted" in d.verdict()
 
 
 def test_time_budget_spent_writes_the_result_so_far(cli, tmp_path):

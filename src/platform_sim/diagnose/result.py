@@ -98,19 +98,18 @@ class Diagnosis:
 
     def pick_unfinished(self) -> bool:
         """A round that added an effect left candidates unfitted for lack of time."""
-        return any(nf.get("reason") == "time budget" and nf.get("round", 0) <= len(self.rounds)
+        return any(nf.get("reason", "").startswith("time budget") and nf.get("round", 0) <= len(self.rounds)
                    and self.rounds[nf["round"] - 1].accepted is not None for nf in self.not_fitted)
 
     def budget_clause(self) -> str:
         """The verdict's last sentence on what was not fitted and why ('' if all were)."""
-        if not self.not_fitted:
-            return ""
-        names = ", ".join(dict.fromkeys(nf["candidate"] for nf in self.not_fitted))
-        why = (f"the time budget ({self.budget_s:g} s) ran out ({self.budget_ran_out})" if self.budget_ran_out
-               else "their fits could not start or failed")
-        out = f" {len(self.not_fitted)} candidate fits were not made because {why}: {names} (see not_fitted)"
-        return out + ("; an effect was picked without them, so the data are not called explained." if
-                      self.pick_unfinished() else ".")
+        out = f" The time budget ({self.budget_s:g} s) ran out: {self.budget_ran_out}." if self.budget_ran_out else ""
+        if self.not_fitted:
+            names = ", ".join(dict.fromkeys(nf["candidate"] for nf in self.not_fitted))
+            out += f" {len(self.not_fitted)} candidate fits were not made (see not_fitted for why): {names}"
+            out += ("; an effect was picked without them, so the data are not called explained." if
+                    self.pick_unfinished() else ".")
+        return out
 
     @property
     def effects(self) -> list[fx.Effect]:

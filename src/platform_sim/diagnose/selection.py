@@ -348,8 +348,12 @@ class Workflow:
         fitted = [r for r in ranking if r.fit is not None]
         while fitted:
             todo = sorted((r for r in fitted if not r.settled and self._contends(r, fitted)), key=lambda r: r.delta_bic)
-            if not todo or self.out_of_time(f"round {number}: {len(todo)} contenders not settled on their "
-                                             "accurate timestep"):
+            if not todo:
+                break
+            if self.out_of_time(f"round {number}: {len(todo)} contenders not settled on their accurate timestep"):
+                not_fitted += [{"candidate": str(r.cand), "round": number,
+                                "reason": f"time budget (fitted on the {r.fit.dt:g} s step only, not settled)"}
+                               for r in todo]
                 break
             self.settle(todo[0], current)
         # The ranking in ΔBIC order; the screened-only scores among them.
