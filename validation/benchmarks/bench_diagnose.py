@@ -11,6 +11,9 @@
 4. A 1e6-row CSV (1000 s at 1 kHz): reading it (``data.read_csv``), and ``diagnose`` on
    it, which refuses it after ``diagnose.MAX_SAMPLES`` rows: wall time and peak memory
    (resident set) of each, as a subprocess.
+5. A case whose fits need the 0.1 ms step (dry friction at the motor pivot under 0.2 N
+   square waves at 5 Hz and a 3-15 Hz chirp, 1 s each), end to end with the default
+   ``--time-budget``: wall time, what was found and what the budget cut short.
 
 Usage: python validation/benchmarks/bench_diagnose.py [--skip-cli] [--repeat N] [--save]
 (``--save`` also writes the output to bench_diagnose.out.txt beside this script, the
@@ -22,6 +25,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import json
 import math
 import statistics
 import subprocess
@@ -32,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from platform_sim import data
+from platform_sim import data, force_profiles
 from platform_sim import diagnose as dg
 from platform_sim import effects as fx
 from platform_sim.commands.simulate import make_measurement
@@ -62,7 +66,9 @@ def library(label: str, ms) -> None:
           f"(noise {math.degrees(d.sigma):.4f} deg)")
     for rd in d.rounds:
         n_fit = sum(r.fit is not None for r in rd.ranking)
-        print(f"    round from {rd.base.label()}: {rd.seconds:.1f} s, {n_fit} of {len(rd.ranking)} candidates fitted, "
+        n_settled = sum(r.settled for r in rd.ranking)
+        print(f"    round from {rd.base.label()}: {rd.seconds:.1f} s, {n_fit} of {len(rd.ranking)} candidates fitted "
+              f"({n_settled} settled on their accurate timestep), "
               f"{'added ' + str(rd.accepted.cand) if rd.accepted else 'nothing added'}")
 
 
@@ -111,24 +117,47 @@ def big_file(folder: Path) -> None:
           .replace(str(folder) + "/", ""))
 
 
+def budget_case(folder: Path) -> None:
+    hidden = [fx.make_effect("coulomb_friction", "motor_pivot", level=6e-4)]
+    runs = (("square", "square:amp=0.2,freq_hz=5,offset=-0.07"), ("chirp", "chirp:amp=0.2,f0_hz=3,f1_hz=15,t1=1,offset=-0.07"))
+    for k, (name, spec) in enumerate(runs):
+        m = make_measurement("mujoco", 0.0, force_profiles.parse(spec, hold=1e-3), t_end=1.0, effects=hidden,
+                             sensor=Sensor.from_degrees(1000.0, 0.02, 0.005, 7 + k), name=name)
+        data.write_csv(folder / f"{name}.csv", m)
+    out = folder / "out"
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "platform_sim", "diagnose", *(str(folder / f"{n}.csv") for n, _ in runs),
+                    "--out", str(out), "--quiet", "--no-render"], check=True, stdout=subprocess.DEVNULL)
+    wall = time.perf_counter() - t
+    j = json.loads((out / "diagnosis.json").read_text())
+    print(f"square + chirp, coulomb_friction@motor_pivot:level=0.0006 hidden, end to end with --time-budget "
+          f"{dg.DEFAULT_TIME_BUDGET:g} (default): {wall:.1f} s, found {[e['spec'] for e in j['effects']] or 'nothing'}, "
+          f"RMSE {j['rmse_after_deg']:.4f} deg (noise {j['noise_deg']:.4f} deg), explained {j['explained']}, "
+          f"budget ran out: {j['budget']['ran_out']}, {len(j['not_fitted'])} not fitted")
+
+
 def run(args) -> None:
     print(f"machine: {machine()}")
     print(f"date: {time.strftime('%Y-%m-%d %H:%M')}")
     if not args.skip_cli:
-        walls = []
+        walls, cut = [], 0
         for _ in range(args.repeat):
             with tempfile.TemporaryDirectory() as out:
                 t = time.perf_counter()
                 subprocess.run([sys.executable, "-m", "platform_sim", "diagnose", str(DEMO), "--out", out, "--quiet"],
                                check=True, stdout=subprocess.DEVNULL)
                 walls.append(time.perf_counter() - t)
+                cut += json.loads((Path(out) / "diagnosis.json").read_text())["budget"]["ran_out"] is not None
         print(f"platform-sim diagnose validation/data (3 runs, {len(dg.catalogue())} candidates), end to end, "
-              f"{len(walls)} runs: min {min(walls):.1f} s, median {statistics.median(walls):.1f} s (goal <= 60 s)")
+              f"{len(walls)} runs: min {min(walls):.1f} s, median {statistics.median(walls):.1f} s (goal <= 60 s); "
+              f"the default time budget ({dg.DEFAULT_TIME_BUDGET:g} s) ran out in {cut} of them")
     library("library, demo set (1 hidden effect)", data.read_dataset(DEMO))
     library("library, two-effect set (payload + coulomb_friction@column_pivot)", two_effect_set())
     one_fit(dg.prepare(data.read_dataset(DEMO)), 2e-4, 1e-3)
     with tempfile.TemporaryDirectory() as folder:
         big_file(Path(folder))
+    with tempfile.TemporaryDirectory() as folder:
+        budget_case(Path(folder))
 
 
 def main() -> None:

@@ -14,12 +14,13 @@ import time
 
 from ..errors import InputError
 
-DEFAULT_TIME_BUDGET = 40.0
-"""[s] Default budget of the diagnosis (``diagnose --time-budget``). The demo data set
-(validation/data) needs about half of it on the 2-core development machine, so it never
-binds there; the 60 s end-to-end goal leaves the other ~20 s for what comes after the
-deadline: the fit in flight, the final timestep check and refits, and writing the
-report and figures (validation/benchmarks/bench_diagnose.py measures both)."""
+DEFAULT_TIME_BUDGET = 50.0
+"""[s] Default budget of the diagnosis (``diagnose --time-budget``): the 60 s end-to-end
+goal less what comes after the deadline (the fit in flight, the report and figures, the
+start of Python, together about 10 s). The demo data set (validation/data) needs about
+20 s of it on a quiet 2-core development machine, so the budget binds there only when
+that machine is several times oversubscribed (validation/benchmarks/bench_diagnose.py
+prints the demo's time and how often the budget ran out)."""
 
 
 def check_time_budget(value) -> float:
