@@ -13,7 +13,8 @@ The flow, one module each:
 5. :mod:`.screening`, :mod:`.timestep`, :mod:`.selection` — every candidate screened,
    fitted and scored; stepwise selection with backward elimination.
 6. :mod:`.residuals` — where and how model and data disagree; :mod:`.design` — the
-   standard experiment that tells ambiguous candidates apart.
+   standard experiment and the force profile that tell ambiguous candidates apart;
+   :mod:`.budget` — the time budget every step checks.
 7. :mod:`.result` — the :class:`Diagnosis` and its diagnosis.json; :mod:`.updated_model`
    — platform_updated.xml; :mod:`.report` — report.md, figures, and writing it all.
 

@@ -267,12 +267,23 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
             txt = ", ".join(f"{k}={v:.4g}" + (" (at its bound)" if _at_bound(v, b) else "")
                             for (k, v), b in zip(vals.items(), bounds))
             rm = f"{deg(rk.fit.rmse * d.sigma):.4f}" if rk.fit else "—"
-            rows.append((r, rk.cand, f"{rk.delta_bic:+.1f}", "fit" if rk.fit else "screen", txt, rm))
+            how = "screen" if not rk.fit else "fit" if rk.settled else f"fit on {rk.fit.dt:g} s, not settled"
+            rows.append((r, rk.cand, f"{rk.delta_bic:+.1f}", how, txt, rm))
         out += [f"### Round {i + 1}: from {rd.base.label()}, {acc} ({rd.seconds:.1f} s)", ""] + markdown.table(
             ("rank", "candidate", "ΔBIC", "scored by", "fitted values", "RMSE [°]"), rows) + [""]
-    out += ["ΔBIC is BIC with the candidate added (all effects refitted) minus BIC without it. "
-            "`screen`: not fitted, ranked by the best point of its screening grid (an upper bound on its fitted "
-            "ΔBIC); a candidate that needs a finer timestep is fitted only when that bound comes near the best.", ""]
+    out += ["ΔBIC is BIC with the candidate added (all effects refitted) minus BIC without it. Every candidate "
+            f"is fitted on the {d.fit_dt:g} s fit timestep; the contenders of a round are then settled (refitted "
+            "on the timestep accurate for them, or fitted on): `fit` is a settled fit, `fit on ... s, not "
+            "settled` one scored on the fit timestep only. `screen`: not fitted (see below), ranked by the best "
+            "point of its screening grid on the runs' first 0.2 s.", ""]
+    if d.not_fitted or d.budget_ran_out:
+        out += ["## Not fitted", ""]
+        if d.budget_ran_out:
+            out += [f"The time budget ({d.budget_s:g} s) ran out: {d.budget_ran_out}.", ""]
+        if d.not_fitted:
+            out += markdown.table(("round", "candidate", "why"),
+                                  [(nf.get("round", "—"), nf["candidate"], nf["reason"]) for nf in d.not_fitted])
+            out += [""]
 
     out += ["## Figures", ""]
     for name, (_fig, caption) in figs.items():
