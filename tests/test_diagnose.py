@@ -286,7 +286,8 @@ def demo_out(tmp_path_factory):
         (out / name).write_text("earlier")
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
-        code = main(["diagnose", str(DEMO), "--out", str(out), "--no-render"])
+        # The docs quote the demo's whole diagnosis: a busy machine must not cut it short.
+        code = main(["diagnose", str(DEMO), "--out", str(out), "--no-render", "--time-budget", "600"])
     assert code == 0
     (out.parent / "printed.txt").write_text(printed.getvalue())
     return out
@@ -301,7 +302,7 @@ def test_a_second_diagnosis_in_one_folder_replaces_the_first(demo_out):
 
 _TIME = re.compile(r"\(\d+\.\d s\)")
 CONSTANT_HOMES = ["platform_sim.data"] + [f"platform_sim.diagnose.{m}" for m in (
-    "runs", "noise", "timestep", "selection", "residuals", "fit", "updated_model")]
+    "runs", "noise", "timestep", "selection", "residuals", "fit", "updated_model", "budget")]
 
 
 def test_diagnose_md_quotes_its_commands(demo_out):

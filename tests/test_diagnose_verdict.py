@@ -239,7 +239,7 @@ def test_explained_needs_every_check_and_the_verdict_says_which_failed():
 
 @pytest.mark.parametrize("field, value, said", [
     ("not_fitted", [{"candidate": "coulomb_friction@motor_pivot", "reason": "time budget"}],
-     "never fitted: coulomb_friction@motor_pivot (time budget)"),
+     "the time budget left candidates unfitted where an effect was picked: coulomb_friction@motor_pivot"),
     ("budget_ran_out", "round 2", "the time budget ran out before the selection ended (round 2)"),
 ])
 def test_unfitted_candidates_and_a_cut_selection_are_never_explained(field, value, said):

@@ -15,9 +15,10 @@ The flow, one module each:
 5. :mod:`.screening`, :mod:`.timestep`, :mod:`.selection` — every candidate screened,
    fitted and scored; stepwise selection with backward elimination.
 6. :mod:`.residuals` — where and how model and data disagree; :mod:`.design` — the
-   standard experiment that tells ambiguous candidates apart; :mod:`.checks` — the
-   verdict tests (each run at the noise and white, each effect needed, determined,
-   plausible and off its bounds, the effects consistent across runs).
+   standard experiment and the force profile that tell ambiguous candidates apart;
+   :mod:`.checks` — the verdict tests (each run at the noise and white, each effect
+   needed, determined, plausible and off its bounds, the effects consistent across
+   runs); :mod:`.budget` — the time budget every step checks.
 7. :mod:`.result` — the :class:`Diagnosis` and its diagnosis.json; :mod:`.updated_model`
    — platform_updated.xml; :mod:`.report` — report.md, figures, and writing it all.
 
@@ -26,14 +27,14 @@ Nothing here compiles a MuJoCo model at import time.
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Callable, Sequence
 
 from ..params import PAPER, Params
+from .budget import DEFAULT_TIME_BUDGET, Budget, check_time_budget
 from .candidates import Candidate, candidate_bounds, catalogue
 from .checks import Check, verdict_checks
-from .design import tell_apart
+from .design import over_noise, tell_apart
 from .discovery import discover
 from .fit import Fit, covariance, fit
 from .noise import NoiseEstimate, estimate_noise
@@ -50,11 +51,13 @@ __all__ = [
     "Candidate", "Check", "Diagnosis", "EXPLAINED_RATIO", "FIT_DT_MAX", "Fit", "Job", "MARGIN", "MAX_SAMPLES", "NoiseEstimate",
     "Problem", "Series", "Simulator", "bic", "build_spec", "candidate_bounds", "catalogue", "covariance", "diagnose",
     "disagreement", "estimate_noise", "fine_timestep", "fit", "prepare", "screen_grid", "tell_apart", "verdict_checks",
+    "Budget", "DEFAULT_TIME_BUDGET", "check_time_budget",
 ]
 
 
 def _ambiguity(wf: Workflow, sel, series: Sequence[Series]) -> list[list[dict]]:
-    """Per found effect, the ambiguous alternatives with the experiment that tells each apart."""
+    """Per found effect, the ambiguous alternatives with the standard experiment and the
+    force profile that tell each apart (while the budget lasts)."""
     out = []
     for x in sel.found:
         rd = sel.rounds[x.round]
@@ -62,9 +65,10 @@ def _ambiguity(wf: Workflow, sel, series: Sequence[Series]) -> list[list[dict]]:
         for r in x.ambiguous:
             alt = {"name": r.cand.name, "where": r.cand.where, "delta_bic": r.delta_bic,
                    "params": dict(r.fit.effects[-1].values)}
-            ta = tell_apart(rd.accepted.fit.effects, r.fit.effects, series[0].params)
-            if ta is not None:
-                ta["over_noise"] = math.radians(ta["rms_diff_deg"]) / wf.sigma
+            ta = None
+            if not wf.out_of_time("the ambiguities: no run proposed to tell some apart"):
+                ta = tell_apart(rd.accepted.fit.effects, r.fit.effects, series[0].params, wf.budget.deadline)
+                over_noise(ta, wf.sigma)
             alt["tell_apart"] = ta
             alts.append(alt)
         out.append(alts)
@@ -73,7 +77,8 @@ def _ambiguity(wf: Workflow, sel, series: Sequence[Series]) -> list[list[dict]]:
 
 def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Candidate] | None = None,
              margin: float = MARGIN, fit_dt_max: float = FIT_DT_MAX, max_effects: int = 4,
-             nthread: int | None = None, progress: Callable[[str], None] | None = None) -> Diagnosis:
+             nthread: int | None = None, progress: Callable[[str], None] | None = None,
+             time_budget: float | None = None) -> Diagnosis:
     """The discrepancy workflow on measured runs (see the package docstring).
 
     Args:
@@ -86,6 +91,12 @@ def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Ca
         max_effects: most effects to add (0: none is tried).
         nthread: rollout threads.
         progress: called with a line of text per step.
+        time_budget: seconds the work may take (None, the default: unbounded, so that
+            the same inputs give the same diagnosis however busy the machine; the
+            command line's default is ``DEFAULT_TIME_BUDGET``). It is checked between
+            fits (:mod:`.budget`): once spent, the selection stops where it is, the
+            diagnosis is finished from what was fitted, and ``budget_ran_out`` and
+            ``not_fitted`` say what was cut short.
 
     Returns:
         The :class:`Diagnosis`.
@@ -95,20 +106,24 @@ def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Ca
             run on which the baseline model itself diverges.
     """
     t0 = time.perf_counter()
+    budget = Budget(time_budget)
     series = prepare(measurements, base)
     with Workflow(series, cands=cands, margin=margin, fit_dt_max=fit_dt_max, max_effects=max_effects,
-                  nthread=nthread, progress=progress) as wf:
+                  nthread=nthread, progress=progress, budget=budget) as wf:
         sel = wf.select()
-        final = wf.checked(sel.final)
-        if final is not sel.final:
-            wf.finalize(final, sel.found)
+        final = sel.final
+        if not wf.out_of_time("the final model: not refitted on its accurate timestep"):
+            final = wf.checked(sel.final)
+            if final is not sel.final:
+                wf.finalize(final, sel.found)
         err_after = wf.dt_error(final)
         err_before = wf.dt_error(sel.baseline)
         before = wf.predictions(sel.baseline, wf.fine_dt)
         after = wf.predictions(final, wf.fine_dt)
         d = Diagnosis(series, wf.noise, sel.baseline, final, sel.rounds, sel.found, before, after, err_before,
                       err_after, _ambiguity(wf, sel, series), margin, wf.fit_dt, wf.fine_dt,
-                      base_params=series[0].params, max_effects=max_effects,
+                      base_params=series[0].params, max_effects=max_effects, not_fitted=sel.not_fitted,
+                      budget_s=budget.seconds, budget_ran_out=budget.ran_out,
                       outliers=[s.outliers.tolist() for s in series],
                       theta_dot0=list(final.theta_dot0) or [0.0] * len(series))
         d.checks = verdict_checks(wf, d)

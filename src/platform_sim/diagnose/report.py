@@ -282,6 +282,14 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
                     line += (f" The standard experiment `{ta['experiment']}` tells them apart: the two fitted models "
                              f"differ there by {ta['rms_diff_deg']:.4f}° RMS (max {ta['max_diff_deg']:.4f}°, "
                              f"{ta['over_noise']:.1f} × noise).")
+                    pr = ta.get("profile")
+                    if pr:
+                        line += (f" Of the force profiles, `{pr['force_profile']}` from {pr['theta0_deg']:g}° splits "
+                                 f"them best: {pr['rms_diff_deg']:.4f}° RMS over {pr['t_end_s']:g} s "
+                                 f"({pr['over_noise']:.1f} × noise); run it on the rig, or simulate it with "
+                                 f"`{pr['simulate']}`.")
+                elif d.budget_ran_out:
+                    line += " The time budget ran out before a run to tell them apart was proposed."
                 else:
                     line += " No standard experiment could be run on both to tell them apart."
                 out.append(line)
@@ -308,12 +316,23 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
             txt = ", ".join(f"{k}={v:.4g}" + (" (at its bound)" if at_bound(v, b, pi.scale) else "")
                             for (k, v), b, pi in zip(vals.items(), bounds, rk.cand.params))
             rm = f"{deg(rk.fit.rmse * d.sigma):.4f}" if rk.fit else "—"
-            rows.append((r, rk.cand, f"{rk.delta_bic:+.1f}", "fit" if rk.fit else "screen", txt, rm))
+            how = "screen" if not rk.fit else "fit" if rk.settled else f"fit on {rk.fit.dt:g} s, not settled"
+            rows.append((r, rk.cand, f"{rk.delta_bic:+.1f}", how, txt, rm))
         out += [f"### Round {i + 1}: from {rd.base.label()}, {acc} ({rd.seconds:.1f} s)", ""] + markdown.table(
             ("rank", "candidate", "ΔBIC", "scored by", "fitted values", "RMSE [°]"), rows) + [""]
-    out += ["ΔBIC is BIC with the candidate added (all effects refitted) minus BIC without it. "
-            "`screen`: not fitted, ranked by the best point of its screening grid (an upper bound on its fitted "
-            "ΔBIC); a candidate that needs a finer timestep is fitted only when that bound comes near the best.", ""]
+    out += ["ΔBIC is BIC with the candidate added (all effects refitted) minus BIC without it. Every candidate "
+            f"is fitted on the {d.fit_dt:g} s fit timestep; the contenders of a round are then settled (refitted "
+            "on the timestep accurate for them, or fitted on): `fit` is a settled fit, `fit on ... s, not "
+            "settled` one scored on the fit timestep only. `screen`: not fitted (see below), ranked by the best "
+            "point of its screening grid on the runs' first 0.2 s.", ""]
+    if d.not_fitted or d.budget_ran_out:
+        out += ["## Not fitted", ""]
+        if d.budget_ran_out:
+            out += [f"The time budget ({d.budget_s:g} s) ran out: {d.budget_ran_out}.", ""]
+        if d.not_fitted:
+            out += markdown.table(("round", "candidate", "why"),
+                                  [(nf.get("round", "—"), nf["candidate"], nf["reason"]) for nf in d.not_fitted])
+            out += [""]
 
     out += ["## Figures", ""]
     for name, (_fig, caption) in figs.items():

@@ -118,16 +118,16 @@ class Diagnosis:
 
     def failures(self) -> list[str]:
         """Why the data are not explained, one short phrase each (empty: explained): the
-        budget cutting the selection short, candidates the verdict rests on that were
-        never fitted, then every failed verdict test (``discovered`` terms play no part:
+        budget cutting the selection short, an effect picked while the budget left
+        candidates of its round unfitted, then every failed verdict test (``discovered`` terms play no part:
         explained is about named effects)."""
         out = []
         if self.selection_cut():
             out.append(f"the time budget ran out before the selection ended ({self.budget_ran_out})")
-        if self.not_fitted:
-            names = ", ".join(f"{x.get('candidate')} ({x.get('reason')})" for x in self.not_fitted[:3])
-            more = f" and {len(self.not_fitted) - 3} more" if len(self.not_fitted) > 3 else ""
-            out.append(f"it rests on candidates that were never fitted: {names}{more}")
+        if self.pick_unfinished():
+            names = ", ".join(dict.fromkeys(x["candidate"] for x in self.not_fitted
+                                            if x.get("reason", "").startswith("time budget")))
+            out.append(f"the time budget left candidates unfitted where an effect was picked: {names}")
         out += [f"{c.label()}: {c.detail}" for c in self.all_checks() if not c.passed]
         return out
 
@@ -135,9 +135,27 @@ class Diagnosis:
     def explained(self) -> bool:
         """Every verdict test passes (:mod:`.checks`: each run at the noise and white, each
         effect needed, determined, plausible and off its fit bounds, the effects consistent
-        across runs), the budget did not cut the selection short and no candidate the
-        verdict rests on went unfitted."""
+        across runs), the budget did not cut the selection short and no effect was picked
+        while the budget left candidates of its round unfitted."""
         return not self.failures()
+
+    def pick_unfinished(self) -> bool:
+        """A round that added an effect (or one not known) left candidates unfitted for
+        lack of time."""
+        def picked(nf):
+            k = nf.get("round")
+            return not (isinstance(k, int) and 1 <= k <= len(self.rounds)) or self.rounds[k - 1].accepted is not None
+        return any(nf.get("reason", "").startswith("time budget") and picked(nf) for nf in self.not_fitted)
+
+    def budget_clause(self) -> str:
+        """The verdict's last sentence on what was not fitted and why ('' if all were)."""
+        out = f" The time budget ({self.budget_s:g} s) ran out: {self.budget_ran_out}." if self.budget_ran_out else ""
+        if self.not_fitted:
+            names = ", ".join(dict.fromkeys(nf["candidate"] for nf in self.not_fitted))
+            out += f" {len(self.not_fitted)} candidate fits were not made (see not_fitted for why): {names}"
+            out += ("; an effect was picked without them, so the data are not called explained." if
+                    self.pick_unfinished() else ".")
+        return out
 
     @property
     def effects(self) -> list[fx.Effect]:
@@ -161,7 +179,10 @@ class Diagnosis:
 
     def verdict(self) -> str:
         """One paragraph: what was found and whether it explains the data; when it does
-        not, which test failed and why."""
+        not, which test failed and why; what the time budget cut short."""
+        return self._verdict() + self.budget_clause()
+
+    def _verdict(self) -> str:
         deg = math.degrees
         nb, na, sg = deg(self.rmse_before), deg(self.rmse_after), deg(self.sigma)
         found = ", ".join(str(e) for e in self.effects)
