@@ -149,7 +149,8 @@ class Diagnosis:
 
     def budget_clause(self) -> str:
         """The verdict's last sentence on what was not fitted and why ('' if all were)."""
-        out = f" The time budget ({self.budget_s:g} s) ran out: {self.budget_ran_out}." if self.budget_ran_out else ""
+        budget = f" ({self.budget_s:g} s)" if self.budget_s is not None else ""
+        out = f" The time budget{budget} ran out: {self.budget_ran_out}." if self.budget_ran_out else ""
         if self.not_fitted:
             names = ", ".join(dict.fromkeys(nf["candidate"] for nf in self.not_fitted))
             out += f" {len(self.not_fitted)} candidate fits were not made (see not_fitted for why): {names}"
