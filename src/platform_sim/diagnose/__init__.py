@@ -27,6 +27,7 @@ Nothing here compiles a MuJoCo model at import time.
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Callable, Sequence
 
