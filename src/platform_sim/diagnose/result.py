@@ -181,7 +181,18 @@ class Diagnosis:
     def verdict(self) -> str:
         """One paragraph: what was found and whether it explains the data; when it does
         not, which test failed and why; what the time budget cut short."""
-        return self._verdict() + self.budget_clause()
+        return self._verdict() + self.discovered_clause() + self.budget_clause()
+
+    def discovered_clause(self) -> str:
+        """The verdict's sentence on the terms found from the data ('' if none)."""
+        if not self.discovered:
+            return ""
+        e = self.discovered[0]
+        like = f", resembling {e['resembles']}," if e.get("resembles") else ""
+        dbic = f" (dBIC {e['delta_bic']:+.1f})" if e.get("delta_bic") is not None else ""
+        more = f" and {len(self.discovered) - 1} more" if len(self.discovered) > 1 else ""
+        return (f" A term found from the data, not a named effect{like} acts on {e['acts_on']}: "
+                f"{e['expression']}{dbic}{more}; see discovered.")
 
     def _verdict(self) -> str:
         deg = math.degrees
