@@ -268,6 +268,7 @@ def test_a_discovered_term_never_makes_it_explained():
     d = _diagnosis(residual_scale=3.0, discovered=[{"expression": "0.1*sin(theta)", "acts_on": "theta",
                                                      "coefficients": {}, "resembles": None, "delta_bic": -50.0}])
     assert not d.explained
+    assert "A term found from the data, not a named effect acts on theta: 0.1*sin(theta) (dBIC -50.0)" in d.verdict()
 
 
 # ---------------------------------------------------------------------------------------
