@@ -4,15 +4,13 @@ of the spring and of the friction law, the sensor effects on known signals, the 
 
 Tolerances (max |θ_MuJoCo − θ_analytic| over every 0.1 ms sample):
 - ``joint_stiffness``: 1e-4°, as the smooth §7 effects (measured: ≤ 8.1e-8°).
-- ``stribeck_friction``: MuJoCo has no velocity-dependent dry friction, and represents it
-  by ``frictionloss`` = kinetic (see :mod:`platform_sim.rig_effects`); the analytic model
-  is the exact §7b law. Two checks: MuJoCo agrees with the analytic model of what it
-  represents (Coulomb at the kinetic level) within dry friction's 1e-2° (measured:
-  ≤ 7.1e-8°, the runs slide one way), and with the exact law within ``STRIBECK_TOL_DEG``
-  = 0.05°: the effect of the excess MuJoCo leaves out (measured: ≤ 4.1e-2° for the cases
-  below, where the static excess is half the kinetic level and speed = 0.1 rad/s; it
-  grows with (static − kinetic) and speed). Where the excess decides sticking, MuJoCo
-  is qualitatively wrong (see the module doc); that is not tested here as agreement.
+- ``stribeck_friction``: 1e-2°, dry friction's tolerance. MuJoCo has no velocity-dependent
+  dry friction; a model with a Stribeck effect is stepped in Python
+  (:mod:`platform_sim.stepping`), its ``frictionloss`` set before each step to the §7b
+  level at the current rate, while the analytic model is the exact law with its stick/slip
+  events (measured: ≤ 7.9e-4° on fall, push and pull for the cases below, against 4.1e-2°
+  for frictionloss at the kinetic level alone; a platform held between the kinetic and
+  the static level sticks in both, and breaks away within 1.4e-2° of each other).
 The full effect × joint × experiment grid is ``-m slow``; the default suite runs one case
 per effect.
 """
@@ -26,17 +24,16 @@ import mujoco
 import numpy as np
 import pytest
 
-from platform_sim import analytic, effects, experiments, kinematics, linearize, mjcf, rig_effects, simulation
+from platform_sim import analytic, effects, experiments, kinematics, linearize, mjcf, rig_effects, simulation, stepping
 from platform_sim import effect_crossval as crossval
 from platform_sim.commands import simulate as sim
-from platform_sim.diagnose.candidates import NOT_YET_TRIED, catalogue
+from platform_sim.diagnose.candidates import catalogue
 from platform_sim.errors import InputError
 from platform_sim.params import PAPER
 from platform_sim.sensor import Sensor
 
 SMOOTH_TOL_DEG = crossval.SMOOTH_TOL_DEG
 NONSMOOTH_TOL_DEG = crossval.NONSMOOTH_TOL_DEG
-STRIBECK_TOL_DEG = 0.05
 VISIBLE_DEG = 0.1
 """Each effect must move θ by at least this much on some run [deg]."""
 
@@ -74,8 +71,8 @@ def _max_deg(a, b) -> float:
 @functools.lru_cache(maxsize=None)
 def _compare(spec: str, exp_name: str) -> dict[str, float]:
     """Deviations [deg]: MuJoCo − analytic with the effect ("dev"), MuJoCo with − without
-    ("size"), and for Stribeck friction MuJoCo − analytic Coulomb at the kinetic level
-    ("represented")."""
+    ("size"), and for Stribeck friction MuJoCo − MuJoCo with Coulomb at the kinetic level
+    ("excess": what the stepping adds)."""
     effect = effects.parse_effect(spec)
     exp = _exp(exp_name)
     mj = experiments.run_mujoco(exp, effects=[effect])
@@ -84,7 +81,7 @@ def _compare(spec: str, exp_name: str) -> dict[str, float]:
     out = {"dev": _max_deg(mj.theta, an.theta), "size": _max_deg(mj.theta, base.theta)}
     if effect.name == "stribeck_friction":
         level = effects.make_effect("coulomb_friction", effect.where, level=effect.values["kinetic"])
-        out["represented"] = _max_deg(mj.theta, experiments.run_analytic(exp, mj.t, effects=[level]).theta)
+        out["excess"] = _max_deg(mj.theta, experiments.run_mujoco(exp, effects=[level]).theta)
     return out
 
 
@@ -99,8 +96,10 @@ def test_mujoco_agrees_with_analytic(spec, exp_name):
     r = _compare(spec, exp_name)
     assert r["size"] >= VISIBLE_DEG, f"{spec} on {exp_name} moves theta by only {r['size']:.3g} deg"
     if spec.startswith("stribeck_friction"):
-        assert r["represented"] <= NONSMOOTH_TOL_DEG, f"{spec} on {exp_name}: {r['represented']:.3g} deg"
-        assert r["dev"] <= STRIBECK_TOL_DEG, f"{spec} on {exp_name}: {r['dev']:.3g} deg"
+        assert r["dev"] <= NONSMOOTH_TOL_DEG, f"{spec} on {exp_name}: {r['dev']:.3g} deg"
+        # Not trivial: the excess over the kinetic level moves θ by far more than the
+        # models differ (measured: 15 to 66 times).
+        assert r["excess"] > 5 * r["dev"], r
     else:
         assert r["dev"] <= SMOOTH_TOL_DEG, f"{spec} on {exp_name}: {r['dev']:.3g} deg"
 
@@ -214,6 +213,45 @@ def test_stribeck_sticks_below_static_and_breaks_away_above(where):
 
 
 @pytest.mark.parametrize("where", effects.JOINTS)
+def test_stribeck_sticks_and_breaks_away_in_mujoco_as_in_the_analytic_model(where):
+    """The stepped MuJoCo model (platform_sim.stepping) holds a platform whose gravity load
+    lies between the kinetic and the static level (creep ≤ 1e-4°), and lets it go like the
+    exact law when the static level is below the load."""
+    theta0, load = -experiments.THETA_LIMIT, _load_at(-experiments.THETA_LIMIT, where)
+    exp = experiments.Experiment("hold", theta0, t_end=0.2)
+    speed = effects.param_infos("stribeck_friction", where)[2].scale
+    for factor in (1.05, 0.95):
+        e = effects.make_effect("stribeck_friction", where, static=factor * load, kinetic=0.5 * load, speed=speed)
+        mj = experiments.run_mujoco(exp, effects=[e])
+        an = experiments.run_analytic(exp, mj.t, effects=[e])
+        if factor > 1:
+            assert _max_deg(mj.theta, np.full_like(mj.theta, theta0)) <= 1e-4
+        else:
+            assert mj.theta[-1] - theta0 > math.radians(5.0)
+        assert _max_deg(mj.theta, an.theta) <= 2 * NONSMOOTH_TOL_DEG
+
+
+def test_stepping_is_mujoco_rollout_when_nothing_varies():
+    """The Python stepping loop records what mujoco.rollout records (bit for bit on a
+    model whose friction does not vary)."""
+    e = effects.parse_effect("coulomb_friction@column_pivot:level=3e-4")
+    model = mjcf.build_model(PAPER, effects=[e])
+    states0 = np.stack([simulation.initial_state(model, th, PAPER) for th in (-0.2, 0.1)])
+    ctrl = np.zeros((2, 500, model.nu))
+    ctrl[1, 100:] = 0.2
+    from mujoco import rollout
+
+    # Fresh data per trajectory: mujoco.rollout leaves the previous trajectory's kinetic
+    # energy in the first sensor row of the next one (the stepping resets the data).
+    for b in range(2):
+        want = rollout.rollout(model, mujoco.MjData(model), states0[b:b + 1], ctrl[b:b + 1])
+        got = stepping.rollout(model, mujoco.MjData(model), states0[b:b + 1], ctrl[b:b + 1])
+        for x, y in zip(got, want):
+            np.testing.assert_array_equal(x, y)
+    assert not stepping.needs_stepping(model)
+
+
+@pytest.mark.parametrize("where", effects.JOINTS)
 def test_stribeck_at_vanishing_speed_is_coulomb_at_kinetic(where):
     """speed → 0: past the break-away the level is ``kinetic`` at once."""
     spec = CASES[("stribeck_friction", where)]
@@ -234,6 +272,9 @@ def test_stribeck_is_described_in_the_mjcf():
     m = spec.compile()
     assert m.tendon_frictionloss[m.tendon("shaft_pin").id] == 2e-4
     assert "stribeck_friction@shaft_pin_0" in spec.to_xml() and "frictionloss += kinetic" in spec.to_xml()
+    np.testing.assert_array_equal(m.numeric("stribeck_friction@shaft_pin_0").data, [3e-4, 2e-4, 0.1])
+    # The XML alone carries it: reloaded, the model is stepped with the excess.
+    assert stepping.needs_stepping(mujoco.MjModel.from_xml_string(spec.to_xml()))
 
 
 # ---------------------------------------------------------------------------------------
@@ -300,10 +341,9 @@ def test_registered_with_units_bounds_and_neutral(name):
         assert effects.parse_effect(str(e)) == e
 
 
-def test_diagnose_does_not_try_them_yet():
-    assert NOT_YET_TRIED == set(rig_effects.SECTION_7B)
-    assert not {c.name for c in catalogue()} & NOT_YET_TRIED
-    assert len(catalogue()) == len(effects.candidates()) - 2 * len(effects.JOINTS) - 2
+def test_diagnose_tries_them():
+    assert {c.name for c in catalogue()} >= set(rig_effects.SECTION_7B)
+    assert len(catalogue()) == len(effects.candidates())
 
 
 ALL_SPECS = [CASES[("stribeck_friction", "shaft_slide")], CASES[("joint_stiffness", "motor_pivot")],

@@ -13,10 +13,12 @@ How each effect is built (MuJoCo | analytic model); q_j is the joint's absolute 
   Springs at one joint add: k₁(q − r₁) + k₂(q − r₂) = (k₁ + k₂)(q − r̄) | the generalized
   force −stiffness (q_j − rest) J_j, a term of ``Model.extra_torque``.
 - ``stribeck_friction@J:static,kinetic,speed`` — ``frictionloss`` += kinetic on the joint
-  (the pin tendon), hard as ``coulomb_friction``'s; the excess (static − kinetic)
-  exp(−(v/speed)²) of the slow phases is not represented | exact: ``Model.coulomb`` holds
-  ``static`` (stick while |load| ≤ static |J_j|, slide off beyond), and
-  :class:`StribeckDecay` in ``Model.extra_torque`` gives back
+  (the pin tendon), hard as ``coulomb_friction``'s, and a custom numeric
+  ``stribeck_friction@J_n`` = (static, kinetic, speed); a model carrying one is stepped
+  in Python (:mod:`platform_sim.stepping`, the one workaround), its ``frictionloss`` set
+  before each step to kinetic + (static − kinetic) exp(−(v/speed)²) at the current rate
+  | exact: ``Model.coulomb`` holds ``static`` (stick while |load| ≤ static |J_j|, slide
+  off beyond), and :class:`StribeckDecay` in ``Model.extra_torque`` gives back
   (static − kinetic)(1 − exp(−(v/speed)²)) while sliding, so the level is §7b's.
   MuJoCo 4.0.1 has no velocity-dependent dry friction that its RK4 step at 0.1 ms resolves:
   ``frictionloss`` is one level; the velocity-dependent passive elements (damping,
@@ -24,12 +26,12 @@ How each effect is built (MuJoCo | analytic model); q_j is the joint's absolute 
   speed or are unbounded; the LuGre friction of a passive ``dcmotor`` (a bristle state
   whose steady level is this law) was measured 0.02° to 15° off the exact law on fall,
   push and pull, erratically with the bristle stiffness (10 to 1000 N m/rad), and
-  diverged with a hard ``frictionloss`` beside it. Measured consequences of the
-  representation: on the standard runs, which slide one way, ≤ 4.1e-2° for static =
-  1.5 kinetic and speed = 0.1 rad/s (tests/test_rig_effects.py); a platform held at −13°
-  by a static level above its gravity load and a kinetic level below it stays put in the
-  analytic model and falls 12° to 14° in MuJoCo; a swing with velocity reversals ends
-  0.18° to 0.44° apart. A MuJoCo fit therefore sees only ``kinetic``.
+  diverged with a hard ``frictionloss`` beside it; ``mujoco.rollout`` takes no per-step
+  callback. Measured with the stepping (tests/test_rig_effects.py): ≤ 7.9e-4° from the
+  exact law on the standard runs (4.1e-2° with the kinetic level alone); a platform held
+  at −13° by a static level above its gravity load and a kinetic level below it stays
+  put in both models (creep ≤ 6e-5°), where the kinetic level alone let it fall 12° to
+  14°; the stepped run costs about 1.5 to 2 times a ``mujoco.rollout`` step.
 - ``sensor_scale:factor`` — no change to either model; measured θ = factor · θ.
 - ``sensor_delay:delay`` — no change to either model; measured θ(t) = θ(t − delay),
   θ(t₀) before t₀ + delay, linearly interpolated between the given samples (exact for a
@@ -47,7 +49,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import analytic, kinematics
+from . import analytic, kinematics, stepping
 from . import effects as fx
 from .effects import EffectKind, ParamInfo
 from .errors import InputError
@@ -123,13 +125,18 @@ def _stribeck_analytic(model, where, v):
 
 
 def _stribeck_spec(spec, params, where, v) -> None:
-    # MuJoCo lacks velocity-dependent dry friction (module doc): the kinetic level is what
-    # the runs feel once sliding; the excess of the slow phases is left out, and said so.
+    # MuJoCo lacks velocity-dependent dry friction (module doc): frictionloss holds the
+    # kinetic level, and a custom numeric (static, kinetic, speed) makes every rollout of
+    # the model step in Python, raising the level by the excess at each step's rate
+    # (platform_sim.stepping, the one workaround).
     fx.REGISTRY["coulomb_friction"].spec_fn(spec, params, where, {"level": v["kinetic"]})
+    spec.add_numeric(name=stepping.numeric_name(where, spec), data=[v["static"], v["kinetic"], v["speed"]])
     _describe(spec, "stribeck_friction", where,
-              f"static={v['static']!r} kinetic={v['kinetic']!r} speed={v['speed']!r}: represented by "
-              f"frictionloss += kinetic on {where}; the excess (static - kinetic) exp(-(v/speed)^2) "
-              "is not represented (MuJoCo has no velocity-dependent dry friction)")
+              f"static={v['static']!r} kinetic={v['kinetic']!r} speed={v['speed']!r}: frictionloss += kinetic on "
+              f"{where}; the custom numeric {stepping.PREFIX}{where}_* holds (static, kinetic, speed), and "
+              "platform_sim.stepping steps the model in Python, setting frictionloss before each step to "
+              "kinetic + (static - kinetic) exp(-(v/speed)^2) at the current rate v (MuJoCo has no "
+              "velocity-dependent dry friction); plain MuJoCo (mujoco.rollout, simulate) feels kinetic only")
 
 
 fx.register(

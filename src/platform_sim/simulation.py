@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from . import kinematics
+from . import kinematics, stepping
 from .reference import THETA_STOP
 from .errors import InputError
 from .params import PAPER, Params
@@ -189,8 +189,13 @@ def rollout_runs(models, states0: np.ndarray, ctrl: np.ndarray, datas, pool: rol
         caller (see :func:`collect_warnings`), divergence to :func:`first_divergence`.
     """
     model0 = models if isinstance(models, mujoco.MjModel) else models[0]
-    run = rollout.rollout if pool is None else pool.rollout
-    states, sensors = run(models, datas, states0, ctrl)
+    if any(map(stepping.needs_stepping, [models] if models is model0 else models)):
+        # MuJoCo lacks rate-dependent dry friction: the one workaround (stepping.py).
+        states, sensors = stepping.rollout(models, datas if isinstance(datas, mujoco.MjData) else datas[0],
+                                           states0, ctrl)
+    else:
+        run = rollout.rollout if pool is None else pool.rollout
+        states, sensors = run(models, datas, states0, ctrl)
     return _runs_from(model0, states, sensors, ctrl), states[:, -1]
 
 
