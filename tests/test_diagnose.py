@@ -26,7 +26,6 @@ import pytest
 
 from platform_sim import PAPER, data, simulation
 from platform_sim import diagnose as dg
-from platform_sim.diagnose.candidates import NOT_YET_TRIED
 from platform_sim.diagnose.updated_model import REPLAY_TOL
 from platform_sim import effects as fx
 from platform_sim.commands.simulate import make_measurement
@@ -141,7 +140,7 @@ def test_batched_simulator_matches_simulate_on_the_fine_step(mj_model):
 def test_every_candidate_has_a_screening_grid():
     series = dg.prepare(measurements(seed=1))
     cands = dg.catalogue()
-    assert {(c.name, c.where) for c in cands} == {c for c in fx.candidates() if c[0] not in NOT_YET_TRIED}
+    assert {(c.name, c.where) for c in cands} == set(fx.candidates())
     for c in cands:
         grid = dg.screen_grid(c, series, 1e-3)
         assert grid, c

@@ -23,6 +23,7 @@ start) and is bit-identical to it when the excess is zero (tests/test_rig_effect
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple, Sequence
 
 import mujoco
@@ -40,18 +41,17 @@ def numeric_name(where: str, spec: mujoco.MjSpec) -> str:
 
 
 class _Joint(NamedTuple):
-    """How one joint's level is set each step."""
+    """How one joint's level is set each step (plain Python numbers: the loop is hot)."""
 
     array: np.ndarray
     """The model's frictionloss array holding the joint's level (dof or tendon)."""
     index: int
     base: float
     """The compiled level [N m, N]: kinetic plus any other dry friction there."""
-    dofs: np.ndarray
-    coefs: np.ndarray
-    """The rate across the joint is coefs · qvel[dofs]."""
-    drops: np.ndarray
-    speeds: np.ndarray
+    rate: tuple[tuple[int, float], ...]
+    """(dof, coefficient) pairs: the rate across the joint is Σ coefficient · qvel[dof]."""
+    excess: tuple[tuple[float, float], ...]
+    """(static − kinetic, speed) of each Stribeck effect there."""
 
 
 def _plan(model: mujoco.MjModel) -> list[_Joint]:
@@ -69,16 +69,13 @@ def _plan(model: mujoco.MjModel) -> list[_Joint]:
         if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, where) >= 0:
             ten = model.tendon(where)
             adr, num = int(model.tendon_adr[ten.id]), int(model.tendon_num[ten.id])
-            jnts = model.wrap_objid[adr:adr + num]
-            dofs = model.jnt_dofadr[jnts]
-            coefs = np.array(model.wrap_prm[adr:adr + num], dtype=float)
+            rate = tuple((int(model.jnt_dofadr[model.wrap_objid[w]]), float(model.wrap_prm[w]))
+                         for w in range(adr, adr + num))
             array, index = model.tendon_frictionloss, int(ten.id)
         else:
-            dofs = np.array([int(model.joint(where).dofadr[0])])
-            coefs = np.ones(1)
-            array, index = model.dof_frictionloss, int(dofs[0])
-        drops, speeds = (np.array(x, dtype=float) for x in zip(*items))
-        out.append(_Joint(array, index, float(array[index]), dofs, coefs, drops, speeds))
+            dof = int(model.joint(where).dofadr[0])
+            rate, array, index = ((dof, 1.0),), model.dof_frictionloss, dof
+        out.append(_Joint(array, index, float(array[index]), rate, tuple(items)))
     return out
 
 
@@ -111,15 +108,23 @@ def rollout(models: mujoco.MjModel | Sequence[mujoco.MjModel], data: mujoco.MjDa
         plan = _plan(m)
         mujoco.mj_resetData(m, data)
         mujoco.mj_setState(m, data, states0[b], FULL)
+        qvel, dctrl, state_b, sensor_b = data.qvel, data.ctrl, states[b], sensors[b]
+        rates = [j.rate for j in plan]
+        v_prev = [sum(c * qvel[d] for d, c in r) for r in rates]
         try:
             for i in range(nstep):
-                data.ctrl[:] = ctrl[b, i]
-                for j in plan:
-                    v = float(j.coefs @ data.qvel[j.dofs])
-                    j.array[j.index] = j.base + float(j.drops @ np.exp(-((v / j.speeds) ** 2)))
+                dctrl[:] = ctrl[b, i]
+                for n, j in enumerate(plan):
+                    # The rate at mid-step, extrapolated from the last two steps: the
+                    # level of the start of the step would make the error first order
+                    # in dt (measured on the demo's first 0.2 s at 1 ms: 1.2 noise
+                    # sigmas, 0.21 with this).
+                    v = sum(c * qvel[d] for d, c in rates[n])
+                    v_mid, v_prev[n] = 1.5 * v - 0.5 * v_prev[n], v
+                    j.array[j.index] = j.base + sum(drop * math.exp(-((v_mid / speed) ** 2)) for drop, speed in j.excess)
                 mujoco.mj_step(m, data)
-                mujoco.mj_getState(m, data, states[b, i], FULL)
-                sensors[b, i] = data.sensordata
+                mujoco.mj_getState(m, data, state_b[i], FULL)
+                sensor_b[i] = data.sensordata
         finally:
             for j in plan:  # the model is shared (cached): leave it as compiled
                 j.array[j.index] = j.base

@@ -8,7 +8,6 @@ from dataclasses import dataclass
 from typing import Iterable, Mapping, NamedTuple, Sequence
 
 from .. import effects as fx
-from ..rig_effects import SECTION_7B
 from .runs import Series
 
 
@@ -36,14 +35,9 @@ class Candidate:
         return f"{self.name}@{self.where}" if self.where else self.name
 
 
-NOT_YET_TRIED = frozenset(SECTION_7B)
-"""The §7b effects: in the registry, but not yet candidates (issue 11's verdict work adds
-them; trying them now would change every diagnosis and its run time)."""
-
-
 def catalogue() -> list[Candidate]:
-    """Every effect of the registry at every joint it applies to, but ``NOT_YET_TRIED``."""
-    return [Candidate(n, w) for n, w in fx.candidates() if n not in NOT_YET_TRIED]
+    """Every effect of the registry (§7 and §7b) at every joint it applies to."""
+    return [Candidate(n, w) for n, w in fx.candidates()]
 
 
 def dynamic(effects: Iterable[fx.Effect]) -> tuple[fx.Effect, ...]:
@@ -71,6 +65,11 @@ LAG_MIN_STEPS = 0.5
 """actuator_lag's tau is fitted ≥ this many timesteps: RK4 steps the filter
 act' = (u − act)/tau stably only for dt/tau < 2.79 (measured: tau = 0.2 ms diverges on a
 1 ms step, tau = 0.5 ms is within 1.3e-4° of the 0.1 ms model)."""
+STRIBECK_SPEED = (0.01, 30.0)
+"""stribeck_friction's speed is fitted within these multiples of its scale (0.1 rad/s,
+3 mm/s at the slide): below, the fall to kinetic happens within the first 1e-3 rad/s,
+where the runs show no samples; above, the level never reaches kinetic on a run
+(the platform turns at ≲ 3 rad/s) and only ``static`` is seen."""
 
 
 def fit_bounds(pi: fx.ParamInfo) -> Bounds:
@@ -102,6 +101,9 @@ def candidate_bounds(c: Candidate, series: Sequence[Series], dt: float) -> list[
     out = [fit_bounds(pi) for pi in c.params]
     if c.name == "actuator_lag":
         out = [Bounds(max(b.lo, LAG_MIN_STEPS * dt), b.hi) for b in out]
+    if c.name == "stribeck_friction":
+        s = c.params[2].scale
+        out[2] = Bounds(max(out[2].lo, STRIBECK_SPEED[0] * s), min(out[2].hi, STRIBECK_SPEED[1] * s))
     return out
 
 

@@ -84,6 +84,70 @@ class PayloadCodec(Codec):
         return self.clip({"mass": m, "x": float(z[1]) * sm * sx / m, "y": float(z[2]) * sm * sy / m})
 
 
+class SpringCodec(Codec):
+    """A joint_stiffness as (k, k·(rest − rest₀)), rest₀ its neutral rest: the spring's
+    generalized force −k (q − rest₀) J + k (rest − rest₀) J is linear in both, where in
+    (k, rest) the fit crawls along k·rest = const. k is kept ≥ 1e-4 of its scale so that
+    rest stays defined."""
+
+    def __init__(self, c: Candidate, series: Sequence[Series], dt: float):
+        super().__init__(c, series, dt)
+        (k_lo, k_hi), (r_lo, r_hi) = self.bounds
+        sk, sr = self.scales
+        self.r0 = c.params[1].neutral
+        self.k_min = max(k_lo, 1e-4 * sk)
+        self._zb = (np.array([self.k_min / sk, k_hi * (r_lo - self.r0) / (sk * sr)]),
+                    np.array([k_hi / sk, k_hi * (r_hi - self.r0) / (sk * sr)]))
+        self.labels = [f"{c}.stiffness", f"{c}.stiffness*(rest-rest0)"]
+
+    def z_bounds(self):
+        return self._zb
+
+    def encode(self, values):
+        v = self.clip(values)
+        k = max(v["stiffness"], self.k_min)
+        sk, sr = self.scales
+        return np.clip(np.array([k / sk, k * (v["rest"] - self.r0) / (sk * sr)]), *self._zb)
+
+    def decode(self, z):
+        sk, sr = self.scales
+        k = max(float(z[0]) * sk, self.k_min)
+        return self.clip({"stiffness": k, "rest": self.r0 + float(z[1]) * sk * sr / k})
+
+
+class StribeckCodec(Codec):
+    """A stribeck_friction as (kinetic, static − kinetic, ln(speed/scale)): every point of
+    the box is a valid effect (kinetic ≤ static; static clipped to its bound), and the
+    speed, known only to a factor, gets a coordinate of order one across its range."""
+
+    def __init__(self, c: Candidate, series: Sequence[Series], dt: float):
+        super().__init__(c, series, dt)
+        (s_lo, s_hi), (k_lo, k_hi), (v_lo, v_hi) = self.bounds
+        ss, sk, sv = self.scales
+        self._zb = (np.array([k_lo / sk, 0.0, np.log(v_lo / sv)]),
+                    np.array([k_hi / sk, (s_hi - k_lo) / ss, np.log(v_hi / sv)]))
+        self.labels = [f"{c}.kinetic", f"{c}.static-kinetic", f"{c}.ln(speed/{sv:g})"]
+
+    def z_bounds(self):
+        return self._zb
+
+    def encode(self, values):
+        v = self.clip(values)
+        ss, sk, sv = self.scales
+        z = [v["kinetic"] / sk, max(v["static"] - v["kinetic"], 0.0) / ss, np.log(v["speed"] / sv)]
+        return np.clip(np.array(z), *self._zb)
+
+    def decode(self, z):
+        ss, sk, sv = self.scales
+        kinetic = float(z[0]) * sk
+        return self.clip({"static": kinetic + max(float(z[1]), 0.0) * ss, "kinetic": kinetic,
+                          "speed": sv * float(np.exp(z[2]))})
+
+
+CODECS = {"payload": PayloadCodec, "joint_stiffness": SpringCodec, "stribeck_friction": StribeckCodec}
+"""The effects whose optimizer coordinates are not value / scale."""
+
+
 def codec(c: Candidate, series: Sequence[Series], dt: float) -> Codec:
     """The codec of candidate c (see :class:`Codec`)."""
-    return (PayloadCodec if c.name == "payload" else Codec)(c, series, dt)
+    return CODECS.get(c.name, Codec)(c, series, dt)

@@ -14,6 +14,7 @@ from ..errors import InputError
 from ..kinematics import LoopClosureError
 from ..params import PAPER, Params
 from .candidates import dynamic
+from .rollouts import measured
 
 TELL_APART_T_MAX = 0.5
 """Longest standard experiment run when comparing two fitted models [s]."""
@@ -39,7 +40,7 @@ def tell_apart(effects_a: Sequence[fx.Effect], effects_b: Sequence[fx.Effect], b
                 model = mjcf.build_model(p, effects=[*pays, *dynamic(effs)])
                 with simulation.collect_warnings():
                     run = simulation.simulate(model, exp.theta0, exp.force, p=p, t_max=TELL_APART_T_MAX)
-                runs.append(fx.measure(run.theta, effs))
+                runs.append(measured(run.theta, run, effs))
             except (simulation.SimulationError, LoopClosureError, InputError):
                 runs = []
                 break

@@ -15,7 +15,7 @@ import numpy as np
 from .. import effects as fx
 from .candidates import Candidate
 from .codecs import codec
-from .rollouts import Job, Simulator
+from .rollouts import Job, Simulator, measured
 
 THETA0_UNIT = 1e-3
 """Scale of the fitted initial angles in the optimizer [rad]."""
@@ -120,7 +120,8 @@ class Problem:
             packs.append(effs)
             jobs += [Job(effs, k, th0[k]) for k in range(nrun)]
         thetas = self.sim.true_theta(jobs, self.dt)
-        return [[fx.measure(thetas[c * nrun + k], packs[c]) for k in range(nrun)] for c in range(cols.shape[1])]
+        return [[measured(thetas[c * nrun + k], self.series[k], packs[c]) for k in range(nrun)]
+                for c in range(cols.shape[1])]
 
     def residual_blocks(self, Z: np.ndarray) -> list[np.ndarray]:
         """Per run, (θ_pred − θ_meas)/σ̂, shape (n_k, K) (or (n_k,) for a vector Z)."""

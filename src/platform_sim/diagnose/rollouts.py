@@ -223,8 +223,17 @@ class Simulator:
         return out
 
 
+def measured(theta: np.ndarray, series: Series, effects: Sequence[fx.Effect]) -> np.ndarray:
+    """The measured θ [rad] of a run given its true θ [rad] at its first samples (all, or
+    only the first few, shape (m,)), its Series (or any run with sample times ``t``) and
+    the effects: the sensor chain (:func:`effects.measure`) with the run's sample times,
+    which ``sensor_delay`` needs. The one place diagnose applies the sensor effects."""
+    theta = np.asarray(theta, dtype=float)
+    return fx.measure(theta, effects, series.t[: theta.shape[-1]])
+
+
 def predict(sim: Simulator, effects: Sequence[fx.Effect], theta0: Sequence[float], dt: float) -> list[np.ndarray]:
     """The measured θ [rad] of every run of ``sim`` with ``effects`` from ``theta0`` on
     timestep dt [s]: the mechanism's θ through the sensor effects (:func:`effects.measure`)."""
     th = sim.true_theta([Job(effects, k, theta0[k]) for k in range(len(sim.series))], dt)
-    return [fx.measure(x, effects) for x in th]
+    return [measured(x, s, effects) for x, s in zip(th, sim.series)]

@@ -19,7 +19,7 @@ from ..errors import InputError
 from .candidates import Candidate, candidate_bounds, make_clipped
 from .fit import Fit
 from .problem import bic, residual
-from .rollouts import Job, Simulator, predict
+from .rollouts import Job, Simulator, measured, predict
 from .runs import Series
 from .timestep import Choice, Timesteps, tolerance
 
@@ -36,10 +36,22 @@ def screen_grid(c: Candidate, series: Sequence[Series], dt: float) -> list[dict[
     neutral value, like a mass, get 0.3, 1, 3 · scale), all combinations. ``end_stop``:
     each stop at, or just inside, the measured extreme of θ, the other out of reach.
     The grid may be empty (an end stop with no room between the data and its bounds).
+    ``stribeck_friction``: kinetic at 0.3, 1, 3 · scale, static = kinetic + 0, 2 ·
+    scale, speed at its scale (static = kinetic is Coulomb friction, and runs on
+    ``mujoco.rollout``). ``joint_stiffness``: stiffness at 0.3, 1, 3, 10 · scale (a spring
+    that matters against gravity is up to ten scales stiff), rest at neutral and ± scale.
     """
     params = c.params
     neutral = c.neutral()
     bounds = candidate_bounds(c, series, dt)
+    if c.name == "stribeck_friction":
+        ps, pk, pv = params
+        return [{"static": pk.scale * a + ps.scale * b, "kinetic": pk.scale * a, "speed": pv.scale}
+                for a in (0.3, 1.0, 3.0) for b in (0.0, 2.0)]
+    if c.name == "joint_stiffness":
+        pk, pr = params
+        return [{"stiffness": pk.scale * a, "rest": pr.neutral + d * pr.scale}
+                for a in (0.3, 1.0, 3.0, 10.0) for d in (0.0, 1.0, -1.0)]
     if c.name == "end_stop":
         lo_b, hi_b = bounds
         th_min = min(float(np.min(s.theta)) for s in series)
@@ -105,12 +117,12 @@ class GridPoint(NamedTuple):
     theta0: list[float]
 
 
-def theta0_for(effects: Sequence[fx.Effect], theta0: Sequence[float]) -> list[float]:
-    """θ0 [rad] that keeps the first measured sample where it was once the sensor effects
-    among ``effects`` are added."""
+def theta0_for(effects: Sequence[fx.Effect], theta0: Sequence[float], series: Sequence[Series]) -> list[float]:
+    """θ0 [rad] per run of ``series`` that keeps the first measured sample where it was
+    once the sensor effects among ``effects`` are added."""
     out = []
-    for th in theta0:
-        shift = float(fx.measure(np.array([th]), effects)[0]) - th
+    for th, s in zip(theta0, series):
+        shift = float(measured(np.array([th]), s, effects)[0]) - th
         out.append(th - shift)
     return out
 
@@ -119,7 +131,7 @@ def _run(sim: Simulator, items: Sequence[GridPoint], dt: float) -> list[list[np.
     nrun = len(sim.series)
     jobs = [Job(it.effects, k, it.theta0[k]) for it in items for k in range(nrun)]
     th = sim.true_theta(jobs, dt)
-    return [[fx.measure(th[i * nrun + k], it.effects) for k in range(nrun)] for i, it in enumerate(items)]
+    return [[measured(th[i * nrun + k], sim.series[k], it.effects) for k in range(nrun)] for i, it in enumerate(items)]
 
 
 def _choose_timesteps(sim: Simulator, points: list[GridPoint], preds: list, base: Fit, base_pred: list,
@@ -181,7 +193,7 @@ def screen(pool: Sequence[Candidate], base: Fit, series: Sequence[Series], sim: 
             except InputError:
                 continue
             effs = [*base.effects, e]
-            points.append(GridPoint(c, vals, effs, theta0_for(effs, base.theta0)))
+            points.append(GridPoint(c, vals, effs, theta0_for(effs, base.theta0, series)))
     pool = list(dict.fromkeys(pt.cand for pt in points))  # those with a grid point
     preds = _run(sim, points, base.dt)
     dt_of = {c: min(base.dt, steps.need(c, base.dt)) for c in pool}

@@ -25,7 +25,7 @@ from .candidates import LAG_MIN_STEPS, Candidate, catalogue, make_clipped
 from .fit import Fit, evaluate, fit
 from .noise import NOISE_FLOOR, estimate_noise
 from .problem import Problem
-from .rollouts import Simulator, fine_timestep, predict
+from .rollouts import Simulator, fine_timestep, measured, predict
 from .runs import Series
 from .screening import Screen, screen, theta0_for
 from .timestep import FIT_DT_MAX, Timesteps, tolerance
@@ -229,7 +229,7 @@ class Workflow:
         values = [*current.values(), sc.values]
         try:
             effs = [*current.effects, make_clipped(sc.cand, sc.values)]
-            theta0 = theta0_for(effs, current.theta0)
+            theta0 = theta0_for(effs, current.theta0, self.series)
             t0 = time.perf_counter()
             if self.has_short:
                 fs = self.refit(cands, values, theta0, dt, max_iters=max_iters, sim=self.sim_short)
@@ -316,7 +316,7 @@ class Workflow:
         cands = [c for j, c in enumerate(f.cands) if j != i]
         values = [v for j, v in enumerate(f.values()) if j != i]
         # Undo the removed sensor effect's share of θ0 (see theta0_for).
-        theta0 = [float(fx.measure(np.array([th]), [f.effects[i]])[0]) for th in f.theta0]
+        theta0 = [float(measured(np.array([th]), s, [f.effects[i]])[0]) for th, s in zip(f.theta0, self.series)]
         return self.refit(cands, values, theta0, self.steps.for_cands(cands), POLISH_ITERS)
 
     def prune(self, f: Fit, found: list[Found]) -> Fit:

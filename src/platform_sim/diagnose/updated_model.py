@@ -14,7 +14,7 @@ from .. import effects as fx
 from .. import simulation
 from .candidates import dynamic
 from .result import Diagnosis
-from .rollouts import SampleGrid, build_spec
+from .rollouts import SampleGrid, build_spec, measured
 
 REPLAY_TOL = 1e-9
 """The updated MJCF, reloaded from its file, must reproduce the fitted run to this [rad]."""
@@ -131,7 +131,7 @@ def replay(xml_path: str | Path, d: Diagnosis) -> list[np.ndarray]:
         g = SampleGrid(s, model.opt.timestep)
         state = simulation.initial_state(model, d.final.theta0[k], s.params)
         (run,) = simulation.rollout_batch(model, state[None], [g.ctrl], g.nstep, nthread=1)
-        out.append(fx.measure(g.sample(run.theta), d.effects))
+        out.append(measured(g.sample(run.theta), s, d.effects))
     return out
 
 
