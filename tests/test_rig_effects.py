@@ -8,9 +8,9 @@ Tolerances (max |θ_MuJoCo − θ_analytic| over every 0.1 ms sample):
   dry friction; a model with a Stribeck effect is stepped in Python
   (:mod:`platform_sim.stepping`), its ``frictionloss`` set before each step to the §7b
   level at the current rate, while the analytic model is the exact law with its stick/slip
-  events (measured: ≤ 7.9e-4° on fall, push and pull for the cases below, against 4.1e-2°
+  events (measured: ≤ 4.9e-7° on fall, push and pull for the cases below, against 4.1e-2°
   for frictionloss at the kinetic level alone; a platform held between the kinetic and
-  the static level sticks in both, and breaks away within 1.4e-2° of each other).
+  the static level sticks in both, and breaks away within 6.1e-5° of each other).
 The full effect × joint × experiment grid is ``-m slow``; the default suite runs one case
 per effect.
 """
@@ -228,7 +228,7 @@ def test_stribeck_sticks_and_breaks_away_in_mujoco_as_in_the_analytic_model(wher
             assert _max_deg(mj.theta, np.full_like(mj.theta, theta0)) <= 1e-4
         else:
             assert mj.theta[-1] - theta0 > math.radians(5.0)
-        assert _max_deg(mj.theta, an.theta) <= 2 * NONSMOOTH_TOL_DEG
+        assert _max_deg(mj.theta, an.theta) <= NONSMOOTH_TOL_DEG
 
 
 def test_stepping_is_mujoco_rollout_when_nothing_varies():

@@ -27,11 +27,12 @@ How each effect is built (MuJoCo | analytic model); q_j is the joint's absolute 
   whose steady level is this law) was measured 0.02° to 15° off the exact law on fall,
   push and pull, erratically with the bristle stiffness (10 to 1000 N m/rad), and
   diverged with a hard ``frictionloss`` beside it; ``mujoco.rollout`` takes no per-step
-  callback. Measured with the stepping (tests/test_rig_effects.py): ≤ 7.9e-4° from the
+  callback. Measured with the stepping (tests/test_rig_effects.py): ≤ 4.9e-7° from the
   exact law on the standard runs (4.1e-2° with the kinetic level alone); a platform held
   at −13° by a static level above its gravity load and a kinetic level below it stays
   put in both models (creep ≤ 6e-5°), where the kinetic level alone let it fall 12° to
-  14°; the stepped run costs about 1.5 to 2 times a ``mujoco.rollout`` step.
+  14°, and breaks away like the exact law (≤ 6.1e-5°) below it; a stepped step costs
+  about 1.6 times a ``mujoco.rollout`` step.
 - ``sensor_scale:factor`` — no change to either model; measured θ = factor · θ.
 - ``sensor_delay:delay`` — no change to either model; measured θ(t) = θ(t − delay),
   θ(t₀) before t₀ + delay, linearly interpolated between the given samples (exact for a

@@ -5,9 +5,15 @@ kinetic + (static − kinetic) · exp(−(v/speed)²) at the rate v across its j
 ``frictionloss`` is one level per joint (or tendon), and none of its passive elements
 falls with speed (see :mod:`platform_sim.rig_effects`). So a model that carries a
 Stribeck effect is stepped here, in a Python loop over ``mujoco.mj_step``, setting the
-joint's ``frictionloss`` before each step from the rate at the start of that step: the
+joint's ``frictionloss`` before each step to the level at the rate of mid-step: the
 frictionloss constraint then holds the joint at rest up to ``static`` and lets it slide
-at the level of its current speed. Every MuJoCo run goes through
+at the level of its current speed. The mid-step rate comes from the acceleration, which
+near rest (below ``BAND`` speeds) is computed with ``mj_forward`` at the current level,
+so that a break-away is seen in its first step; a step across which the level changes by
+more than ``SUBSTEP_CHANGE`` of the excess is split in ``SUBSTEPS``. Measured on the
+demo's first 0.2 s against 0.1 ms steps, for static = 2.5 kinetic: 0.007 noise sigmas at
+1 ms (1.2 with the level of the step's start held over the step, 0.21 with the mid-step
+rate from the last step alone), so Stribeck fits run on diagnose's 1 ms step. Every MuJoCo run goes through
 :func:`platform_sim.simulation.rollout_runs`, which calls :func:`rollout` here for such
 models and ``mujoco.rollout`` for all others, so the simulator, ``simulate``, the
 cross-validation and ``diagnose`` see one representation.
@@ -30,6 +36,13 @@ import mujoco
 import numpy as np
 
 FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+SUBSTEPS = 5
+"""Substeps of a step across which the level changes by more than ``SUBSTEP_CHANGE``."""
+SUBSTEP_CHANGE = 0.05
+"""Fraction of static − kinetic."""
+BAND = 3.0
+"""Below this many Stribeck speeds the acceleration is computed (``mj_forward``) rather
+than taken from the last step."""
 PREFIX = "stribeck_friction@"
 """Name prefix of the custom numeric elements that mark a Stribeck effect."""
 
@@ -52,6 +65,8 @@ class _Joint(NamedTuple):
     """(dof, coefficient) pairs: the rate across the joint is Σ coefficient · qvel[dof]."""
     excess: tuple[tuple[float, float], ...]
     """(static − kinetic, speed) of each Stribeck effect there."""
+    drop: float
+    """Σ (static − kinetic)."""
 
 
 def _plan(model: mujoco.MjModel) -> list[_Joint]:
@@ -75,8 +90,17 @@ def _plan(model: mujoco.MjModel) -> list[_Joint]:
         else:
             dof = int(model.joint(where).dofadr[0])
             rate, array, index = ((dof, 1.0),), model.dof_frictionloss, dof
-        out.append(_Joint(array, index, float(array[index]), rate, tuple(items)))
+        out.append(_Joint(array, index, float(array[index]), rate, tuple(items), sum(d for d, _ in items)))
     return out
+
+
+def _rate(rate, qvel) -> float:
+    return sum(c * qvel[d] for d, c in rate)
+
+
+def _excess(j: _Joint, v: float) -> float:
+    """The level above the compiled one at rate v."""
+    return sum(drop * math.exp(-((v / speed) ** 2)) for drop, speed in j.excess)
 
 
 def needs_stepping(model: mujoco.MjModel) -> bool:
@@ -109,23 +133,46 @@ def rollout(models: mujoco.MjModel | Sequence[mujoco.MjModel], data: mujoco.MjDa
         mujoco.mj_resetData(m, data)
         mujoco.mj_setState(m, data, states0[b], FULL)
         qvel, dctrl, state_b, sensor_b = data.qvel, data.ctrl, states[b], sensors[b]
+        dt = m.opt.timestep
         rates = [j.rate for j in plan]
-        v_prev = [sum(c * qvel[d] for d, c in r) for r in rates]
+        band = [BAND * max(sp for _, sp in j.excess) for j in plan]
+        v_prev = [_rate(r, qvel) for r in rates]
+        h = dt  # the length of the last step taken [s]
         try:
             for i in range(nstep):
                 dctrl[:] = ctrl[b, i]
-                for n, j in enumerate(plan):
-                    # The rate at mid-step, extrapolated from the last two steps: the
-                    # level of the start of the step would make the error first order
-                    # in dt (measured on the demo's first 0.2 s at 1 ms: 1.2 noise
-                    # sigmas, 0.21 with this).
-                    v = sum(c * qvel[d] for d, c in rates[n])
-                    v_mid, v_prev[n] = 1.5 * v - 0.5 * v_prev[n], v
-                    j.array[j.index] = j.base + sum(drop * math.exp(-((v_mid / speed) ** 2)) for drop, speed in j.excess)
-                mujoco.mj_step(m, data)
+                v_now = [_rate(r, qvel) for r in rates]
+                if any(abs(v) < w for v, w in zip(v_now, band)):
+                    # Near rest the rate's own history says nothing of a break-away:
+                    # the acceleration at the current level says it.
+                    for j, v in zip(plan, v_now):
+                        j.array[j.index] = j.base + _excess(j, v)
+                    mujoco.mj_forward(m, data)
+                    acc = [_rate(r, data.qacc) for r in rates]
+                else:
+                    acc = [(v - v0) / h for v, v0 in zip(v_now, v_prev)]
+                # Where the level moves by more than SUBSTEP_CHANGE of the excess over
+                # this step, the step is split in SUBSTEPS.
+                split = any(abs(_excess(j, v + a * dt) - _excess(j, v)) > SUBSTEP_CHANGE * j.drop
+                            for j, v, a in zip(plan, v_now, acc))
+                nsub = SUBSTEPS if split else 1
+                h = m.opt.timestep = dt / nsub
+                for k in range(nsub):
+                    for n, j in enumerate(plan):
+                        # The level at the rate of mid-step (held over the whole step it
+                        # would make the error first order in dt).
+                        v = _rate(rates[n], qvel)
+                        if k:
+                            acc[n] = (v - v_prev[n]) / h
+                        v_prev[n] = v
+                        j.array[j.index] = j.base + _excess(j, v + 0.5 * h * acc[n])
+                    mujoco.mj_step(m, data)
+                    if k == 0:
+                        sensor_b[i] = data.sensordata
+                m.opt.timestep = dt
                 mujoco.mj_getState(m, data, state_b[i], FULL)
-                sensor_b[i] = data.sensordata
         finally:
+            m.opt.timestep = dt
             for j in plan:  # the model is shared (cached): leave it as compiled
                 j.array[j.index] = j.base
     return states, sensors
