@@ -117,13 +117,26 @@ class GridPoint(NamedTuple):
     theta0: list[float]
 
 
+THETA0_NEAR = 5e-3
+"""[rad] A model's θ0 farther than this from the first measured sample (sensor effects
+undone) is not kept as the start of a candidate's fit."""
+
+
 def theta0_for(effects: Sequence[fx.Effect], theta0: Sequence[float], series: Sequence[Series]) -> list[float]:
-    """θ0 [rad] per run of ``series`` that keeps the first measured sample where it was
-    once the sensor effects among ``effects`` are added."""
+    """θ0 [rad] per run of ``series`` to start a model with ``effects`` from: the current
+    model's θ0 where it is within ``THETA0_NEAR`` of the first measured sample with the
+    sensor effects among ``effects`` undone, that value otherwise.
+
+    A model without the right effect fits θ0 where it compensates (the frictionless
+    baseline starts a slow push 3° away from its first sample), and a fit of the right
+    effect started there can stay in a wrong basin (a platform stuck in the middle of
+    the measured creep) that the measured θ(0) rules out.
+    """
     out = []
     for th, s in zip(theta0, series):
-        shift = float(measured(np.array([th]), s, effects)[0]) - th
-        out.append(th - shift)
+        th_m = float(s.theta[0])
+        first = th_m - (float(measured(np.array([th_m]), s, effects)[0]) - th_m)
+        out.append(th if abs(th - first) <= THETA0_NEAR else first)
     return out
 
 
