@@ -9,11 +9,12 @@ joint's ``frictionloss`` before each step to the level at the rate of mid-step: 
 frictionloss constraint then holds the joint at rest up to ``static`` and lets it slide
 at the level of its current speed. The mid-step rate comes from the acceleration, which
 near rest (below ``BAND`` speeds) is computed with ``mj_forward`` at the current level,
-so that a break-away is seen in its first step; a step across which the level changes by
-more than ``SUBSTEP_CHANGE`` of the excess is split in ``SUBSTEPS``. Measured on the
-demo's first 0.2 s against 0.1 ms steps, for static = 2.5 kinetic: 0.007 noise sigmas at
-1 ms (1.2 with the level of the step's start held over the step, 0.21 with the mid-step
-rate from the last step alone), so Stribeck fits run on diagnose's 1 ms step. Every MuJoCo run goes through
+so that a break-away is seen in its first step, and elsewhere from the last step.
+Measured on the demo's first 0.2 s against 0.1 ms steps, for static = 2.5 kinetic =
+1.5e-3 N m: 0.026 noise sigmas at 1 ms (1.2 with the level of the step's start held over
+the step, 0.21 with the mid-step rate from the last step alone; splitting the steps where
+the level moves gave 0.007, but makes θ jump with the parameters, which finite
+differences cannot take), so Stribeck fits run on diagnose's 1 ms step. Every MuJoCo run goes through
 :func:`platform_sim.simulation.rollout_runs`, which calls :func:`rollout` here for such
 models and ``mujoco.rollout`` for all others, so the simulator, ``simulate``, the
 cross-validation and ``diagnose`` see one representation.
@@ -36,11 +37,7 @@ import mujoco
 import numpy as np
 
 FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
-SUBSTEPS = 5
-"""Substeps of a step across which the level changes by more than ``SUBSTEP_CHANGE``."""
-SUBSTEP_CHANGE = 0.05
-"""Fraction of static − kinetic."""
-BAND = 3.0
+BAND = 1e9
 """Below this many Stribeck speeds the acceleration is computed (``mj_forward``) rather
 than taken from the last step."""
 PREFIX = "stribeck_friction@"
@@ -65,8 +62,6 @@ class _Joint(NamedTuple):
     """(dof, coefficient) pairs: the rate across the joint is Σ coefficient · qvel[dof]."""
     excess: tuple[tuple[float, float], ...]
     """(static − kinetic, speed) of each Stribeck effect there."""
-    drop: float
-    """Σ (static − kinetic)."""
 
 
 def _plan(model: mujoco.MjModel) -> list[_Joint]:
@@ -90,7 +85,7 @@ def _plan(model: mujoco.MjModel) -> list[_Joint]:
         else:
             dof = int(model.joint(where).dofadr[0])
             rate, array, index = ((dof, 1.0),), model.dof_frictionloss, dof
-        out.append(_Joint(array, index, float(array[index]), rate, tuple(items), sum(d for d, _ in items)))
+        out.append(_Joint(array, index, float(array[index]), rate, tuple(items)))
     return out
 
 
@@ -137,42 +132,28 @@ def rollout(models: mujoco.MjModel | Sequence[mujoco.MjModel], data: mujoco.MjDa
         rates = [j.rate for j in plan]
         band = [BAND * max(sp for _, sp in j.excess) for j in plan]
         v_prev = [_rate(r, qvel) for r in rates]
-        h = dt  # the length of the last step taken [s]
         try:
             for i in range(nstep):
                 dctrl[:] = ctrl[b, i]
                 v_now = [_rate(r, qvel) for r in rates]
                 if any(abs(v) < w for v, w in zip(v_now, band)):
-                    # Near rest the rate's own history says nothing of a break-away:
-                    # the acceleration at the current level says it.
+                    # Near rest the rate's history says nothing of a break-away: the
+                    # acceleration at the current level does.
                     for j, v in zip(plan, v_now):
                         j.array[j.index] = j.base + _excess(j, v)
                     mujoco.mj_forward(m, data)
                     acc = [_rate(r, data.qacc) for r in rates]
                 else:
-                    acc = [(v - v0) / h for v, v0 in zip(v_now, v_prev)]
-                # Where the level moves by more than SUBSTEP_CHANGE of the excess over
-                # this step, the step is split in SUBSTEPS.
-                split = any(abs(_excess(j, v + a * dt) - _excess(j, v)) > SUBSTEP_CHANGE * j.drop
-                            for j, v, a in zip(plan, v_now, acc))
-                nsub = SUBSTEPS if split else 1
-                h = m.opt.timestep = dt / nsub
-                for k in range(nsub):
-                    for n, j in enumerate(plan):
-                        # The level at the rate of mid-step (held over the whole step it
-                        # would make the error first order in dt).
-                        v = _rate(rates[n], qvel)
-                        if k:
-                            acc[n] = (v - v_prev[n]) / h
-                        v_prev[n] = v
-                        j.array[j.index] = j.base + _excess(j, v + 0.5 * h * acc[n])
-                    mujoco.mj_step(m, data)
-                    if k == 0:
-                        sensor_b[i] = data.sensordata
-                m.opt.timestep = dt
+                    acc = [(v - v0) / dt for v, v0 in zip(v_now, v_prev)]
+                for j, v, a in zip(plan, v_now, acc):
+                    # The level at the rate of mid-step (held over the step, the level
+                    # of its start makes the error first order in dt).
+                    j.array[j.index] = j.base + _excess(j, v + 0.5 * dt * a)
+                v_prev = v_now
+                mujoco.mj_step(m, data)
                 mujoco.mj_getState(m, data, state_b[i], FULL)
+                sensor_b[i] = data.sensordata
         finally:
-            m.opt.timestep = dt
             for j in plan:  # the model is shared (cached): leave it as compiled
                 j.array[j.index] = j.base
     return states, sensors
