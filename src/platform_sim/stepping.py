@@ -37,7 +37,11 @@ import mujoco
 import numpy as np
 
 FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
-BAND = 1e9
+NEGLIGIBLE = 1e-3
+"""An excess static − kinetic below this fraction of static is left out (the model runs
+on ``mujoco.rollout``, in threads): it moves θ by far less than any sensor resolves, and
+fits of Stribeck friction to data without it spend their evaluations there."""
+BAND = 3.0
 """Below this many Stribeck speeds the acceleration is computed (``mj_forward``) rather
 than taken from the last step."""
 PREFIX = "stribeck_friction@"
@@ -72,7 +76,7 @@ def _plan(model: mujoco.MjModel) -> list[_Joint]:
         if num.name.startswith(PREFIX):
             static, kinetic, speed = (float(x) for x in num.data)
             where = num.name[len(PREFIX):].rsplit("_", 1)[0]
-            if static > kinetic:
+            if static - kinetic > NEGLIGIBLE * static:
                 by_joint.setdefault(where, []).append((static - kinetic, speed))
     out = []
     for where, items in by_joint.items():
@@ -99,7 +103,8 @@ def _excess(j: _Joint, v: float) -> float:
 
 
 def needs_stepping(model: mujoco.MjModel) -> bool:
-    """The model carries a Stribeck effect whose static level exceeds its kinetic one."""
+    """The model carries a Stribeck effect whose static level exceeds its kinetic one
+    (by more than ``NEGLIGIBLE``)."""
     return bool(_plan(model))
 
 
