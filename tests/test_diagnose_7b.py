@@ -14,7 +14,7 @@ and every parameter within ``STDERR_TOL`` standard errors of the truth.
 
 The default suite runs the sensor cases on a catalogue cut to the sensor and actuator
 candidates and the payload, which mimic a scale or a delay; every case on the whole
-catalogue is ``-m slow`` (measured: 35 s to 380 s each on this 2-core machine).
+catalogue is ``-m slow`` (measured: 49 s to 306 s each on this shared 2-core machine).
 """
 
 from __future__ import annotations
