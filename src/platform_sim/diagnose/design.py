@@ -22,6 +22,7 @@ from ..errors import InputError
 from ..kinematics import LoopClosureError
 from ..params import PAPER, Params
 from .candidates import dynamic
+from .rollouts import measured
 
 TELL_APART_T_MAX = 0.5
 """Longest run when comparing two fitted models [s]."""
@@ -54,7 +55,7 @@ def _difference(effects_a: Sequence[fx.Effect], effects_b: Sequence[fx.Effect], 
             model = mjcf.build_model(p, effects=[*extra, *dynamic(effs)])
             with simulation.collect_warnings():
                 run = simulation.simulate(model, theta0, force, p=p, t_max=TELL_APART_T_MAX)
-            runs.append((run.t, fx.measure(run.theta, effs)))
+            runs.append((run.t, measured(run.theta, run, effs)))
         except (simulation.SimulationError, LoopClosureError, InputError):
             return None
     n = min(len(runs[0][1]), len(runs[1][1]))

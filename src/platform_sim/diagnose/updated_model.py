@@ -15,7 +15,7 @@ from .. import simulation
 from .candidates import dynamic
 from .discovery_sim import ACTUATOR, add_to_spec
 from .result import Diagnosis
-from .rollouts import SampleGrid, build_spec, start_state
+from .rollouts import SampleGrid, build_spec, measured, start_state
 
 REPLAY_TOL = 1e-9
 """The updated MJCF, reloaded from its file, must reproduce the fitted run to this [rad]."""
@@ -170,7 +170,7 @@ def replay(xml_path: str | Path, d: Diagnosis) -> list[np.ndarray]:
             (run,), _ = simulation.rollout_runs(model, state[None], ctrl, mujoco.MjData(model))
         if simulation.first_divergence(run) is not None:
             raise simulation.SimulationError("platform_updated.xml diverged on replay")
-        out.append(fx.measure(g.sample(run.theta), named))
+        out.append(measured(g.sample(run.theta), s, named))
     return out
 
 

@@ -1,0 +1,164 @@
+"""The one workaround for what MuJoCo 4.0.1 lacks: dry friction that depends on the rate.
+
+``stribeck_friction`` (docs/conventions.md §7b) has the level
+kinetic + (static − kinetic) · exp(−(v/speed)²) at the rate v across its joint. MuJoCo's
+``frictionloss`` is one level per joint (or tendon), and none of its passive elements
+falls with speed (see :mod:`platform_sim.rig_effects`). So a model that carries a
+Stribeck effect is stepped here, in a Python loop over ``mujoco.mj_step``, setting the
+joint's ``frictionloss`` before each step to the level at the rate of mid-step: the
+frictionloss constraint then holds the joint at rest up to ``static`` and lets it slide
+at the level of its current speed. The mid-step rate comes from the acceleration, which
+near rest (below ``BAND`` speeds) is computed with ``mj_forward`` at the current level,
+so that a break-away is seen in its first step, and elsewhere from the last step.
+Measured on the demo's first 0.2 s against 0.1 ms steps, for static = 2.5 kinetic =
+1.5e-3 N m: 0.026 noise sigmas at 1 ms (1.2 with the level of the step's start held over
+the step, 0.21 with the mid-step rate from the last step alone; splitting the steps where
+the level moves gave 0.007, but makes θ jump with the parameters, which finite
+differences cannot take), so Stribeck fits run on diagnose's 1 ms step. Every MuJoCo run goes through
+:func:`platform_sim.simulation.rollout_runs`, which calls :func:`rollout` here for such
+models and ``mujoco.rollout`` for all others, so the simulator, ``simulate``, the
+cross-validation and ``diagnose`` see one representation.
+
+The compiled model carries what the loop needs (and ``platform_updated.xml`` carries it
+too): the joint's ``frictionloss`` holds ``kinetic`` (plus any other dry friction there),
+and a custom numeric ``stribeck_friction@<joint>_<n>`` holds (static, kinetic, speed);
+the loop adds (static − kinetic) · exp(−(v/speed)²) to the compiled level.
+
+The loop reproduces ``mujoco.rollout``'s records (state after each step, sensors at its
+start) and is bit-identical to it when the excess is zero (tests/test_rig_effects.py).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple, Sequence
+
+import mujoco
+import numpy as np
+
+FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+NEGLIGIBLE = 1e-3
+"""An excess static − kinetic below this fraction of static is left out (the model runs
+on ``mujoco.rollout``, in threads): it moves θ by far less than any sensor resolves, and
+fits of Stribeck friction to data without it spend their evaluations there."""
+BAND = 3.0
+"""Below this many Stribeck speeds the acceleration is computed (``mj_forward``) rather
+than taken from the last step."""
+PREFIX = "stribeck_friction@"
+"""Name prefix of the custom numeric elements that mark a Stribeck effect."""
+
+
+def numeric_name(where: str, spec: mujoco.MjSpec) -> str:
+    """A fresh numeric name for one more Stribeck effect at joint ``where`` in ``spec``."""
+    label = f"{PREFIX}{where}_"
+    return f"{label}{sum(1 for n in spec.numerics if n.name.startswith(label))}"
+
+
+class _Joint(NamedTuple):
+    """How one joint's level is set each step (plain Python numbers: the loop is hot)."""
+
+    array: np.ndarray
+    """The model's frictionloss array holding the joint's level (dof or tendon)."""
+    index: int
+    base: float
+    """The compiled level [N m, N]: kinetic plus any other dry friction there."""
+    rate: tuple[tuple[int, float], ...]
+    """(dof, coefficient) pairs: the rate across the joint is Σ coefficient · qvel[dof]."""
+    excess: tuple[tuple[float, float], ...]
+    """(static − kinetic, speed) of each Stribeck effect there."""
+
+
+def _plan(model: mujoco.MjModel) -> list[_Joint]:
+    """The Stribeck joints of a compiled model (empty: ``mujoco.rollout`` will do)."""
+    by_joint: dict[str, list[tuple[float, float]]] = {}
+    for i in range(model.nnumeric):
+        num = model.numeric(i)
+        if num.name.startswith(PREFIX):
+            static, kinetic, speed = (float(x) for x in num.data)
+            where = num.name[len(PREFIX):].rsplit("_", 1)[0]
+            if static - kinetic > NEGLIGIBLE * static:
+                by_joint.setdefault(where, []).append((static - kinetic, speed))
+    out = []
+    for where, items in by_joint.items():
+        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, where) >= 0:
+            ten = model.tendon(where)
+            adr, num = int(model.tendon_adr[ten.id]), int(model.tendon_num[ten.id])
+            rate = tuple((int(model.jnt_dofadr[model.wrap_objid[w]]), float(model.wrap_prm[w]))
+                         for w in range(adr, adr + num))
+            array, index = model.tendon_frictionloss, int(ten.id)
+        else:
+            dof = int(model.joint(where).dofadr[0])
+            rate, array, index = ((dof, 1.0),), model.dof_frictionloss, dof
+        out.append(_Joint(array, index, float(array[index]), rate, tuple(items)))
+    return out
+
+
+def _rate(rate, qvel) -> float:
+    return sum(c * qvel[d] for d, c in rate)
+
+
+def _excess(j: _Joint, v: float) -> float:
+    """The level above the compiled one at rate v."""
+    return sum(drop * math.exp(-((v / speed) ** 2)) for drop, speed in j.excess)
+
+
+def needs_stepping(model: mujoco.MjModel) -> bool:
+    """The model carries a Stribeck effect whose static level exceeds its kinetic one
+    (by more than ``NEGLIGIBLE``)."""
+    return bool(_plan(model))
+
+
+def rollout(models: mujoco.MjModel | Sequence[mujoco.MjModel], data: mujoco.MjData, states0: np.ndarray,
+            ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``mujoco.rollout.rollout`` for models with Stribeck friction, stepped in Python.
+
+    Args:
+        models: one model, or one per trajectory (same sizes).
+        data: one MjData of that size (reset for every trajectory).
+        states0: initial full-physics states, shape (nbatch, nstate).
+        ctrl: the controls at each step, shape (nbatch, nstep, nu).
+
+    Returns:
+        (states after each step, shape (nbatch, nstep, nstate); sensordata at the start
+        of each step, shape (nbatch, nstep, nsensordata)), as ``mujoco.rollout`` gives them.
+    """
+    nbatch, nstep = ctrl.shape[:2]
+    if isinstance(models, mujoco.MjModel):
+        models = [models] * nbatch
+    m0 = models[0]
+    states = np.empty((nbatch, nstep, mujoco.mj_stateSize(m0, FULL)))
+    sensors = np.empty((nbatch, nstep, m0.nsensordata))
+    for b, m in enumerate(models):
+        plan = _plan(m)
+        mujoco.mj_resetData(m, data)
+        mujoco.mj_setState(m, data, states0[b], FULL)
+        qvel, dctrl, state_b, sensor_b = data.qvel, data.ctrl, states[b], sensors[b]
+        dt = m.opt.timestep
+        rates = [j.rate for j in plan]
+        band = [BAND * max(sp for _, sp in j.excess) for j in plan]
+        v_prev = [_rate(r, qvel) for r in rates]
+        try:
+            for i in range(nstep):
+                dctrl[:] = ctrl[b, i]
+                v_now = [_rate(r, qvel) for r in rates]
+                if any(abs(v) < w for v, w in zip(v_now, band)):
+                    # Near rest the rate's history says nothing of a break-away: the
+                    # acceleration at the current level does.
+                    for j, v in zip(plan, v_now):
+                        j.array[j.index] = j.base + _excess(j, v)
+                    mujoco.mj_forward(m, data)
+                    acc = [_rate(r, data.qacc) for r in rates]
+                else:
+                    acc = [(v - v0) / dt for v, v0 in zip(v_now, v_prev)]
+                for j, v, a in zip(plan, v_now, acc):
+                    # The level at the rate of mid-step (held over the step, the level
+                    # of its start makes the error first order in dt).
+                    j.array[j.index] = j.base + _excess(j, v + 0.5 * dt * a)
+                v_prev = v_now
+                mujoco.mj_step(m, data)
+                mujoco.mj_getState(m, data, state_b[i], FULL)
+                sensor_b[i] = data.sensordata
+        finally:
+            for j in plan:  # the model is shared (cached): leave it as compiled
+                j.array[j.index] = j.base
+    return states, sensors
