@@ -126,7 +126,10 @@ def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Ca
                       budget_s=budget.seconds, budget_ran_out=budget.ran_out,
                       outliers=[s.outliers.tolist() for s in series],
                       theta_dot0=list(final.theta_dot0) or [0.0] * len(series))
-        d.checks = verdict_checks(wf, d)
-    discover(d)
+        deadline = None if budget.seconds is None else budget.deadline
+        wf.out_of_time("the verdict's consistency refits skipped")
+        d.checks = verdict_checks(wf, d, deadline=deadline)
+    discover(d, deadline=deadline)
+    d.budget_ran_out = budget.ran_out
     d.elapsed_s = time.perf_counter() - t0
     return d
