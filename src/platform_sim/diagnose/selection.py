@@ -445,10 +445,8 @@ class Workflow:
         return Selection(baseline, current, rounds, found, not_fitted)
 
     def finalize(self, final: Fit, found: Sequence[Found]) -> None:
-        """Sets each found effect's ΔBIC in the final model (the final model without it),
-        while the budget lasts (None where it ran out)."""
+        """Sets each found effect's ΔBIC in the final model (the final model without it).
+        Done even when the budget has run out: these few refits (one per effect found)
+        are what shows each effect is needed, and the verdict rests on them."""
         for x in found:
-            x.delta_bic_final = None
-            if self.out_of_time(f"the final model: {x.cand} not refitted without it (is it needed?)"):
-                continue
             x.delta_bic_final = self.without(final, final.cands.index(x.cand)).bic - final.bic
