@@ -27,7 +27,6 @@ Nothing here compiles a MuJoCo model at import time.
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Callable, Sequence
 
@@ -127,8 +126,10 @@ def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Ca
                       budget_s=budget.seconds, budget_ran_out=budget.ran_out,
                       outliers=[s.outliers.tolist() for s in series],
                       theta_dot0=list(final.theta_dot0) or [0.0] * len(series))
-        deadline = None if math.isinf(budget.deadline) else budget.deadline
+        deadline = None if budget.seconds is None else budget.deadline
+        wf.out_of_time("the verdict's consistency refits skipped")
         d.checks = verdict_checks(wf, d, deadline=deadline)
     discover(d, deadline=deadline)
+    d.budget_ran_out = budget.ran_out
     d.elapsed_s = time.perf_counter() - t0
     return d
