@@ -23,12 +23,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Sequence
+from typing import Sequence
 
 import numpy as np
-
-if TYPE_CHECKING:  # runs.py uses this module to prepare a Series
-    from .runs import Series
 
 NOISE_FLOOR = 1e-7
 """Smallest noise estimate [rad] (noise-free synthetic data)."""
@@ -137,7 +134,7 @@ def run_sigma(t: np.ndarray, theta: np.ndarray, outliers: np.ndarray = ()) -> fl
     return sigma_of(run_differences(t, theta, outliers))
 
 
-def estimate_noise(series: Sequence["Series"]) -> NoiseEstimate:
+def estimate_noise(series: Sequence) -> NoiseEstimate:  # of runs.Series (runs.py imports this module)
     """The white-noise level of θ, per run and pooled (see the module docstring)."""
     d = [run_differences(s.t, s.theta, s.outliers) for s in series]
     method = UNEVEN_METHOD if any(uneven_windows(s.t).any() for s in series) else NoiseEstimate.method
