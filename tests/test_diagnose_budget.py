@@ -24,7 +24,6 @@ from platform_sim.diagnose import budget as budget_mod
 from platform_sim.diagnose import design, report
 from platform_sim.diagnose.design import PROFILES, best_profile, tell_apart
 from platform_sim.errors import InputError
-from platform_sim.diagnose.selection import POLISH_WINDOW
 from platform_sim.sensor import Sensor
 from platform_sim.synthesis import make_measurement
 
@@ -69,16 +68,12 @@ def test_dry_friction_at_the_motor_pivot_under_square_waves_and_a_chirp_is_found
     assert ci is not None and abs(e.values["level"] - FRICTION) <= ci
     assert d.rmse_after <= dg.EXPLAINED_RATIO * d.sigma and d.explained
     assert d.not_fitted == [] and d.budget_ran_out is None
-    # Every candidate of the round was fitted; the true one was not the screening's pick:
-    # on the first 0.2 s grid it scores outside the window that once decided which
-    # candidates needing a finer timestep were fitted at all.
+    # Every candidate of the round was fitted (the failure: the true one, scored
+    # on the coarse grid only, was never fitted), and the pick on the finer step it needs.
     (rd,) = d.rounds
     assert all(r.fit is not None for r in rd.ranking)
     true = next(r for r in rd.ranking if r.cand == rd.accepted.cand)
-    best_screen = min(r.screen.delta_bic for r in rd.ranking)
-    window = max(POLISH_WINDOW[0] * d.margin, POLISH_WINDOW[1] * abs(best_screen))
-    assert true.screen.delta_bic > best_screen + window
-    assert true.settled and true.fit.dt < d.fit_dt  # refitted on the finer step it needs
+    assert true.settled and true.fit.dt < d.fit_dt
 
 
 class Clock:
