@@ -29,6 +29,7 @@ from platform_sim import diagnose as dg
 from platform_sim.diagnose.updated_model import REPLAY_TOL
 from platform_sim import effects as fx
 from platform_sim.commands.simulate import make_measurement
+from platform_sim.rig_effects import SECTION_7B
 from platform_sim.sensor import Sensor
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -154,7 +155,11 @@ def test_every_candidate_has_a_screening_grid():
 SUBSET = ["payload"]
 """The default suite's share of the sweep: the demo data set covers
 coulomb_friction@column_pivot, the ambiguity test the actuator, the rest is -m slow."""
-SWEEP = [str(c) for c in dg.catalogue()]
+SWEEP = [str(c) for c in dg.catalogue() if c.name not in SECTION_7B]
+"""Every §7 effect at every joint. The §7b effects have their own blind cases
+(tests/test_diagnose_7b.py), with runs and values chosen so that each is identifiable:
+draws around neutral do not fit their placement parameters (a Stribeck speed, a spring's
+rest), and fall/push/pull alone do not show a static level above the kinetic one."""
 SEEDS = (1, 2)
 
 
