@@ -6,6 +6,8 @@ import os
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
+from pathlib import Path
+
 import pytest
 
 from platform_sim import PAPER, mjcf
@@ -50,3 +52,27 @@ def validate_metrics(tmp_path_factory):
         code = main(["validate", "--out", str(out)])
     assert code == 0
     return json.loads((out / "metrics.json").read_text())
+
+
+@pytest.fixture(scope="session")
+def demo_out(tmp_path_factory):
+    """The demo data set (validation/data) diagnosed through the command, unbudgeted in
+    effect: its output folder (with printed.txt, what it printed, beside it)."""
+    from platform_sim.cli import main
+
+    import contextlib
+    import io
+
+    out = tmp_path_factory.mktemp("diagnose") / "out"
+    # An earlier diagnosis of other runs, and a file of the user's, in the same folder.
+    out.mkdir()
+    for name in ("experiment_old_run.png", "mechanism_old_run.png", "notes.txt"):
+        (out / name).write_text("earlier")
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
+        # The docs quote the demo's whole diagnosis: a busy machine must not cut it short.
+        demo = Path(__file__).resolve().parents[1] / "validation" / "data"
+        code = main(["diagnose", str(demo), "--out", str(out), "--no-render", "--time-budget", "600"])
+    assert code == 0
+    (out.parent / "printed.txt").write_text(printed.getvalue())
+    return out

@@ -10,9 +10,7 @@ sweep over every catalogue effect at random (seeded) magnitudes is ``-m slow``.
 
 from __future__ import annotations
 
-import contextlib
 import importlib
-import io
 import json
 import math
 import re
@@ -277,24 +275,6 @@ def test_data_the_catalogue_cannot_explain_get_that_verdict():
 
 # ---------------------------------------------------------------------------------------
 # the command: outputs and bad input
-
-
-@pytest.fixture(scope="module")
-def demo_out(tmp_path_factory):
-    from platform_sim.cli import main
-
-    out = tmp_path_factory.mktemp("diagnose") / "out"
-    # An earlier diagnosis of other runs, and a file of the user's, in the same folder.
-    out.mkdir()
-    for name in ("experiment_old_run.png", "mechanism_old_run.png", "notes.txt"):
-        (out / name).write_text("earlier")
-    printed = io.StringIO()
-    with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
-        # The docs quote the demo's whole diagnosis: a busy machine must not cut it short.
-        code = main(["diagnose", str(DEMO), "--out", str(out), "--no-render", "--time-budget", "600"])
-    assert code == 0
-    (out.parent / "printed.txt").write_text(printed.getvalue())
-    return out
 
 
 def test_a_second_diagnosis_in_one_folder_replaces_the_first(demo_out):

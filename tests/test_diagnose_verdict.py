@@ -9,6 +9,7 @@ and on the out-of-vocabulary cases (``-m slow``: one diagnosis each, 1 to 4 minu
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from functools import lru_cache
@@ -19,7 +20,7 @@ import pytest
 from diagnose_fixtures import series_of
 
 import oov
-from platform_sim import PAPER, data
+from platform_sim import PAPER
 from platform_sim import diagnose as dg
 from platform_sim import effects as fx
 from platform_sim.commands.simulate import make_measurement
@@ -31,7 +32,6 @@ from platform_sim.diagnose.selection import Found, Round, Workflow
 from platform_sim.sensor import Sensor
 
 ROOT = Path(__file__).resolve().parents[1]
-DEMO = ROOT / "validation" / "data"
 SIGMA = 3e-4
 """Noise of the constructed runs [rad] (0.017°)."""
 
@@ -313,21 +313,16 @@ def test_one_run_is_not_tested_for_consistency():
 # end to end
 
 
-@lru_cache(maxsize=None)
-def demo():
-    return dg.diagnose(data.read_dataset(DEMO))
-
-
-def test_demo_is_explained_with_every_check_passed():
+def test_demo_is_explained_with_every_check_passed(demo_out):
     """validation/data hides coulomb_friction@column_pivot:level=3e-4 (its MANIFEST.md)."""
-    d = demo()
-    assert [(e.name, e.where) for e in d.effects] == [("coulomb_friction", "column_pivot")]
-    assert d.explained, d.verdict()
-    names = [c.name for c in d.checks]
+    j = json.loads((demo_out / "diagnosis.json").read_text())
+    assert [(e["name"], e["where"]) for e in j["effects"]] == [("coulomb_friction", "column_pivot")]
+    assert j["explained"], j["verdict"]
+    names = [c["name"] for c in j["checks"]]
     assert names.count("at_noise") == names.count("white") == 3
     assert {"needed", "determined", "plausible", "off_bounds", "consistent"} <= set(names)
-    assert all(c.passed and c.tested for c in d.checks), [c.label() for c in d.checks if not c.passed]
-    (e,) = d.to_json()["effects"]
+    assert all(c["passed"] and c["tested"] for c in j["checks"]), [c for c in j["checks"] if not c["passed"]]
+    (e,) = j["effects"]
     assert (e["needed"], e["determined"], e["plausible"], e["at_bound"]) == (True, True, True, False)
 
 
