@@ -269,3 +269,26 @@ def test_moving_start_state_follows_the_analytic_model(dtheta0):
     ref = solve_ivp(analytic.rhs, (0, t[-1]), [th0, dtheta0], args=(analytic.Model(), 0.2), t_eval=t,
                     method="DOP853", rtol=1e-11, atol=1e-13).y[0]
     assert np.max(np.abs(mj - ref)) < 2e-5
+
+
+def test_the_term_simulation_applies_a_sensor_delay_on_the_runs_own_times():
+    """discovery's forward simulation (a step loop) against diagnose's rollouts on a model
+    whose sensor lags: the same measured θ, delay applied on each run's sample times."""
+    from platform_sim import effects as fx
+    from platform_sim.commands.simulate import make_measurement
+    from platform_sim.diagnose import discovery_sim
+    from platform_sim.diagnose.rollouts import Simulator, predict
+
+    ms = [make_measurement("mujoco", math.radians(-13.0), 0.2, t_end=0.1,
+                           sensor=Sensor.from_degrees(1000.0, 0.02, 0.0, 3), name="push")]
+    series = dg.prepare(ms)
+    delay = [fx.make_effect("sensor_delay", delay=0.005)]
+    theta0 = [float(s.theta[0]) for s in series]
+    (a,) = discovery_sim.simulate_term(series, delay, theta0, 1e-3, [])
+    sim = Simulator(series, nthread=1)
+    try:
+        (b,) = predict(sim, delay, theta0, 1e-3)
+    finally:
+        sim.close()
+    assert np.max(np.abs(a - b)) <= 1e-9
+    assert np.all(a[:5] == a[0]) and a[10] != a[0]  # θ(0) held for the first 5 ms

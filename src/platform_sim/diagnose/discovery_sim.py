@@ -16,7 +16,7 @@ from .. import effects as fx
 from .. import kinematics, simulation
 from .candidates import dynamic
 from .discovery_library import Term, Vars, cogging_terms
-from .rollouts import SampleGrid, build_spec, start_state
+from .rollouts import SampleGrid, build_spec, measured, start_state
 from .runs import Series
 
 REFINE_NFEV = 8
@@ -95,7 +95,7 @@ def simulate_term(series: Sequence[Series], effects: Sequence[fx.Effect], theta0
                     for t, c in rest:
                         data.qfrc_applied[dofs[t.acts_on]] += c * float(t.fn(v))
                 mujoco.mj_step(model, data)
-        out.append(fx.measure(g.sample(rows), effects))
+        out.append(measured(g.sample(rows), s, effects))
     return out
 
 
