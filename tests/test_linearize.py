@@ -16,6 +16,7 @@ import pytest
 
 from platform_sim import PAPER, analytic, effects, kinematics, mjcf, simulation
 from platform_sim.analytic import Payload
+from platform_sim.diagnose.rollouts import start_state
 from platform_sim.errors import InputError
 from platform_sim.linearize import THETA_RANGE, linearize
 
@@ -99,15 +100,7 @@ def test_mujoco_holds_still_under_the_holding_force(mj_models, theta_deg):
 
 def _state_with_velocity(mj: mujoco.MjModel, theta: float, dtheta: float, p) -> np.ndarray:
     """Full physics state at θ with θ̇ and the loop's consistent α̇ = α' θ̇, Ṡ = S' θ̇."""
-    data = simulation.assemble(mj, theta, p)
-    kin = kinematics.evaluate(theta, p)
-    data.joint("column_pivot").qvel = dtheta
-    data.joint("motor_pivot").qvel = float(kin.dalpha) * dtheta
-    data.joint("shaft_slide").qvel = float(kin.dS) * dtheta
-    mujoco.mj_forward(mj, data)
-    state = np.empty(mujoco.mj_stateSize(mj, simulation.FULL))
-    mujoco.mj_getState(mj, data, state, simulation.FULL)
-    return state
+    return start_state(mj, theta, dtheta, p)
 
 
 def _mujoco_response(mj, ss, kind: str, p):
