@@ -271,24 +271,34 @@ def test_moving_start_state_follows_the_analytic_model(dtheta0):
     assert np.max(np.abs(mj - ref)) < 2e-5
 
 
-def test_the_term_simulation_applies_a_sensor_delay_on_the_runs_own_times():
-    """discovery's forward simulation (a step loop) against diagnose's rollouts on a model
-    whose sensor lags: the same measured θ, delay applied on each run's sample times."""
+@pytest.mark.parametrize("found", ["sensor_delay:delay=0.005",
+                                   "stribeck_friction@column_pivot:static=5e-3,kinetic=1e-4,speed=0.05"])
+def test_the_term_simulation_is_diagnoses_rollout_with_the_effects_found(found):
+    """discovery's forward simulation with no term against diagnose's rollouts, on the
+    effects found: the same measured θ (a sensor delay applied on each run's own sample
+    times; Stribeck friction stepped by platform_sim.stepping, whose static level holds
+    the fall that its kinetic one alone lets go), to 1e-9 rad."""
     from platform_sim import effects as fx
     from platform_sim.commands.simulate import make_measurement
     from platform_sim.diagnose import discovery_sim
     from platform_sim.diagnose.rollouts import Simulator, predict
 
-    ms = [make_measurement("mujoco", math.radians(-13.0), 0.2, t_end=0.1,
-                           sensor=Sensor.from_degrees(1000.0, 0.02, 0.0, 3), name="push")]
+    ms = [make_measurement("mujoco", math.radians(-13.0), f, t_end=0.1,
+                           sensor=Sensor.from_degrees(1000.0, 0.02, 0.0, 3), name="push") for f in (0.2, 0.0)]
     series = dg.prepare(ms)
-    delay = [fx.make_effect("sensor_delay", delay=0.005)]
+    effects = [fx.parse_effect(found)]
     theta0 = [float(s.theta[0]) for s in series]
-    (a,) = discovery_sim.simulate_term(series, delay, theta0, 1e-3, [])
+    a = discovery_sim.simulate_term(series, effects, theta0, 1e-3, [])
     sim = Simulator(series, nthread=1)
     try:
-        (b,) = predict(sim, delay, theta0, 1e-3)
+        b = predict(sim, effects, theta0, 1e-3)
     finally:
         sim.close()
-    assert np.max(np.abs(a - b)) <= 1e-9
-    assert np.all(a[:5] == a[0]) and a[10] != a[0]  # θ(0) held for the first 5 ms
+    for x, y in zip(a, b):
+        assert np.max(np.abs(x - y)) <= 1e-9
+    if effects[0].name == "sensor_delay":
+        assert np.all(a[0][:5] == a[0][0]) and a[0][10] != a[0][0]  # θ(0) held for the first 5 ms
+    else:  # held (at the noise) where the kinetic level alone falls 7.6° in 0.1 s
+        (c,) = discovery_sim.simulate_term(series[1:], [fx.parse_effect(
+            "coulomb_friction@column_pivot:level=1e-4")], theta0[1:], 1e-3, [])
+        assert abs(a[1][-1] - a[1][0]) < math.radians(1e-3) and abs(c[-1] - c[0]) > math.radians(5.0)

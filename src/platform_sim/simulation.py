@@ -173,8 +173,8 @@ def _check(run: Run, label: str, warnings: Sequence[str] = ()) -> None:
         )
 
 
-def rollout_runs(models, states0: np.ndarray, ctrl: np.ndarray, datas, pool: rollout.Rollout | None = None
-                 ) -> tuple[list[Run], np.ndarray]:
+def rollout_runs(models, states0: np.ndarray, ctrl: np.ndarray, datas, pool: rollout.Rollout | None = None,
+                 before_step: stepping.Hook | None = None) -> tuple[list[Run], np.ndarray]:
     """Steps a batch through ``mujoco.rollout`` and returns its :class:`Run` s, unchecked.
 
     Args:
@@ -183,16 +183,19 @@ def rollout_runs(models, states0: np.ndarray, ctrl: np.ndarray, datas, pool: rol
         ctrl: the motor command at each step [N], shape (nbatch, nstep, nu).
         datas: one MjData per thread (a list), or one MjData.
         pool: a persistent ``rollout.Rollout`` (its threads are reused), or None.
+        before_step: a state-dependent applied force (:data:`stepping.Hook`); with one,
+            the batch is stepped in Python (:func:`stepping.rollout`).
 
     Returns:
         (runs, final states of shape (nbatch, nstate)); MuJoCo's warnings are left to the
         caller (see :func:`collect_warnings`), divergence to :func:`first_divergence`.
     """
     model0 = models if isinstance(models, mujoco.MjModel) else models[0]
-    if any(map(stepping.needs_stepping, [models] if models is model0 else models)):
-        # MuJoCo lacks rate-dependent dry friction: the one workaround (stepping.py).
+    if before_step is not None or any(map(stepping.needs_stepping, [models] if models is model0 else models)):
+        # MuJoCo lacks rate-dependent dry friction and per-step callbacks in rollout: the
+        # one workaround (stepping.py).
         states, sensors = stepping.rollout(models, datas if isinstance(datas, mujoco.MjData) else datas[0],
-                                           states0, ctrl)
+                                           states0, ctrl, before_step)
     else:
         run = rollout.rollout if pool is None else pool.rollout
         states, sensors = run(models, datas, states0, ctrl)

@@ -31,7 +31,7 @@ start) and is bit-identical to it when the excess is zero (tests/test_rig_effect
 from __future__ import annotations
 
 import math
-from typing import NamedTuple, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 import mujoco
 import numpy as np
@@ -108,15 +108,22 @@ def needs_stepping(model: mujoco.MjModel) -> bool:
     return bool(_plan(model))
 
 
+Hook = Callable[[mujoco.MjModel, mujoco.MjData], None]
+"""Called before each step, after the controls are set: may set ``qfrc_applied`` from the
+state (a force that depends on it, which ``mujoco.rollout`` cannot apply)."""
+
+
 def rollout(models: mujoco.MjModel | Sequence[mujoco.MjModel], data: mujoco.MjData, states0: np.ndarray,
-            ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``mujoco.rollout.rollout`` for models with Stribeck friction, stepped in Python.
+            ctrl: np.ndarray, before_step: Hook | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``mujoco.rollout.rollout`` for models with Stribeck friction or a state-dependent
+    applied force, stepped in Python.
 
     Args:
         models: one model, or one per trajectory (same sizes).
         data: one MjData of that size (reset for every trajectory).
         states0: initial full-physics states, shape (nbatch, nstate).
         ctrl: the controls at each step, shape (nbatch, nstep, nu).
+        before_step: see :data:`Hook`; None: no applied force.
 
     Returns:
         (states after each step, shape (nbatch, nstep, nstate); sensordata at the start
@@ -140,6 +147,8 @@ def rollout(models: mujoco.MjModel | Sequence[mujoco.MjModel], data: mujoco.MjDa
         try:
             for i in range(nstep):
                 dctrl[:] = ctrl[b, i]
+                if before_step is not None:
+                    before_step(m, data)
                 v_now = [_rate(r, qvel) for r in rates]
                 if any(abs(v) < w for v, w in zip(v_now, band)):
                     # Near rest the rate's history says nothing of a break-away: the

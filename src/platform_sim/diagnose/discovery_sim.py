@@ -16,7 +16,7 @@ from .. import effects as fx
 from .. import kinematics, simulation
 from .candidates import dynamic
 from .discovery_library import Term, Vars, cogging_terms
-from .rollouts import SampleGrid, build_spec, measured, start_state
+from .rollouts import SampleGrid, build_spec, controls, measured, sampled, start_state
 from .runs import Series
 
 REFINE_NFEV = 8
@@ -51,52 +51,62 @@ def add_to_spec(spec: mujoco.MjSpec, selected: Sequence[tuple[Term, float]], tex
         spec.add_text(name=TEXT, data=text)
 
 
+class _TermForce:
+    """The non-affine terms as a per-step applied force (a :data:`stepping.Hook`): a
+    column-pivot term as a torque on that joint, a slide term as a force on
+    ``shaft_slide`` (its generalized force is then S' times it, with no kinematics to
+    evaluate per step)."""
+
+    def __init__(self, terms: Sequence[tuple[Term, float]], rest_length: dict[int, float]):
+        self.terms = terms
+        self.rest_length = rest_length  # S(0) [m] by id of the model
+        self._where: dict[int, tuple] = {}
+
+    def __call__(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        where = self._where.get(id(model))
+        if where is None:
+            col, sl = model.joint("column_pivot"), model.joint("shaft_slide")
+            where = self._where[id(model)] = (int(col.qposadr[0]), int(col.dofadr[0]), int(sl.qposadr[0]),
+                                              {"column_pivot": int(col.dofadr[0]), "shaft_slide": int(sl.dofadr[0])},
+                                              int(model.actuator("motor").id))
+        q_col, v_col, q_sl, dofs, motor = where
+        v = Vars(float(data.qpos[q_col]), float(data.qvel[v_col]), float(data.qpos[q_sl]), 1.0,
+                 self.rest_length[id(model)], float(data.ctrl[motor]))
+        data.qfrc_applied[:] = 0.0
+        for t, c in self.terms:
+            data.qfrc_applied[dofs[t.acts_on]] += c * float(t.fn(v))
+
+
 def simulate_term(series: Sequence[Series], effects: Sequence[fx.Effect], theta0: Sequence[float], dt: float,
                   selected: Sequence[tuple[Term, float]], affine_only: bool = False,
                   dtheta0: Sequence[float] | None = None) -> list[np.ndarray]:
     """The measured θ [rad] of every run on the MuJoCo model with ``effects`` and the
-    discovered term (see the module doc), from θ0 [rad] and θ̇0 [rad/s] (default: rest),
-    on timestep dt [s].
+    discovered term, from θ0 [rad] and θ̇0 [rad/s] (default: rest), on timestep dt [s],
+    through :func:`platform_sim.simulation.rollout_runs` and diagnose's post-processing
+    (:func:`.rollouts.sampled`, NaN from where a run diverges).
 
-    The non-affine terms are applied where they act: a column-pivot term as a torque on
-    that joint, a slide term as a force on ``shaft_slide`` (its generalized force is then
-    S' times it, with no kinematics to evaluate per step). With ``affine_only`` they are
-    left out: what platform_updated.xml carries. NaN from where a run diverges.
+    The affine part is the actuator :func:`add_to_spec` adds; the other terms are applied
+    each step by :class:`_TermForce`. With ``affine_only`` they are left out: what
+    platform_updated.xml carries.
     """
     rest = [] if affine_only else [(t, c) for t, c in selected if t.affine is None]
-    out = []
-    models: dict = {}
-    for k, s in enumerate(series):
-        model = models.get(s.params)
-        if model is None:
+    by_params: dict = {}
+    for s in series:
+        if s.params not in by_params:
             spec = build_spec(s.params, dynamic(effects), dt)
             add_to_spec(spec, selected)
-            model = models[s.params] = spec.compile()
-        data = mujoco.MjData(model)
-        w0 = 0.0 if dtheta0 is None else float(dtheta0[k])
-        mujoco.mj_setState(model, data, start_state(model, theta0[k], w0, s.params), simulation.FULL)
-        g = SampleGrid(s, dt)
-        col, sl = data.joint("column_pivot"), data.joint("shaft_slide")
-        dofs = {j: int(model.joint(j).dofadr[0]) for j in ("column_pivot", "shaft_slide")}
-        S0 = kinematics.rest_length(s.params)
-        rows = np.full(g.nstep, np.nan)
-        ctrl = np.zeros(model.nu)
-        with simulation.collect_warnings():
-            for i in range(g.nstep):
-                th = float(col.qpos[0])
-                if not (math.isfinite(th) and abs(th) < math.pi / 2):
-                    break
-                rows[i] = th
-                ctrl[0] = g.ctrl[i]
-                data.ctrl = ctrl
-                if rest:
-                    v = Vars(th, float(col.qvel[0]), float(sl.qpos[0]), 1.0, S0, float(g.ctrl[i]))
-                    data.qfrc_applied[:] = 0.0
-                    for t, c in rest:
-                        data.qfrc_applied[dofs[t.acts_on]] += c * float(t.fn(v))
-                mujoco.mj_step(model, data)
-        out.append(measured(g.sample(rows), s, effects))
-    return out
+            by_params[s.params] = spec.compile()
+    models = [by_params[s.params] for s in series]
+    grids = [SampleGrid(s, dt) for s in series]
+    w0 = [0.0] * len(series) if dtheta0 is None else [float(w) for w in dtheta0]
+    states0 = np.stack([start_state(m, th, w, s.params) for m, th, w, s in zip(models, theta0, w0, series)])
+    hook = None
+    if rest:
+        hook = _TermForce(rest, {id(m): kinematics.rest_length(p) for p, m in by_params.items()})
+    with simulation.collect_warnings():
+        runs, _ = simulation.rollout_runs(models, states0, controls(grids, models[0].nu),
+                                          mujoco.MjData(models[0]), before_step=hook)
+    return [measured(sampled(run, g), s, effects) for run, g, s in zip(runs, grids, series)]
 
 
 class _OutOfTime(Exception):

@@ -219,12 +219,9 @@ class Simulator:
         model0 = batch[0].model
         dt = model0.opt.timestep
         grids = [self.grid(b.run, dt) for b in batch]
-        nstep = max(g.nstep for g in grids)
         states0 = np.stack([self._state(b.model, sig, b.params, b.theta0, b.theta_dot0) for b in batch])
-        ctrl = np.empty((len(batch), nstep, model0.nu))
-        for b, g in enumerate(grids):
-            ctrl[b, : g.nstep, 0] = g.ctrl
-            ctrl[b, g.nstep :, 0] = g.ctrl[-1]
+        ctrl = controls(grids, model0.nu)
+        nstep = ctrl.shape[1]
         datas = self._datas.get(sig)
         if datas is None:
             datas = self._datas[sig] = [mujoco.MjData(model0) for _ in range(self.nthread)]
@@ -235,16 +232,32 @@ class Simulator:
                                               datas if self.nthread > 1 else datas[0], self._pool)
         self.n_rollouts += len(batch)
         self.n_steps += len(batch) * nstep
-        out = []
-        for run, g in zip(runs, grids):
-            run = run.until(g.nstep)
-            theta = g.sample(run.theta)
-            first = simulation.first_divergence(run)
-            if first is not None:
-                theta = theta.copy()
-                theta[g.hi >= first] = np.nan
-            out.append(theta)
-        return out
+        return [sampled(run, g) for run, g in zip(runs, grids)]
+
+
+def sampled(run: simulation.Run, grid: SampleGrid) -> np.ndarray:
+    """θ [rad] of a rollout's run at its series' sample times, shape (n,), NaN from where
+    it diverged (:func:`simulation.first_divergence`): the one post-processing of
+    diagnose's rollouts."""
+    run = run.until(grid.nstep)
+    theta = grid.sample(run.theta)
+    first = simulation.first_divergence(run)
+    if first is not None:
+        theta = theta.copy()
+        theta[grid.hi >= first] = np.nan
+    return theta
+
+
+def controls(grids: Sequence[SampleGrid], nu: int) -> np.ndarray:
+    """The rollout controls of a batch of runs, shape (nbatch, nstep, nu): the motor's
+    zero-order hold (actuator 0) on each grid, its last value held past a short run's
+    end, every other actuator at 0."""
+    nstep = max(g.nstep for g in grids)
+    ctrl = np.zeros((len(grids), nstep, nu))
+    for b, g in enumerate(grids):
+        ctrl[b, : g.nstep, 0] = g.ctrl
+        ctrl[b, g.nstep :, 0] = g.ctrl[-1]
+    return ctrl
 
 
 def measured(theta: np.ndarray, series: Series, effects: Sequence[fx.Effect]) -> np.ndarray:
