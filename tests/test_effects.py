@@ -121,13 +121,12 @@ def test_slide_units_are_forces():
      "viscous_friction, payload, actuator_gain, actuator_offset, actuator_lag, sensor_bias, base_tilt, end_stop, "
      "stribeck_friction, joint_stiffness, sensor_scale, sensor_delay)"),
     ("coulomb_friction@column_pivot:lvl=1e-4",
-     "bad effect 'coulomb_friction@column_pivot:lvl=1e-4': effect coulomb_friction has no parameter 'lvl' "
-     "(it has: level)"),
+     "bad effect 'coulomb_friction@column_pivot:lvl=1e-4': unknown parameter 'lvl' (known: level)"),
     ("payload:mass=0.01",
      "bad effect 'payload:mass=0.01': effect payload: missing parameter(s) x, y"),
     ("coulomb_friction@column_pivot",
      "bad effect 'coulomb_friction@column_pivot': effect coulomb_friction: missing parameter(s) level"),
-    ("payload:mass=,x=0,y=0", "bad effect 'payload:mass=,x=0,y=0': missing value for mass"),
+    ("payload:mass=,x=0,y=0", "bad effect 'payload:mass=,x=0,y=0': mass needs a value"),
     ("payload:mass=heavy,x=0,y=0", "bad effect 'payload:mass=heavy,x=0,y=0': value of mass is not a number: 'heavy'"),
     ("payload:mass=-0.01,x=0,y=0",
      "bad effect 'payload:mass=-0.01,x=0,y=0': effect payload: mass = -0.01 kg is not physical (need >= 0 and <= 1)"),
@@ -144,7 +143,7 @@ def test_slide_units_are_forces():
     ("viscous_friction@motor_pivot:coef=-1e-5",
      "bad effect 'viscous_friction@motor_pivot:coef=-1e-5': effect viscous_friction: coef = -1e-05 N m s/rad "
      "is not physical (need >= 0 and <= 0.01)"),
-    ("sensor_bias:offset=nan", "bad effect 'sensor_bias:offset=nan': effect sensor_bias: offset must be a finite number, got nan"),
+    ("sensor_bias:offset=nan", "bad effect 'sensor_bias:offset=nan': offset must be finite, got nan"),
     ("end_stop@column_pivot:lower=0.2,upper=-0.2",
      "bad effect 'end_stop@column_pivot:lower=0.2,upper=-0.2': effect end_stop: need lower < upper, "
      "got lower = 0.2 >= upper = -0.2 rad"),
@@ -157,8 +156,8 @@ def test_slide_units_are_forces():
     ("payload@column_pivot:mass=0.01,x=0,y=0",
      "bad effect 'payload@column_pivot:mass=0.01,x=0,y=0': effect payload takes no joint, got @column_pivot"),
     ("payload:mass=0.01,mass=0.02,x=0,y=0",
-     "bad effect 'payload:mass=0.01,mass=0.02,x=0,y=0': parameter mass given twice"),
-    ("payload:mass", "bad effect 'payload:mass': 'mass' is not param=value"),
+     "bad effect 'payload:mass=0.01,mass=0.02,x=0,y=0': mass given twice"),
+    ("payload:mass", "bad effect 'payload:mass': 'mass' is not parameter=value"),
     ("", "bad effect '': empty effect spec (expected name[@where]:param=value,...)"),
     ("two words", "bad effect 'two words': expected name[@where]:param=value,..."),
 ])

@@ -132,9 +132,9 @@ def test_the_csv_carries_the_profile(cli, tmp_path, model, spec, t_end):
     (["--force-profile", "step:level=x,at=0"], "value of level is not a number"),
     (["--force-profile", "step"], "expected name:key=value"),
     (["--force-profile", "csv:{tmp}/missing.csv"], "cannot read"),
-    (["--force-profile", "csv:{tmp}/bad.csv"], "bad.csv:3: expected numbers"),
-    (["--force-profile", "csv:{tmp}/late.csv"], "late.csv:2: t must start at 0"),
-    (["--force-profile", "csv:{tmp}/nocol.csv"], "no column 'force'"),
+    (["--force-profile", "csv:{tmp}/bad.csv"], "bad.csv:3: column force: 'oops' is not a number"),
+    (["--force-profile", "csv:{tmp}/late.csv"], "late.csv:2: column t: time must start at 0"),
+    (["--force-profile", "csv:{tmp}/nocol.csv"], "missing column 'force'"),
     (["--force", 0.1, "--force-profile", "step:level=0.2,at=0"], "exclude each other"),
     (["--rate", 3000, "--force-profile", "step:level=0.2,at=0"], "not a whole number of MuJoCo steps"),
 ])

@@ -134,8 +134,7 @@ def test_sensor_bias_shifts_theta0(cli, tmp_path):
      "error: bad effect 'coulomb_friction@elbow:level=1e-4': effect coulomb_friction: unknown joint 'elbow' "
      "(one of column_pivot, motor_pivot, shaft_slide, shaft_pin)"),
     (["--theta0-deg", "0", "--effect", "viscous_friction@motor_pivot:c=1e-4"],
-     "error: bad effect 'viscous_friction@motor_pivot:c=1e-4': effect viscous_friction has no parameter 'c' "
-     "(it has: coef)"),
+     "error: bad effect 'viscous_friction@motor_pivot:c=1e-4': unknown parameter 'c' (known: coef)"),
     (["--theta0-deg", "0", "--effect", "payload:mass=0.01,x=0.01"],
      "error: bad effect 'payload:mass=0.01,x=0.01': effect payload: missing parameter(s) y"),
     (["--theta0-deg", "0", "--effect", "payload:mass=-0.01,x=0,y=0"],

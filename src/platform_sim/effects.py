@@ -43,6 +43,7 @@ import numpy as np
 
 from . import analytic
 from .errors import InputError
+from .specs import parse_values
 from .kinematics import JOINTS  # noqa: F401  (the joints an effect can sit at)
 from .params import Params
 
@@ -275,27 +276,7 @@ def parse_effect(text: str) -> Effect:
             raise InputError(f"unknown effect {name!r} (known: {', '.join(REGISTRY)})")
         kind = REGISTRY[name]
         _check_joint(kind, where)
-        raw: dict[str, str] = {}
-        for item in (body or "").split(","):
-            item = item.strip()
-            if not item:
-                continue
-            key, eq, value = item.partition("=")
-            key, value = key.strip(), value.strip()
-            if not eq or not key:
-                raise InputError(f"{item!r} is not param=value")
-            kind.param(key, where)
-            if key in raw:
-                raise InputError(f"parameter {key} given twice")
-            raw[key] = value
-        values: dict[str, float] = {}
-        for key, value in raw.items():
-            if not value:
-                raise InputError(f"missing value for {key}")
-            try:
-                values[key] = float(value)
-            except ValueError:
-                raise InputError(f"value of {key} is not a number: {value!r}") from None
+        values = parse_values(body or "", [p.name for p in kind.params_at(where)], noun="parameter")
         return make_effect(name, where, **values)
     except InputError as exc:
         raise InputError(f"bad effect {text!r}: {exc}") from None

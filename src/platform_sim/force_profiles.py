@@ -27,13 +27,13 @@ times, holds exactly the command that was applied (zero-order hold, §6).
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import math
 import re
 import numpy as np
 
 from .errors import InputError
+from .specs import parse_values, read_columns
 
 HOLD_EPS = 1e-7
 """Fraction of a control sample by which a time before its start still counts as in it
@@ -190,25 +190,12 @@ def parse(spec: str, *, hold: float, t_end: float | None = None) -> _Profile:
         if name not in _KINDS:
             raise InputError(f"unknown profile {name!r} (known: {', '.join([*_KINDS, 'csv'])})")
         cls, required, optional = _KINDS[name]
-        values: dict[str, float] = {}
-        for item in filter(None, (i.strip() for i in body.split(","))):
-            key, eq, value = (s.strip() for s in item.partition("="))
-            if not eq or not key:
-                raise InputError(f"{item!r} is not key=value")
-            if key not in required and key not in optional:
-                raise InputError(f"unknown key {key!r} (keys: {', '.join([*required, *optional])})")
-            if key in values:
-                raise InputError(f"{key} given twice")
-            try:
-                values[key] = float(value)
-            except ValueError:
-                raise InputError(f"value of {key} is not a number: {value!r}") from None
-            if not math.isfinite(values[key]):
-                raise InputError(f"{key} must be finite, got {value}")
-            if key in _POSITIVE and not values[key] > 0:
-                raise InputError(f"{key} must be > 0, got {value}")
-            if key in _NONNEGATIVE and values[key] < 0:
-                raise InputError(f"{key} must be >= 0, got {value}")
+        values = parse_values(body, [*required, *optional])
+        for key, value in values.items():
+            if key in _POSITIVE and not value > 0:
+                raise InputError(f"{key} must be > 0, got {value:g}")
+            if key in _NONNEGATIVE and value < 0:
+                raise InputError(f"{key} must be >= 0, got {value:g}")
         missing = [k for k in required if k not in values]
         if missing:
             raise InputError(f"missing {', '.join(missing)}")
@@ -228,7 +215,7 @@ def parse(spec: str, *, hold: float, t_end: float | None = None) -> _Profile:
 
 
 def read_table(path: str, hold: float) -> Table:
-    """A ``csv:FILE`` profile: columns ``t`` [s] and ``force`` [N], ``#`` lines skipped.
+    """A ``csv:FILE`` profile: columns ``t`` [s] and ``force`` [N] (:func:`specs.read_columns`).
 
     Raises:
         InputError: the file cannot be read, lacks a column, has a bad value (file:line),
@@ -236,30 +223,5 @@ def read_table(path: str, hold: float) -> Table:
     """
     if not path:
         raise InputError("csv: needs a file name")
-    try:
-        with open(path, newline="") as fh:
-            rows = [(n, row) for n, row in enumerate(csv.reader(fh), 1) if row and not row[0].lstrip().startswith("#")]
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise InputError(f"cannot read {path}: {getattr(exc, 'strerror', None) or exc}") from None
-    if not rows:
-        raise InputError(f"{path}: no header line")
-    header = [h.strip() for h in rows[0][1]]
-    for col in ("t", "force"):
-        if col not in header:
-            raise InputError(f"{path}:{rows[0][0]}: no column {col!r} (header: {','.join(header)})")
-    it, jf = header.index("t"), header.index("force")
-    t, force = [], []
-    for n, row in rows[1:]:
-        try:
-            tv, fv = float(row[it]), float(row[jf])
-        except (IndexError, ValueError):
-            raise InputError(f"{path}:{n}: expected numbers in columns t and force, got {','.join(row)!r}") from None
-        if not (math.isfinite(tv) and math.isfinite(fv)):
-            raise InputError(f"{path}:{n}: values must be finite")
-        if (not t and tv != 0.0) or (t and not tv > t[-1]):
-            raise InputError(f"{path}:{n}: t must start at 0 and increase, got {tv:g}")
-        t.append(tv)
-        force.append(fv)
-    if not t:
-        raise InputError(f"{path}: no data rows")
-    return Table(hold=hold, path=path, t=np.array(t), force=np.array(force))
+    cols = read_columns(path, ("t", "force"), what="force profile", t_from_zero=True)
+    return Table(hold=hold, path=path, t=cols["t"], force=cols["force"])

@@ -22,6 +22,7 @@ from typing import Callable, NamedTuple, Sequence
 import numpy as np
 
 from ..errors import InputError
+from ..specs import parse_values, read_columns
 
 DEG = math.pi / 180.0
 
@@ -262,25 +263,14 @@ def parse(spec: str, duration: float) -> Disturbance:
     if name not in KINDS:
         raise InputError(f"unknown disturbance {name!r} in {spec!r} (one of {', '.join(list(KINDS) + ['csv'])})")
     kind = KINDS[name]
-    values: dict[str, float] = {}
-    for item in filter(None, (x.strip() for x in rest.split(","))) if sep else ():
-        key, eq, text = (x.strip() for x in item.partition("="))
-        if key not in kind.keys:
-            raise InputError(f"disturbance {name}: unknown key {key!r} (one of {', '.join(kind.keys)})")
-        if not eq or not text:
-            raise InputError(f"disturbance {name}: {key} needs a value, as {key}=NUMBER")
-        if key in values:
-            raise InputError(f"disturbance {name}: {key} is given twice")
-        try:
-            value = float(text)
-        except ValueError:
-            raise InputError(f"disturbance {name}: {key}={text!r} is not a number") from None
-        if not math.isfinite(value):
-            raise InputError(f"disturbance {name}: {key} must be finite, got {text}")
+    try:
+        values = parse_values(rest if sep else "", list(kind.keys))
+    except InputError as exc:
+        raise InputError(f"disturbance {name}: {exc}") from None
+    for key, value in values.items():
         lo = kind.keys[key][1]
         if lo is not None and value < lo:
             raise InputError(f"disturbance {name}: {key} must be >= {lo:g}, got {value:g}")
-        values[key] = value
     for key, (default, _) in kind.keys.items():
         if key not in values:
             if default is None:
@@ -308,39 +298,9 @@ def read_csv(path: str | Path) -> Recorded:
         InputError: naming the file, line and column (missing file or column, a
             non-number or non-finite value, time not strictly increasing, too few rows).
     """
-    path = Path(path)
-    try:
-        lines = path.read_text().splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read the disturbance file ({exc.__class__.__name__})") from None
-    rows = [(i + 1, ln) for i, ln in enumerate(lines) if ln.strip() and not ln.lstrip().startswith("#")]
-    if not rows:
-        raise InputError(f"{path}: empty disturbance file (needs columns t, pitch[, z])")
-    header_line, header = rows[0]
-    cols = [c.strip() for c in header.split(",")]
-    for need in ("t", "pitch"):
-        if need not in cols:
-            raise InputError(f"{path}:{header_line}: missing column {need!r} (needs t, pitch[, z])")
-    want = ["t", "pitch"] + (["z"] if "z" in cols else [])
-    data = {c: [] for c in want}
-    for lineno, ln in rows[1:]:
-        cells = [c.strip() for c in ln.split(",")]
-        if len(cells) != len(cols):
-            raise InputError(f"{path}:{lineno}: {len(cells)} cells, the header has {len(cols)}")
-        for c in want:
-            text = cells[cols.index(c)]
-            try:
-                v = float(text)
-            except ValueError:
-                raise InputError(f"{path}:{lineno}: column {c}: {text!r} is not a number") from None
-            if not math.isfinite(v):
-                raise InputError(f"{path}:{lineno}: column {c}: {text} is not finite")
-            data[c].append(v)
-    t = data["t"]
+    cols = read_columns(path, ("t", "pitch"), ("z",), what="disturbance")
+    t = cols["t"]
     if len(t) < MIN_CSV_ROWS:
         raise InputError(f"{path}: {len(t)} samples, a disturbance needs at least {MIN_CSV_ROWS}")
-    for k in range(1, len(t)):
-        if not t[k] > t[k - 1]:
-            raise InputError(f"{path}:{rows[k + 1][0]}: column t: time not strictly increasing ({t[k]:g} after {t[k - 1]:g})")
-    z = data.get("z", [0.0] * len(t))
-    return Recorded(tuple(t), tuple(data["pitch"]), tuple(z), str(path))
+    z = cols.get("z", np.zeros(len(t)))
+    return Recorded(tuple(map(float, t)), tuple(map(float, cols["pitch"])), tuple(map(float, z)), str(path))

@@ -1,0 +1,113 @@
+"""What the command line's specs are made of: the ``key=value,...`` lists (effects, force
+profiles, trunk disturbances) and the ``csv:FILE`` tables (force profiles, recorded
+trunks), each read in one place, so that every spec refuses the same faults in the same
+words. What the values may be (a range, a sign, a first time) is each caller's to check.
+(Measurement files have their own format and reader, :mod:`platform_sim.data`.)"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .errors import InputError
+
+
+def parse_values(body: str, keys: Sequence[str], noun: str = "key") -> dict[str, float]:
+    """The values of a comma-separated ``key=value`` list, in the order given.
+
+    Args:
+        body: e.g. ``"amp=0.2, freq_hz=5"`` (spaces around items, keys and values are
+            ignored; empty items are skipped).
+        keys: the keys the spec takes.
+        noun: what a key is called in messages (``"parameter"`` for an effect).
+
+    Raises:
+        InputError: one line: an item without ``=``, an unknown key (naming those
+            known), a key given twice, an empty value, or one that is not a finite number.
+    """
+    values: dict[str, float] = {}
+    for item in filter(None, (i.strip() for i in body.split(","))):
+        key, eq, text = (s.strip() for s in item.partition("="))
+        if not eq or not key:
+            raise InputError(f"{item!r} is not {noun}=value")
+        if key not in keys:
+            raise InputError(f"unknown {noun} {key!r} (known: {', '.join(keys)})")
+        if key in values:
+            raise InputError(f"{key} given twice")
+        if not text:
+            raise InputError(f"{key} needs a value")
+        try:
+            value = float(text)
+        except ValueError:
+            raise InputError(f"value of {key} is not a number: {text!r}") from None
+        if not math.isfinite(value):
+            raise InputError(f"{key} must be finite, got {text}")
+        values[key] = value
+    return values
+
+
+def read_columns(path: str | os.PathLike, required: Sequence[str], optional: Sequence[str] = (),
+                 what: str = "table", t_from_zero: bool = False) -> dict[str, np.ndarray]:
+    """The named columns of a ``csv:FILE`` table (a force profile, a recorded trunk): a
+    header line, then rows of numbers; ``#`` lines and blank lines are skipped, other
+    columns are ignored, ``t`` (when asked for) must strictly increase.
+
+    Args:
+        path: the CSV file.
+        required: columns it must have.
+        optional: columns read when present.
+        what: what the file holds, for messages.
+        t_from_zero: ``t`` must start at 0 (a profile's time is the run's).
+
+    Returns:
+        Each column found, shape (nrow,) [its unit].
+
+    Raises:
+        InputError: one line naming the file, and the line and column where it applies:
+            an unreadable, too large or empty file, a missing column, a row with the
+            wrong number of cells, a value that is not a finite number, t not starting
+            at 0 (with ``t_from_zero``) or not increasing.
+    """
+    from .data import MAX_FILE_BYTES  # the measurement files' limit holds for any table
+
+    path = Path(path)
+    try:
+        if path.stat().st_size > MAX_FILE_BYTES:
+            raise InputError(f"{path}: larger than the {MAX_FILE_BYTES / 2**20:.0f} MiB a {what} file may have")
+        lines = path.read_text(encoding="utf-8-sig").splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: cannot read the {what} file: {getattr(exc, 'strerror', None) or exc}") from None
+    rows = [(n, ln) for n, ln in enumerate(lines, 1) if ln.strip() and not ln.lstrip().startswith("#")]
+    if not rows:
+        raise InputError(f"{path}: empty {what} file (needs a header line with {', '.join(required)})")
+    header_line, header = rows[0]
+    cols = [c.strip() for c in header.split(",")]
+    for need in required:
+        if need not in cols:
+            raise InputError(f"{path}:{header_line}: missing column {need!r} (the header has: {','.join(cols)})")
+    want = [c for c in (*required, *optional) if c in cols]
+    values: dict[str, list[float]] = {c: [] for c in want}
+    for n, ln in rows[1:]:
+        cells = [c.strip() for c in ln.split(",")]
+        if len(cells) != len(cols):
+            raise InputError(f"{path}:{n}: {len(cells)} cells, the header has {len(cols)}")
+        for c in want:
+            text = cells[cols.index(c)]
+            try:
+                v = float(text)
+            except ValueError:
+                raise InputError(f"{path}:{n}: column {c}: {text!r} is not a number") from None
+            if not math.isfinite(v):
+                raise InputError(f"{path}:{n}: column {c}: {text} is not finite")
+            if c == "t" and t_from_zero and not values["t"] and v != 0.0:
+                raise InputError(f"{path}:{n}: column t: time must start at 0, got {v:g} s")
+            if c == "t" and values["t"] and not v > values["t"][-1]:
+                raise InputError(f"{path}:{n}: column t: time not strictly increasing ({v:g} after {values['t'][-1]:g})")
+            values[c].append(v)
+    if not values[want[0]]:
+        raise InputError(f"{path}: no data rows after the header")
+    return {c: np.array(v) for c, v in values.items()}
