@@ -24,6 +24,11 @@ too): the joint's ``frictionloss`` holds ``kinetic`` (plus any other dry frictio
 and a custom numeric ``stribeck_friction@<joint>_<n>`` holds (static, kinetic, speed);
 the loop adds (static − kinetic) · exp(−(v/speed)²) to the compiled level.
 
+The same loop steps a model with a force that depends on the state each step (a
+:data:`Hook`, which ``mujoco.rollout`` cannot call): diagnose's discovered terms
+(:mod:`platform_sim.diagnose.discovery_sim`), so that they too are simulated with any
+Stribeck effect found.
+
 The loop reproduces ``mujoco.rollout``'s records (state after each step, sensors at its
 start) and is bit-identical to it when the excess is zero (tests/test_rig_effects.py).
 """
