@@ -286,7 +286,7 @@ def test_a_second_diagnosis_in_one_folder_replaces_the_first(demo_out):
 
 _TIME = re.compile(r"\(\d+\.\d s\)")
 CONSTANT_HOMES = ["platform_sim.data"] + [f"platform_sim.diagnose.{m}" for m in (
-    "runs", "noise", "timestep", "selection", "residuals", "fit", "updated_model", "budget", "outliers", "start")]
+    "runs", "noise", "timestep", "selection", "residuals", "fit", "updated_model", "budget", "outliers", "start", "design")]
 
 
 def test_diagnose_md_quotes_its_commands(demo_out):

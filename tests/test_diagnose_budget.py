@@ -169,7 +169,7 @@ def _theta(cli, tmp_path, command: str, effects, name: str) -> np.ndarray:
 def test_the_proposed_profile_splits_a_pair_the_standard_push_cannot(cli, tmp_path):
     ta = tell_apart(GAIN, OFFSET)
     push = next(e for e in ex.standard_experiments() if e.name == "push_gravity_friction")
-    same = design._difference(GAIN, OFFSET, push.params(), (), push.theta0, push.force)
+    same = design.Runs().difference(GAIN, OFFSET, push.params(), (), push.theta0, push.force, push.name)
     assert same[0] < 1e-9  # identical at constant 0.2 N
     pr = ta["profile"]
     assert pr["force_profile"] in PROFILES and pr["rms_diff_deg"] > 0.5
@@ -179,6 +179,18 @@ def test_the_proposed_profile_splits_a_pair_the_standard_push_cannot(cli, tmp_pa
     b = _theta(cli, tmp_path, pr["simulate"], OFFSET, "offset")
     rms = math.degrees(float(np.sqrt(np.mean((a - b) ** 2))))
     assert rms == pytest.approx(pr["rms_diff_deg"], rel=0.05)
+
+
+def test_shared_runs_give_the_fresh_answer_and_simulate_each_model_once():
+    """One Runs for a found model and two alternatives: each alternative's design is the
+    one made from scratch, and the found model's runs are simulated once (the standard
+    experiments and the profiles from each start, per model)."""
+    runs = design.Runs()
+    alternatives = [OFFSET, [fx.make_effect("actuator_gain", gain=1.1)]]
+    for alt in alternatives:
+        assert tell_apart(GAIN, alt, runs=runs) == tell_apart(GAIN, alt)
+    per_model = len(ex.standard_experiments()) + len(PROFILES) * len(design.PROFILE_THETA0_DEG)
+    assert len(runs._cache) == per_model * (1 + len(alternatives))
 
 
 def test_identical_models_have_nothing_to_split():

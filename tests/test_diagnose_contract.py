@@ -12,6 +12,7 @@ import pytest
 
 from platform_sim import data
 from platform_sim.diagnose import MAX_SAMPLES
+from platform_sim.diagnose.design import MAX_DESIGNED
 
 RNG = np.random.default_rng(0)
 N = 300
@@ -97,9 +98,18 @@ def test_max_effects_0_says_none_was_tried(cli, tmp_path):
 
 
 def test_exactly_ten_samples_are_diagnosed(cli, tmp_path):
-    csv(tmp_path / "in.csv", noisy(10))
+    """Ten samples determine little: many candidates come out ambiguous, and runs to tell
+    them apart are proposed for the closest MAX_DESIGNED only (the report says so)."""
+    csv(tmp_path / "in.csv", -0.2269 + 3e-4 * np.random.default_rng(0).normal(size=10))
     code, _, err = cli("diagnose", tmp_path / "in.csv", "--out", tmp_path / "out", "--max-effects", "1",
                        "--no-render", "--quiet")
     assert code == 0 and err == ""
     j = json.loads((tmp_path / "out" / "diagnosis.json").read_text())
     assert len(j["experiments"][0]["before"]["phases"]) > 0 and math.isfinite(j["rmse_before_deg"])
+    assert not j["explained"]
+    amb = j["effects"][0]["ambiguous_with"]
+    assert len(amb) > MAX_DESIGNED
+    assert all(a["tell_apart"] is not None for a in amb[:MAX_DESIGNED])
+    assert all(a["tell_apart"] is None for a in amb[MAX_DESIGNED:])
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert report.count(f"only the {MAX_DESIGNED} closest alternatives get one") == len(amb) - MAX_DESIGNED

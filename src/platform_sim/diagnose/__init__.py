@@ -34,7 +34,7 @@ from ..params import PAPER, Params
 from .budget import DEFAULT_TIME_BUDGET, Budget, check_time_budget
 from .candidates import Candidate, candidate_bounds, catalogue
 from .checks import Check, verdict_checks
-from .design import over_noise, tell_apart
+from .design import MAX_DESIGNED, Runs, over_noise, tell_apart
 from .discovery import discover
 from .fit import Fit, covariance, fit
 from .noise import NoiseEstimate, estimate_noise
@@ -62,12 +62,13 @@ def _ambiguity(wf: Workflow, sel, series: Sequence[Series]) -> list[list[dict]]:
     for x in sel.found:
         rd = sel.rounds[x.round]
         alts = []
-        for r in x.ambiguous:
+        runs = Runs()
+        for i, r in enumerate(x.ambiguous):
             alt = {"name": r.cand.name, "where": r.cand.where, "delta_bic": r.delta_bic,
                    "params": dict(r.fit.effects[-1].values)}
             ta = None
-            if not wf.out_of_time("the ambiguities: no run proposed to tell some apart"):
-                ta = tell_apart(rd.accepted.fit.effects, r.fit.effects, series[0].params, wf.budget.deadline)
+            if i < MAX_DESIGNED and not wf.out_of_time("the ambiguities: no run proposed to tell some apart"):
+                ta = tell_apart(rd.accepted.fit.effects, r.fit.effects, series[0].params, wf.budget.deadline, runs)
                 over_noise(ta, wf.sigma)
             alt["tell_apart"] = ta
             alts.append(alt)

@@ -21,7 +21,7 @@ from .. import force_profiles, mjcf, simulation
 from ..errors import InputError
 from ..kinematics import LoopClosureError
 from ..params import PAPER, Params
-from .candidates import dynamic
+from .candidates import dynamic, effect_key
 from .rollouts import measured
 
 TELL_APART_T_MAX = 0.5
@@ -42,48 +42,72 @@ experiments' 0.2 N, switched in the ways a rig's identification run can (a step,
 waves, a sweep, a pseudo-random sequence)."""
 PROFILE_THETA0_DEG = (-13.0, 13.0)
 """Start angles of the profile runs [°] (the standard experiments')."""
+MAX_DESIGNED = 5
+"""Runs are proposed for the closest this many alternatives of a found effect (each costs
+~1 s of simulation). More alternatives than this mean data that determine little (10
+samples: 17 alternatives, whose designs took 40 s), which the report says instead."""
 
 
-def _difference(effects_a: Sequence[fx.Effect], effects_b: Sequence[fx.Effect], p: Params, extra: Sequence[fx.Effect],
-                theta0: float, force) -> tuple[float, float, float] | None:
-    """(RMS [°], max [°], duration [s]) of the difference of the two models' measured θ over
-    their common samples, each run from rest at theta0 [rad] under force on the full-accuracy
-    MuJoCo model until |θ| = 25° or ``TELL_APART_T_MAX``; None if either cannot be run."""
-    runs = []
-    for effs in (effects_a, effects_b):
-        try:
-            model = mjcf.build_model(p, effects=[*extra, *dynamic(effs)])
-            with simulation.collect_warnings():
-                run = simulation.simulate(model, theta0, force, p=p, t_max=TELL_APART_T_MAX)
-            runs.append((run.t, measured(run.theta, run, effs)))
-        except (simulation.SimulationError, LoopClosureError, InputError):
+class Runs:
+    """The measured θ of fitted models on the design runs, each simulated once: the found
+    effect's model is compared with every alternative of it on the same runs."""
+
+    def __init__(self):
+        self._cache: dict[tuple, tuple[np.ndarray, np.ndarray] | None] = {}
+
+    def measured(self, effects: Sequence[fx.Effect], p: Params, extra: Sequence[fx.Effect], theta0: float,
+                 force, force_key) -> tuple[np.ndarray, np.ndarray] | None:
+        """(t [s], measured θ [rad]) of the model with ``effects`` (and ``extra``, the
+        experiment's payloads) from rest at theta0 [rad] under ``force`` (a constant [N]
+        or a profile; ``force_key`` names it), on the full-accuracy MuJoCo model until
+        |θ| = 25° or ``TELL_APART_T_MAX``; None if it cannot be run."""
+        key = (tuple(effect_key(e) for e in effects), p, tuple(effect_key(e) for e in extra), theta0, force_key)
+        if key not in self._cache:
+            try:
+                model = mjcf.build_model(p, effects=[*extra, *dynamic(effects)])
+                with simulation.collect_warnings():
+                    run = simulation.simulate(model, theta0, force, p=p, t_max=TELL_APART_T_MAX)
+                self._cache[key] = (run.t, measured(run.theta, run, effects))
+            except (simulation.SimulationError, LoopClosureError, InputError):
+                self._cache[key] = None
+        return self._cache[key]
+
+    def difference(self, effects_a: Sequence[fx.Effect], effects_b: Sequence[fx.Effect], p: Params,
+                   extra: Sequence[fx.Effect], theta0: float, force, force_key) -> tuple[float, float, float] | None:
+        """(RMS [°], max [°], duration [s]) of the difference of the two models' measured θ
+        over their common samples (see :meth:`measured`); None if either cannot be run."""
+        runs = [self.measured(e, p, extra, theta0, force, force_key) for e in (effects_a, effects_b)]
+        if None in runs:
             return None
-    n = min(len(runs[0][1]), len(runs[1][1]))
-    d = runs[0][1][:n] - runs[1][1][:n]
-    return math.degrees(float(np.sqrt(np.mean(d**2)))), math.degrees(float(np.max(np.abs(d)))), float(runs[0][0][n - 1])
+        n = min(len(runs[0][1]), len(runs[1][1]))
+        d = runs[0][1][:n] - runs[1][1][:n]
+        return (math.degrees(float(np.sqrt(np.mean(d**2)))), math.degrees(float(np.max(np.abs(d)))),
+                float(runs[0][0][n - 1]))
 
 
 def best_profile(effects_a: Sequence[fx.Effect], effects_b: Sequence[fx.Effect], base: Params = PAPER,
-                 deadline: float = math.inf) -> dict | None:
+                 deadline: float = math.inf, runs: Runs | None = None) -> dict | None:
     """The force profile of ``PROFILES`` (from ±13°) on which two fitted models differ most.
 
     Args:
         effects_a, effects_b: the two models' effects.
         base: the mechanism's parameters (gravity and friction as they are).
         deadline: ``time.perf_counter()`` value after which no further profile is run.
+        runs: the runs already simulated (None: a fresh :class:`Runs`).
 
     Returns:
         {"force_profile": spec, "theta0_deg", "t_end_s", "simulate": the ``platform-sim
         simulate`` command of the run (add ``--effect`` and ``--out``), "rms_diff_deg",
         "max_diff_deg"} of the largest RMS difference, or None if none runs on both.
     """
+    runs = Runs() if runs is None else runs
     best = None
     for spec in PROFILES:
         force = force_profiles.parse(spec, hold=PROFILE_HOLD)
         for th0 in PROFILE_THETA0_DEG:
             if time.perf_counter() > deadline:
                 return best
-            got = _difference(effects_a, effects_b, base, (), math.radians(th0), force)
+            got = runs.difference(effects_a, effects_b, base, (), math.radians(th0), force, spec)
             if got is None or (best is not None and got[0] <= best["rms_diff_deg"]):
                 continue
             rms, mx, t_end = got
@@ -96,28 +120,30 @@ def best_profile(effects_a: Sequence[fx.Effect], effects_b: Sequence[fx.Effect],
 
 
 def tell_apart(effects_a: Sequence[fx.Effect], effects_b: Sequence[fx.Effect], base: Params = PAPER,
-               deadline: float = math.inf) -> dict | None:
+               deadline: float = math.inf, runs: Runs | None = None) -> dict | None:
     """The standard experiment (docs/conventions.md §5) on which two fitted models differ
     most, and the force profile (:func:`best_profile`).
 
     Both run from rest until |θ| = 25° (at most ``TELL_APART_T_MAX``) on the full-accuracy
-    MuJoCo model; their measured θ is compared over the common samples.
+    MuJoCo model; their measured θ is compared over the common samples. Pass one
+    :class:`Runs` to every call that compares the same model with others.
 
     Returns:
         {"experiment", "rms_diff_deg", "max_diff_deg", "profile": :func:`best_profile` or
         None} of the standard experiment with the largest RMS difference, or None if no
         standard experiment runs on both.
     """
+    runs = Runs() if runs is None else runs
     best = None
     for exp in ex.standard_experiments():
         if time.perf_counter() > deadline:
             break
-        got = _difference(effects_a, effects_b, exp.params(base), ex.payload_effects(exp.payloads), exp.theta0,
-                          exp.force)
+        got = runs.difference(effects_a, effects_b, exp.params(base), ex.payload_effects(exp.payloads), exp.theta0,
+                              exp.force, exp.name)
         if got is not None and (best is None or got[0] > best["rms_diff_deg"]):
             best = {"experiment": exp.name, "rms_diff_deg": got[0], "max_diff_deg": got[1]}
     if best is not None:
-        best["profile"] = best_profile(effects_a, effects_b, base, deadline)
+        best["profile"] = best_profile(effects_a, effects_b, base, deadline, runs)
     return best
 
 

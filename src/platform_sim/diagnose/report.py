@@ -28,6 +28,7 @@ from ..outputs import staged_dir
 from . import discovery_report
 from .candidates import Candidate, candidate_bounds, dynamic
 from .checks import at_bound
+from .design import MAX_DESIGNED
 from .residuals import EXPLAINED_RATIO
 from .result import Diagnosis
 from .selection import SHORT_HORIZON
@@ -273,7 +274,7 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
                                "ΔBIC in the final model"), rows)
         out += ["", "Spec strings: " + ", ".join(f"`{ent['spec']}`" for ent in j["effects"]), ""]
         for ent in j["effects"]:
-            for a in ent.get("ambiguous_with", []):
+            for i, a in enumerate(ent.get("ambiguous_with", [])):
                 label = a["name"] + ("@" + a["where"] if a["where"] else "")
                 ta = a.get("tell_apart")
                 line = (f"- **Ambiguous**: `{label}` explains the data almost as well as `{ent['spec']}` "
@@ -288,6 +289,9 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
                                  f"them best: {pr['rms_diff_deg']:.4f}° RMS over {pr['t_end_s']:g} s "
                                  f"({pr['over_noise']:.1f} × noise); run it on the rig, or simulate it with "
                                  f"`{pr['simulate']}`.")
+                elif i >= MAX_DESIGNED:
+                    line += (f" No run is proposed for it: only the {MAX_DESIGNED} closest alternatives get one "
+                             "(so many alternatives mean runs that determine little).")
                 elif d.budget_ran_out:
                     line += " The time budget ran out before a run to tell them apart was proposed."
                 else:

@@ -153,7 +153,8 @@ class Diagnosis:
         out = f" The time budget{budget} ran out: {self.budget_ran_out}." if self.budget_ran_out else ""
         if self.not_fitted:
             names = ", ".join(dict.fromkeys(nf["candidate"] for nf in self.not_fitted))
-            out += f" {len(self.not_fitted)} candidate fits were not made (see not_fitted for why): {names}"
+            n = len(self.not_fitted)
+            out += f" {n} candidate fit{' was' if n == 1 else 's were'} not made (see not_fitted for why): {names}"
             out += ("; an effect was picked without them, so the data are not called explained." if
                     self.pick_unfinished() else ".")
         return out
