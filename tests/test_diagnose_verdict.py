@@ -248,6 +248,15 @@ def test_unfitted_candidates_and_a_cut_selection_are_never_explained(field, valu
     assert said in d.verdict() and d.to_json()["explained"] is False
 
 
+def test_a_whole_catalogue_left_unfitted_is_counted_not_listed_in_the_verdict():
+    names = [str(c) for c in dg.catalogue()]
+    d = _diagnosis(not_fitted=[{"candidate": n, "reason": "time budget"} for n in names], max_effects=4)
+    v = d.verdict()
+    assert not d.explained
+    assert f"{len(names)} candidate fits were not made" in v and f"and {len(names) - 4} more" in v
+    assert names[-1] not in v and len(d.to_json()["not_fitted"]) == len(names)
+
+
 def test_a_payload_pressed_against_its_bound_is_flagged_and_not_explained():
     # The case: a 1 kg payload (its bound) where only a tiny moment is determined,
     # its interval running into negative mass; the residual itself at the noise and white.

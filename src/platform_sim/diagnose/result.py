@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Sequence
 
 import numpy as np
 
@@ -125,8 +126,7 @@ class Diagnosis:
         if self.selection_cut():
             out.append(f"the time budget ran out before the selection ended ({self.budget_ran_out})")
         if self.pick_unfinished():
-            names = ", ".join(dict.fromkeys(x["candidate"] for x in self.not_fitted
-                                            if x.get("reason", "").startswith("time budget")))
+            names = _some([x["candidate"] for x in self.not_fitted if x.get("reason", "").startswith("time budget")])
             out.append(f"the time budget left candidates unfitted where an effect was picked: {names}")
         out += [f"{c.label()}: {c.detail}" for c in self.all_checks() if not c.passed]
         return out
@@ -152,9 +152,9 @@ class Diagnosis:
         budget = f" ({self.budget_s:g} s)" if self.budget_s is not None else ""
         out = f" The time budget{budget} ran out: {self.budget_ran_out}." if self.budget_ran_out else ""
         if self.not_fitted:
-            names = ", ".join(dict.fromkeys(nf["candidate"] for nf in self.not_fitted))
             n = len(self.not_fitted)
-            out += f" {n} candidate fit{' was' if n == 1 else 's were'} not made (see not_fitted for why): {names}"
+            out += (f" {n} candidate fit{' was' if n == 1 else 's were'} not made (see not_fitted for why): "
+                    + _some([nf["candidate"] for nf in self.not_fitted]))
             out += ("; an effect was picked without them, so the data are not called explained." if
                     self.pick_unfinished() else ".")
         return out
@@ -335,3 +335,11 @@ def _rms(r: np.ndarray) -> float:
     """RMS over the finite samples of r (inf when none is finite)."""
     r = r[np.isfinite(r)]
     return float(np.sqrt(np.mean(r**2))) if r.size else float("inf")
+
+
+def _some(names: Sequence[str], most: int = 4) -> str:
+    """The distinct names, the first ``most`` of them written out: a verdict stays a
+    paragraph when the budget leaves the whole catalogue unfitted (diagnosis.json's
+    ``not_fitted`` lists them all)."""
+    names = list(dict.fromkeys(names))
+    return ", ".join(names[:most]) + (f" and {len(names) - most} more" if len(names) > most else "")
