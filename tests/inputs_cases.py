@@ -1,7 +1,7 @@
 """Blind data for tests/test_diagnose_inputs.py: the paper's fall, push and pull with a
 hidden effect, made by the simulate machinery (MuJoCo, the sensor of §6), then given the
-faults of real logs: a run cut from a longer one (moving at t = 0), wild samples, and
-irregular sample times."""
+faults of real logs: a run cut from a longer one (moving at t = 0), wild samples,
+irregular sample times, and a coarse encoder."""
 
 from __future__ import annotations
 
@@ -30,11 +30,19 @@ def sensor(seed: int) -> Sensor:
     return Sensor.from_degrees(RATE, NOISE_DEG, QUANTUM_DEG, seed)
 
 
-def standard(seed: int = 0, effects=None) -> list[data.Measurement]:
-    """fall, push and pull, each until |θ| = 25° (the demo's runs)."""
+def standard(seed: int = 0, effects=None, model: str = "mujoco", noise_deg: float = NOISE_DEG,
+             quantum_deg: float = QUANTUM_DEG) -> list[data.Measurement]:
+    """fall, push and pull, each until |θ| = 25° (the demo's runs), made by ``model`` and
+    read by a sensor of the given noise and quantum [°]."""
     effects = [hidden()] if effects is None else effects
-    return [make_measurement("mujoco", math.radians(th0), force, effects=effects, sensor=sensor(seed + k), name=name)
+    return [make_measurement(model, math.radians(th0), force, effects=effects, name=name,
+                             sensor=Sensor.from_degrees(RATE, noise_deg, quantum_deg, seed + k))
             for k, (name, th0, force) in enumerate(EXPERIMENTS)]
+
+
+ENCODER = (0.01, 360.0 / 4096)
+"""(noise, quantum) [°] of a 12-bit encoder: the quantum's error (0.025°) is 2.5 × the
+noise."""
 
 
 def cut_fall(speed_deg: float = 20.0, seed: int = 0, t_keep: float = 0.5) -> tuple[data.Measurement, float, float]:

@@ -190,6 +190,8 @@ def diagnosed(case: str):
     if case == "moving":
         cut, th0, v0 = ic.cut_fall(20.0)
         return dg.diagnose([cut, *ic.standard()[1:]]), {"theta0": th0, "theta_dot0": v0}
+    if case == "encoder":  # by the analytic model, an independent one
+        return dg.diagnose(ic.standard(model="analytic", noise_deg=ic.ENCODER[0], quantum_deg=ic.ENCODER[1])), {}
     if case == "spikes":
         ms, where = ic.with_spikes(ic.standard())
         return dg.diagnose(ms), {"outliers": [w.tolist() for w in where]}
@@ -233,3 +235,14 @@ def test_irregular_sample_times_are_diagnosed():
     check_named_and_explained(d)
     assert d.noise.sigma == pytest.approx(math.hypot(SIGMA, math.radians(ic.QUANTUM_DEG) / math.sqrt(12)), rel=0.1)
     assert all(len(o) == 0 for o in d.outliers)
+
+
+@pytest.mark.slow
+def test_a_coarse_encoder_is_diagnosed():
+    """A 12-bit encoder: σ̂ counts the quantum's error (the MAD alone came out 43 % low,
+    and the true model failed the 1.5 × noise test)."""
+    d, _ = diagnosed("encoder")
+    check_named_and_explained(d)
+    assert d.noise.sigma == pytest.approx(math.radians(math.hypot(ic.ENCODER[0], ic.ENCODER[1] / math.sqrt(12))),
+                                          rel=0.1)
+    assert "quantized" in d.noise.method

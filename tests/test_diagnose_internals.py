@@ -232,6 +232,57 @@ def test_noise_estimate_of_even_sampling_is_the_fourth_difference_one(seed):
     assert est.method == dg.NoiseEstimate.method
 
 
+def quantized_series(noise_deg: float, quantum_deg: float, seed: int, n: int = 20_000) -> list[dg.Series]:
+    """smooth_run read with noise and rounded to multiples of the quantum (an encoder)."""
+    rng = np.random.default_rng(seed)
+    t = sampled("even", n, rng)
+    q = math.radians(quantum_deg)
+    theta = q * np.round((smooth_run(t) + rng.normal(0.0, math.radians(noise_deg), t.size)) / q)
+    return dg.prepare([data.Measurement(t, theta, np.zeros(t.size), metadata={"name": "encoder"})], PAPER)
+
+
+@pytest.mark.parametrize("noise_deg, quantum_deg", [(0.0, 0.02), (0.002, 0.05), (0.01, 0.088), (0.005, 0.02),
+                                                    (0.0, 0.088)])
+def test_noise_estimate_counts_the_quantization_where_it_dominates(noise_deg, quantum_deg):
+    """The white-noise level of quantized readings is σ² + q²/12 (uniform rounding error):
+    within 10 %, where the MAD estimate is 39-84 % off (its d takes few values). (Where
+    the run is slow the rounding error is not white; seen up to +9.6 %, at q = 0.05°.)"""
+    series = quantized_series(noise_deg, quantum_deg, seed=3)
+    expected = math.radians(math.hypot(noise_deg, quantum_deg / math.sqrt(12)))
+    est = dg.estimate_noise(series)
+    assert est.sigma == pytest.approx(expected, rel=0.1)
+    assert abs(old_sigma(old_delta4(series[0].theta)) / expected - 1) > 0.35
+    assert noise.quantum(series[0].theta) == pytest.approx(math.radians(quantum_deg), rel=1e-9)
+    assert est.method.startswith("RMS of the 4th") and est.method.endswith(f"quantized at {quantum_deg:.4g} deg")
+
+
+def test_noise_estimate_of_a_fine_quantum_is_the_mad_one():
+    """The demo's sensor (0.02° noise, 0.005° quantum: q/√12 is 7 % of σ) keeps the MAD estimate."""
+    series = quantized_series(0.02, 0.005, seed=4)
+    assert noise.quantum(series[0].theta) is not None
+    est = dg.estimate_noise(series)
+    assert est.sigma == old_sigma(old_delta4(series[0].theta)) and est.method == dg.NoiseEstimate.method
+
+
+@pytest.mark.parametrize("case, expected", [
+    ("every level", 1e-3), ("every other level", 1e-3), ("three decimals of degrees", math.radians(0.088)),
+    ("not quantized", None), ("too few values", None)])
+def test_quantum_of_readings(case, expected):
+    rng = np.random.default_rng(5)
+    if case == "every level":
+        theta = 1e-3 * np.arange(-50, 50) + 0.2
+    elif case == "every other level":
+        theta = 1e-3 * (np.arange(0, 300, 2) + (np.arange(150) % 7 == 0))  # a few odd levels
+    elif case == "three decimals of degrees":
+        theta = np.radians(np.round(0.088 * np.round(rng.uniform(-25, 25, 500) / 0.088), 3))
+    elif case == "not quantized":
+        theta = rng.normal(0.0, 1e-3, 500)
+    else:
+        theta = 1e-3 * np.arange(9)
+    got = noise.quantum(theta)
+    assert (got is None) if expected is None else got == pytest.approx(expected, rel=0.02)
+
+
 # ---------------------------------------------------------------------------------------
 # the disagreement shares
 

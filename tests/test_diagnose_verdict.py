@@ -28,7 +28,7 @@ from platform_sim.diagnose import checks as ck
 from platform_sim.diagnose.candidates import Candidate, candidate_bounds
 from platform_sim.diagnose.fit import Fit
 from platform_sim.diagnose.noise import NoiseEstimate
-from platform_sim.diagnose.selection import Found, Round, Workflow
+from platform_sim.diagnose.selection import Found, Ranked, Round, Workflow
 from platform_sim.sensor import Sensor
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -246,6 +246,19 @@ def test_unfitted_candidates_and_a_cut_selection_are_never_explained(field, valu
     d = _diagnosis(**{field: value, "max_effects": 4})
     assert not d.explained
     assert said in d.verdict() and d.to_json()["explained"] is False
+
+
+@pytest.mark.parametrize("delta_bic, settled, said", [
+    (-4817.7, False, "not settled on its accurate timestep before the time budget ran out"),
+    (-6.0, True, "short of the -10 needed"),
+])
+def test_the_verdict_says_why_the_best_candidate_was_not_added(delta_bic, settled, said):
+    d = _diagnosis(residual_scale=3.0, max_effects=4, budget_ran_out="round 1: 1 contenders not settled")
+    c = Candidate("coulomb_friction", "shaft_pin")
+    r = Ranked(c, delta_bic, _fit([c], [{"level": 4e-4}], [{"level": 1e-6}], d.series), None, settled=settled)
+    d.rounds = [Round(d.baseline, [r], None)]
+    v = d.verdict()
+    assert not d.explained and f"coulomb_friction@shaft_pin (dBIC {delta_bic:+.1f}, {said})" in v
 
 
 def test_a_whole_catalogue_left_unfitted_is_counted_not_listed_in_the_verdict():

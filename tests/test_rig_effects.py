@@ -388,7 +388,7 @@ def test_render_accepts_them(cli, tmp_path):
     ("sensor_scale:factor=-1", "factor = -1 is not physical (need >= 0.5 and <= 1.5)"),
     ("sensor_scale@column_pivot:factor=1.1", "effect sensor_scale takes no joint, got @column_pivot"),
     ("sensor_delay:delay=-0.001", "delay = -0.001 s is not physical (need >= 0 and <= 0.1)"),
-    ("sensor_delay:delay=inf", "delay must be a finite number, got inf"),
+    ("sensor_delay:delay=inf", "delay must be finite, got inf"),
 ])
 def test_bad_values_get_one_line(cli, tmp_path, spec, message):
     with pytest.raises(InputError) as info:

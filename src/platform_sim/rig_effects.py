@@ -147,9 +147,13 @@ fx.register(
         params=(
             # Plausible levels as coulomb_friction's; speeds from 1e-3 rad/s to 1 rad/s, below
             # the runs' few rad/s (a higher one is a viscous shape, a lower one a step).
+            # Both levels are magnitudes: friction is there when either is. Runs that pass
+            # through low speeds only briefly determine the excess only through its product
+            # with the speed, so the static level alone can stay undetermined while the
+            # fit beats coulomb_friction's by far more than the margin.
             ParamInfo("static", "N m", 0.0, 0.02, 3e-4, doc="friction torque at rest", plausible=(0.0, 5e-3)),
             ParamInfo("kinetic", "N m", 0.0, 0.02, 2e-4, doc="friction torque in fast motion",
-                      plausible=(0.0, 5e-3), magnitude=False),
+                      plausible=(0.0, 5e-3)),
             ParamInfo("speed", "rad/s", 0.0, 10.0, 0.1, open_lower=True, neutral=0.1,
                       doc="Stribeck speed of the fall from static to kinetic", plausible=(1e-3, 1.0),
                       magnitude=False),
@@ -160,8 +164,7 @@ fx.register(
         joint_params={"shaft_slide": (
             # As at the rotary joints, through S' ~ 0.03 m/rad.
             ParamInfo("static", "N", 0.0, 0.5, 0.015, doc="friction force at rest", plausible=(0.0, 0.15)),
-            ParamInfo("kinetic", "N", 0.0, 0.5, 0.01, doc="friction force in fast motion", plausible=(0.0, 0.15),
-                      magnitude=False),
+            ParamInfo("kinetic", "N", 0.0, 0.5, 0.01, doc="friction force in fast motion", plausible=(0.0, 0.15)),
             ParamInfo("speed", "m/s", 0.0, 0.3, 0.003, open_lower=True, neutral=0.003,
                       doc="Stribeck speed of the fall from static to kinetic", plausible=(3e-5, 0.03),
                       magnitude=False),

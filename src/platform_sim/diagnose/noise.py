@@ -17,6 +17,14 @@ fourth-difference estimate (times read from decimal text are even to ~1e-13 of t
 
 Windows that hold a wild sample set aside (:mod:`.outliers`) are left out: the MAD would
 shrug off a few of them, but they are no noise of the sensor's.
+
+Readings on a lattice (an encoder, a quantizing ADC: every θ a multiple of a quantum q
+from the first) carry the quantization error too, of variance q²/12. Where that error
+is not small against the noise, d takes few values and its MAD is a poor measure of its
+spread (for a 12-bit encoder, q = 0.088°, with 0.01° of noise: 43 % low, and the true
+model would fail the 1.5 × noise test; for q = 0.05° with 0.002° of noise, 50 % high).
+There the estimate is the RMS of d, clipped at ``CLIP`` times itself (impacts, kinks):
+within 6 % on those cases.
 """
 
 from __future__ import annotations
@@ -37,6 +45,20 @@ most this fraction of it (then its weights are the integer 1, −4, 6, −4, 1).
 _DELTA4_SQ = 70.0
 """Σ w² of the fourth difference: 1² + 4² + 6² + 4² + 1²."""
 
+QUANTUM_SHARE = 0.5
+"""The trimmed RMS replaces the MAD estimate where the readings' quantum q gives
+q/√12 ≥ this share of the MAD estimate (q = 0.005° with 0.02° of noise, the demo's
+sensor, stays with the MAD: 0.07)."""
+QUANTUM_RTOL = 0.05
+"""Readings lie on a lattice of step q when every gap between their sorted distinct
+values is a whole number of q to within this fraction of q (values written with a few
+decimals are still seen as quantized); q is tried as the smallest gap and its half,
+third and quarter."""
+CLIP = 5.0
+"""The clipped RMS leaves out every d beyond this many of its own RMS estimates (impacts,
+kinks): no d of quantization error gets there (|d| ≤ 8 q, 3.3 times its RMS), and a
+Gaussian one with probability 6e-7, so no correction for the clipping is needed."""
+
 
 @dataclass(frozen=True)
 class NoiseEstimate:
@@ -50,6 +72,9 @@ class NoiseEstimate:
 UNEVEN_METHOD = ("1.4826 * MAD(4th divided difference of theta, weights scaled to sum w^2 = 70) / sqrt(70), "
                  "pooled over runs")
 """``NoiseEstimate.method`` where some window is unevenly spaced."""
+QUANTIZED_METHOD = ("RMS of the 4th (divided) difference of theta, clipped at 5 of its RMS, / sqrt(70), "
+                    "pooled over runs: the readings are quantized at {quantum_deg:.4g} deg")
+"""``NoiseEstimate.method`` where the quantum dominates (see ``QUANTUM_SHARE``)."""
 
 
 def delta4(theta: np.ndarray) -> np.ndarray:
@@ -103,16 +128,50 @@ def fourth_differences(t: np.ndarray, theta: np.ndarray) -> np.ndarray:
     return d
 
 
-def sigma_of(d: np.ndarray) -> float:
-    """σ̂ [rad] from fourth differences d: the MAD estimate, the RMS where the MAD is 0
-    (coarsely quantized, noise-free data), never below ``NOISE_FLOOR``."""
+def quantum(theta: np.ndarray) -> float | None:
+    """The quantum q [rad] of readings on a lattice (see ``QUANTUM_RTOL``), or None.
+
+    Args:
+        theta: one run's readings [rad], shape (n,).
+    """
+    v = np.unique(theta)
+    if v.size < 10:
+        return None
+    gaps = np.diff(v)
+    # A fast run may skip every other level: the quantum can be a fraction of the
+    # smallest gap.
+    for parts in range(1, 5):
+        q = float(gaps.min()) / parts
+        k = gaps / q
+        if float(np.max(np.abs(k - np.round(k)))) <= QUANTUM_RTOL:
+            return q
+    return None
+
+
+def sigma_of(d: np.ndarray, q: float | None = None) -> float:
+    """σ̂ [rad] from fourth differences d of readings of quantum q [rad] (None: not on a
+    lattice): the MAD estimate, or the trimmed RMS where the quantum dominates it or the
+    MAD is 0 (see the module docstring); never below ``NOISE_FLOOR``."""
     if d.size == 0:
         return NOISE_FLOOR
     mad = float(np.median(np.abs(d - np.median(d))))
     s = 1.4826 * mad / math.sqrt(_DELTA4_SQ)
-    if s == 0.0:
-        s = float(np.sqrt(np.mean(d**2)) / math.sqrt(_DELTA4_SQ))
+    if s == 0.0 or (q is not None and q / math.sqrt(12.0) >= QUANTUM_SHARE * s):
+        s = _clipped_rms(d) / math.sqrt(_DELTA4_SQ)
     return max(s, NOISE_FLOOR)
+
+
+def _clipped_rms(d: np.ndarray) -> float:
+    """The RMS of d without the values beyond ``CLIP`` times it (iterated to a fixed point)."""
+    a = np.abs(d)
+    rms = float(np.sqrt(np.mean(a**2)))
+    for _ in range(50):
+        kept = a[a <= CLIP * rms]
+        new = float(np.sqrt(np.mean(kept**2))) if kept.size else 0.0
+        if new == rms:
+            break
+        rms = new
+    return rms
 
 
 def run_differences(t: np.ndarray, theta: np.ndarray, outliers: np.ndarray = ()) -> np.ndarray:
@@ -131,11 +190,19 @@ def run_differences(t: np.ndarray, theta: np.ndarray, outliers: np.ndarray = ())
 
 def run_sigma(t: np.ndarray, theta: np.ndarray, outliers: np.ndarray = ()) -> float:
     """σ̂ [rad] of one run (:func:`sigma_of` of its :func:`run_differences`)."""
-    return sigma_of(run_differences(t, theta, outliers))
+    return sigma_of(run_differences(t, theta, outliers), quantum(theta))
 
 
 def estimate_noise(series: Sequence) -> NoiseEstimate:  # of runs.Series (runs.py imports this module)
     """The white-noise level of θ, per run and pooled (see the module docstring)."""
     d = [run_differences(s.t, s.theta, s.outliers) for s in series]
+    q = [quantum(s.theta) for s in series]
     method = UNEVEN_METHOD if any(uneven_windows(s.t).any() for s in series) else NoiseEstimate.method
-    return NoiseEstimate(sigma_of(np.concatenate(d)), tuple(sigma_of(x) for x in d), method)
+    # Pooled: on a lattice only if every run is, with the smallest quantum (the cautious
+    # side: the MAD estimate is kept unless quantization dominates every run).
+    pooled_q = None if None in q else min(q)
+    sigma = sigma_of(np.concatenate(d), pooled_q)
+    per_run = tuple(sigma_of(x, qk) for x, qk in zip(d, q))
+    if pooled_q is not None and sigma != sigma_of(np.concatenate(d)):
+        method = QUANTIZED_METHOD.format(quantum_deg=math.degrees(pooled_q))
+    return NoiseEstimate(sigma, per_run, method)

@@ -221,8 +221,11 @@ class Diagnosis:
                         f"{nb / sg:.1f} x the noise ({sg:.4f} deg)")
             if best is not None and not self.effects:
                 rm = deg(best.fit.rmse * self.sigma)
-                head += (f". The best candidate, {best.cand} (dBIC {best.delta_bic:+.1f}, short of the "
-                         f"-{self.margin:g} needed), would bring it to {rm:.4f} deg")
+                why = (f"short of the -{self.margin:g} needed" if best.delta_bic > -self.margin else
+                       "not settled on its accurate timestep before the time budget ran out" if not best.settled else
+                       "not added")
+                head += (f". The best candidate, {best.cand} (dBIC {best.delta_bic:+.1f}, {why}), "
+                         f"would bring it to {rm:.4f} deg")
             head += f"; {100 * self.excess_left():.0f} % of the residual above the noise is left unexplained."
         else:
             # At the noise overall, yet a test fails: say which, and never that it explains.
