@@ -100,9 +100,12 @@ def test_a_budget_cut_stops_the_round_where_it_is_and_lists_what_was_not_fitted(
     assert len(fitted) == 4
     cut = [nf for nf in d.not_fitted if nf["reason"] == "time budget"]
     assert len(cut) == len(rd.ranking) - 4 and all(nf["round"] == 1 for nf in cut)
-    # The cut candidates are those the screening ranked last.
-    order = sorted(rd.ranking, key=lambda r: r.screen.delta_bic)
-    assert [nf["candidate"] for nf in cut] == [str(r.cand) for r in order[4:]]
+    # The cut candidates are those the screening ranked last (each special case moved
+    # just before the candidate nesting it).
+    from platform_sim.diagnose.selection import _nested_first
+
+    order = _nested_first(sorted((r.screen for r in rd.ranking), key=lambda sc: sc.delta_bic))
+    assert [nf["candidate"] for nf in cut] == [str(sc.cand) for sc in order[4:]]
     # No leader could be settled on its timestep: nothing is added, nothing explained,
     # and the leader is listed as fitted on the fit timestep only.
     assert rd.accepted is None and d.effects == [] and not d.explained
@@ -212,3 +215,39 @@ def test_an_ambiguity_in_the_report_names_the_profile(tmp_path):
     j = json.loads((tmp_path / "out" / "diagnosis.json").read_text())
     assert j["effects"][0]["ambiguous_with"][0]["tell_apart"]["profile"]["force_profile"] == pr["force_profile"]
     assert f"`{pr['force_profile']}`" in (tmp_path / "out" / "report.md").read_text()
+
+
+# ---------------------------------------------------------------------------------------
+# a candidate decided by the special case it nests
+
+
+def test_stribeck_is_not_fitted_where_its_coulomb_case_does_not_help(demo_out):
+    """The demo's round 2 (nothing helps): Stribeck friction at each joint whose Coulomb
+    friction (static = kinetic) gains less than the margin is listed as decided by it,
+    and neither the verdict nor the round's line counts it as a fit not made."""
+    from platform_sim.diagnose.selection import MARGIN, NESTED_REASON
+
+    j = json.loads((demo_out / "diagnosis.json").read_text())
+    nested = [nf for nf in j["not_fitted"] if nf["reason"].startswith(NESTED_REASON)]
+    assert {nf["candidate"].split("@")[0] for nf in nested} == {"stribeck_friction"} and len(nested) >= 1
+    assert all(nf["round"] == 2 for nf in nested)  # round 1: Coulomb friction helps at every joint
+    for nf in nested:
+        dbic = float(nf["reason"].split("does not help (dBIC ")[1].split(")")[0])
+        assert dbic > -MARGIN
+    printed = (demo_out.parent / "printed.txt").read_text()
+    assert "not made" not in j["verdict"] and "not fitted" not in printed
+
+
+def test_the_special_case_is_fitted_first():
+    from platform_sim.diagnose.candidates import Candidate
+    from platform_sim.diagnose.selection import _nested_first
+    from platform_sim.diagnose.screening import Screen
+
+    def sc(name, where=None):
+        return Screen(Candidate(name, where), {}, 0.0, 0.0, 1e-3, 0.0)
+
+    order = [sc("stribeck_friction", "shaft_pin"), sc("payload"), sc("coulomb_friction", "shaft_pin"),
+             sc("coulomb_friction", "motor_pivot"), sc("stribeck_friction", "motor_pivot")]
+    got = [str(x.cand) for x in _nested_first(order)]
+    assert got == ["coulomb_friction@shaft_pin", "stribeck_friction@shaft_pin", "payload",
+                   "coulomb_friction@motor_pivot", "stribeck_friction@motor_pivot"]

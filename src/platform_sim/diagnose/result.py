@@ -16,7 +16,7 @@ from .fit import Fit
 from .noise import NoiseEstimate
 from .residuals import EXPLAINED_RATIO, disagreement
 from .runs import Series
-from .selection import Found, Ranked, Round
+from .selection import NESTED_REASON, Found, Ranked, Round
 
 
 @dataclass
@@ -148,13 +148,16 @@ class Diagnosis:
         return any(nf.get("reason", "").startswith("time budget") and picked(nf) for nf in self.not_fitted)
 
     def budget_clause(self) -> str:
-        """The verdict's last sentence on what was not fitted and why ('' if all were)."""
+        """The verdict's last sentence on what was not fitted and why ('' if all were, or
+        their special cases were: ``selection.NESTED_REASON``)."""
         budget = f" ({self.budget_s:g} s)" if self.budget_s is not None else ""
         out = f" The time budget{budget} ran out: {self.budget_ran_out}." if self.budget_ran_out else ""
-        if self.not_fitted:
-            n = len(self.not_fitted)
+        # Those whose special case was fitted and did not help are decided by that fit.
+        unfit = [nf for nf in self.not_fitted if not nf.get("reason", "").startswith(NESTED_REASON)]
+        if unfit:
+            n = len(unfit)
             out += (f" {n} candidate fit{' was' if n == 1 else 's were'} not made (see not_fitted for why): "
-                    + _some([nf["candidate"] for nf in self.not_fitted]))
+                    + _some([nf["candidate"] for nf in unfit]))
             out += ("; an effect was picked without them, so the data are not called explained." if
                     self.pick_unfinished() else ".")
         return out

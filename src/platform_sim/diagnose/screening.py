@@ -37,18 +37,22 @@ def screen_grid(c: Candidate, series: Sequence[Series], dt: float) -> list[dict[
     neutral value, like a mass, get 0.3, 1, 3 · scale), all combinations. ``end_stop``:
     each stop at, or just inside, the measured extreme of θ, the other out of reach.
     The grid may be empty (an end stop with no room between the data and its bounds).
-    ``stribeck_friction``: kinetic at 0.3, 1, 3 · scale, static = kinetic + 0, 2 ·
-    scale, speed at its scale (static = kinetic is Coulomb friction, and runs on
-    ``mujoco.rollout``). ``joint_stiffness``: stiffness at 0.3, 1, 3, 10 · scale (a spring
+    ``stribeck_friction``: kinetic at 0.3, 1, 3 · scale, static = kinetic + 0.5, 2 ·
+    scale, speed at 1, 3 · scale (never static = kinetic, Coulomb friction: see the
+    code). ``joint_stiffness``: stiffness at 0.3, 1, 3, 10 · scale (a spring
     that matters against gravity is up to ten scales stiff), rest at neutral and ± scale.
     """
     params = c.params
     neutral = c.neutral()
     bounds = candidate_bounds(c, series, dt)
     if c.name == "stribeck_friction":
+        # Never static = kinetic: that is coulomb_friction (its own candidate), and a fit
+        # started there stays there (below stepping.NEGLIGIBLE an excess changes nothing,
+        # so its finite differences see no slope; seen at the shaft pin: 11 x the noise
+        # where a start with an excess reached the truth).
         ps, pk, pv = params
-        return [{"static": pk.scale * a + ps.scale * b, "kinetic": pk.scale * a, "speed": pv.scale}
-                for a in (0.3, 1.0, 3.0) for b in (0.0, 2.0)]
+        return [{"static": pk.scale * a + ps.scale * b, "kinetic": pk.scale * a, "speed": pv.scale * v}
+                for a in (0.3, 1.0, 3.0) for b in (0.5, 2.0) for v in (1.0, 3.0)]
     if c.name == "joint_stiffness":
         pk, pr = params
         return [{"stiffness": pk.scale * a, "rest": pr.neutral + d * pr.scale}

@@ -50,6 +50,11 @@ POLISH_WINDOW = (3.0, 0.05)
 max((a − 1) · margin, b · |best ΔBIC|) of what decides the round (−margin, or the leader's
 ΔBIC + margin once it passes the margin). They are settled: refitted on their accurate
 timestep, or fitted on (``POLISH_ITERS``) when not yet converged."""
+NESTS = {"stribeck_friction": "coulomb_friction"}
+"""A candidate → the effect at the same joint that is its special case (see
+:meth:`Workflow._nested_does_not_help`)."""
+NESTED_REASON = "nested"
+"""How a ``not_fitted`` reason begins when the special case decided it."""
 SHORT_HORIZON = 0.2
 """[s] Every candidate is first fitted on each run's first 0.2 s, then on the whole run:
 long runs that stick and slip depend so sharply on friction that a fit started from a
@@ -131,6 +136,19 @@ def _allowed(c: Candidate, present: Sequence[Candidate]) -> bool:
         return False
     # One lag and one pair of stops at most (the registry refuses a second).
     return not (c.name in ("actuator_lag", "end_stop") and any(p.name == c.name for p in present))
+
+
+def _nested_first(screens: Sequence[Screen]) -> list[Screen]:
+    """The screening order, with each special case moved just before the candidate that
+    nests it (:data:`NESTS`), so that its fit is known when that one's turn comes."""
+    out = list(screens)
+    for sc in list(out):
+        inner = NESTS.get(sc.cand.name)
+        j = next((k for k, x in enumerate(out) if x.cand == Candidate(inner, sc.cand.where)), None) if inner else None
+        i = out.index(sc)
+        if j is not None and j > i:
+            out.insert(i, out.pop(j))
+    return out
 
 
 def _at_timestep_bound(f: Fit) -> bool:
@@ -272,6 +290,20 @@ class Workflow:
             log.info("fit of %s failed: %s", sc.cand, exc)
             return f"its fit failed: {exc}"
 
+    def _nested_does_not_help(self, sc: Screen, done: Mapping[Candidate, Ranked]) -> str | None:
+        """Why a candidate is not fitted because the special case it nests was fitted and
+        does not help (None: fit it). ``stribeck_friction@J`` nests ``coulomb_friction@J``
+        (static = kinetic): where that gains less than the margin, and Stribeck's own
+        screening grid (every point with static > kinetic) does not reach it either, the
+        rest of the law cannot matter (its fits there are the round's costliest, stepped
+        in Python)."""
+        inner = NESTS.get(sc.cand.name)
+        r = done.get(Candidate(inner, sc.cand.where)) if inner else None
+        if r is None or r.fit is None or r.delta_bic <= -self.margin or sc.delta_bic <= -self.margin:
+            return None
+        return (f"{NESTED_REASON}: {r.cand}, its special case, does not help (dBIC {r.delta_bic:+.1f}), "
+                f"nor does its screening grid (dBIC {sc.delta_bic:+.1f})")
+
     def _contends(self, r: Ranked, fitted: Sequence[Ranked]) -> bool:
         """r could decide its round: it leads, or it comes within ``POLISH_WINDOW`` of the
         score that matters (the margin when nothing reaches it; else the leader's score
@@ -338,9 +370,14 @@ class Workflow:
         not_fitted = [{"candidate": str(c), "reason": "no admissible value to start its fit from", "round": number}
                       for c in pool if c not in screened]
         ranking = []
+        done: dict[Candidate, Ranked] = {}
+        screens = _nested_first(screens)
         for i, sc in enumerate(screens):
             f = None
-            if self.out_of_time(f"round {number}: {len(screens) - i} of {len(screens)} candidates not fitted"):
+            nested = self._nested_does_not_help(sc, done)
+            if nested is not None:
+                not_fitted.append({"candidate": str(sc.cand), "reason": nested, "round": number})
+            elif self.out_of_time(f"round {number}: {len(screens) - i} of {len(screens)} candidates not fitted"):
                 not_fitted.append({"candidate": str(sc.cand), "reason": "time budget", "round": number})
             else:
                 f = self._fit_candidate(coarse, sc, STAGE_A_ITERS)
@@ -348,6 +385,7 @@ class Workflow:
                     not_fitted.append({"candidate": str(sc.cand), "reason": f, "round": number})
                     f = None
             ranking.append(Ranked(sc.cand, sc.delta_bic if f is None else f.bic - coarse.bic, f, sc))
+            done[sc.cand] = ranking[-1]
         fitted = [r for r in ranking if r.fit is not None]
         while fitted:
             todo = sorted((r for r in fitted if not r.settled and self._contends(r, fitted)), key=lambda r: r.delta_bic)
@@ -371,7 +409,9 @@ class Workflow:
             rd.ambiguous = [r for r in fitted[1:] if r.delta_bic - accepted.delta_bic < self.margin]
         rd.seconds = time.perf_counter() - t0
         shown = ", ".join(f"{r.cand} {r.delta_bic:+.1f}" for r in fitted[:3])
-        unfit = f", {len(ranking) - len(fitted)} of {len(ranking)} not fitted" if len(fitted) < len(ranking) else ""
+        # (candidates decided by their special case are not counted: see _nested_does_not_help)
+        n_unfit = len(ranking) - len(fitted) - sum(nf["reason"].startswith(NESTED_REASON) for nf in not_fitted)
+        unfit = f", {n_unfit} of {len(ranking)} not fitted" if n_unfit > 0 else ""
         self.progress(f"round {number} ({rd.seconds:.1f} s): {shown}{unfit}"
                       + (f" -> add {accepted.cand}" if accepted else " -> nothing helps"))
         return rd
