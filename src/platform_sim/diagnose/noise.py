@@ -46,7 +46,7 @@ _DELTA4_SQ = 70.0
 """Σ w² of the fourth difference: 1² + 4² + 6² + 4² + 1²."""
 
 QUANTUM_SHARE = 0.5
-"""The trimmed RMS replaces the MAD estimate where the readings' quantum q gives
+"""The clipped RMS replaces the MAD estimate where the readings' quantum q gives
 q/√12 ≥ this share of the MAD estimate (q = 0.005° with 0.02° of noise, the demo's
 sensor, stays with the MAD: 0.07)."""
 QUANTUM_RTOL = 0.05
@@ -150,7 +150,7 @@ def quantum(theta: np.ndarray) -> float | None:
 
 def sigma_of(d: np.ndarray, q: float | None = None) -> float:
     """σ̂ [rad] from fourth differences d of readings of quantum q [rad] (None: not on a
-    lattice): the MAD estimate, or the trimmed RMS where the quantum dominates it or the
+    lattice): the MAD estimate, or the clipped RMS where the quantum dominates it or the
     MAD is 0 (see the module docstring); never below ``NOISE_FLOOR``."""
     if d.size == 0:
         return NOISE_FLOOR
