@@ -35,7 +35,7 @@ from ..errors import InputError
 from ..kinematics import LoopClosureError
 from .candidates import Bounds, Candidate, candidate_bounds
 from .residuals import EXPLAINED_RATIO, WHITE_ALPHA, WHITE_LAGS, ljung_box, white_lags  # noqa: F401
-from .rollouts import Simulator, predict
+from .rollouts import Job, Simulator, measured
 
 if TYPE_CHECKING:
     from .fit import Fit
@@ -266,7 +266,8 @@ def consistency(wf: "Workflow", final: "Fit", *, deadline: float | None = None,
         try:
             f = wf.refit(final.cands, final.values(), [final.theta0[j] for j in keep], final.dt,
                          max_iters=max_iters, sim=sim)
-            pred = predict(wf.sim, f.effects, final.theta0, final.dt)[k]
+            (true_k,) = wf.sim.true_theta([Job(f.effects, k, final.theta0[k])], final.dt)  # the left-out run only
+            pred = measured(true_k, s, f.effects)
         except (InputError, simulation.SimulationError, LoopClosureError) as exc:
             skipped.append(f"{s.name} (refit failed: {exc})")
             continue

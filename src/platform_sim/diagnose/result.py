@@ -16,7 +16,7 @@ from .fit import Fit
 from .noise import NoiseEstimate
 from .residuals import EXPLAINED_RATIO, disagreement
 from .runs import Series
-from .selection import NESTED_REASON, Found, Ranked, Round
+from .selection import BUDGET_REASON, NESTED_REASON, Found, Ranked, Round
 
 
 @dataclass
@@ -126,7 +126,7 @@ class Diagnosis:
         if self.selection_cut():
             out.append(f"the time budget ran out before the selection ended ({self.budget_ran_out})")
         if self.pick_unfinished():
-            names = _some([x["candidate"] for x in self.not_fitted if x.get("reason", "").startswith("time budget")])
+            names = _some([x["candidate"] for x in self.not_fitted if x.get("reason", "").startswith(BUDGET_REASON)])
             out.append(f"the time budget left candidates unfitted where an effect was picked: {names}")
         out += [f"{c.label()}: {c.detail}" for c in self.all_checks() if not c.passed]
         return out
@@ -145,7 +145,7 @@ class Diagnosis:
         def picked(nf):
             k = nf.get("round")
             return not (isinstance(k, int) and 1 <= k <= len(self.rounds)) or self.rounds[k - 1].accepted is not None
-        return any(nf.get("reason", "").startswith("time budget") and picked(nf) for nf in self.not_fitted)
+        return any(nf.get("reason", "").startswith(BUDGET_REASON) and picked(nf) for nf in self.not_fitted)
 
     def budget_clause(self) -> str:
         """The verdict's last sentence on what was not fitted and why ('' if all were, or

@@ -55,6 +55,8 @@ NESTS = {"stribeck_friction": "coulomb_friction"}
 :meth:`Workflow._nested_does_not_help`)."""
 NESTED_REASON = "nested"
 """How a ``not_fitted`` reason begins when the special case decided it."""
+BUDGET_REASON = "time budget"
+"""How a ``not_fitted`` reason begins when the time budget left the fit undone."""
 SHORT_HORIZON = 0.2
 """[s] Every candidate is first fitted on each run's first 0.2 s, then on the whole run:
 long runs that stick and slip depend so sharply on friction that a fit started from a
@@ -378,7 +380,7 @@ class Workflow:
             if nested is not None:
                 not_fitted.append({"candidate": str(sc.cand), "reason": nested, "round": number})
             elif self.out_of_time(f"round {number}: {len(screens) - i} of {len(screens)} candidates not fitted"):
-                not_fitted.append({"candidate": str(sc.cand), "reason": "time budget", "round": number})
+                not_fitted.append({"candidate": str(sc.cand), "reason": BUDGET_REASON, "round": number})
             else:
                 f = self._fit_candidate(coarse, sc, STAGE_A_ITERS)
                 if isinstance(f, str):
@@ -393,7 +395,7 @@ class Workflow:
                 break
             if self.out_of_time(f"round {number}: {len(todo)} contenders not settled on their accurate timestep"):
                 not_fitted += [{"candidate": str(r.cand), "round": number,
-                                "reason": f"time budget (fitted on the {r.fit.dt:g} s step only, not settled)"}
+                                "reason": f"{BUDGET_REASON} (fitted on the {r.fit.dt:g} s step only, not settled)"}
                                for r in todo]
                 break
             self.settle(todo[0], current)
@@ -463,7 +465,7 @@ class Workflow:
                 pool = self.pool(current)
                 if pool:
                     self.budget.cut(f"round {number} not started: its {len(pool)} candidates not fitted")
-                    not_fitted += [{"candidate": str(c), "reason": "time budget", "round": number} for c in pool]
+                    not_fitted += [{"candidate": str(c), "reason": BUDGET_REASON, "round": number} for c in pool]
                     self.progress(f"time budget ({self.budget.seconds:g} s) spent: round {number} not started")
                 break
             rd = self.round(current, number)

@@ -15,7 +15,7 @@ from .. import simulation
 from .candidates import dynamic
 from .discovery_sim import ACTUATOR, add_to_spec
 from .result import Diagnosis
-from .rollouts import SampleGrid, build_spec, measured, start_state
+from .rollouts import SampleGrid, build_spec, controls, measured, start_state
 
 REPLAY_TOL = 1e-9
 """The updated MJCF, reloaded from its file, must reproduce the fitted run to this [rad]."""
@@ -164,10 +164,8 @@ def replay(xml_path: str | Path, d: Diagnosis) -> list[np.ndarray]:
         dot0 = d.final.theta_dot0 if disc is None else disc.dtheta0
         state = start_state(model, theta0[k], float(dot0[k]) if dot0 else 0.0, s.params)
         # The motor's command; a discovered term's actuator (gain 0) gets 0.
-        ctrl = np.zeros((1, g.nstep, model.nu))
-        ctrl[0, :, 0] = g.ctrl
         with simulation.collect_warnings():
-            (run,), _ = simulation.rollout_runs(model, state[None], ctrl, mujoco.MjData(model))
+            (run,), _ = simulation.rollout_runs(model, state[None], controls([g], model.nu), mujoco.MjData(model))
         if simulation.first_divergence(run) is not None:
             raise simulation.SimulationError("platform_updated.xml diverged on replay")
         out.append(measured(g.sample(run.theta), s, named))
