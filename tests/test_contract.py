@@ -18,6 +18,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import platform_sim
@@ -82,12 +83,21 @@ def test_signal_while_validate_stages_leaves_nothing(tmp_path, signum):
 
 @needs_gl
 def test_sigterm_while_render_writes_the_gif_leaves_nothing(tmp_path):
-    proc = _popen("render", "--experiment", "fall", "--fps", 10, "--out", tmp_path / "x.gif", stdout=subprocess.DEVNULL)
-    _signal_when(proc, tmp_path, ".x.gif.*.tmp", signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
+    """The signal comes from inside Pillow's GIF writer, with the temporary file half
+    written: polling for that file from here and signalling then is a race the command
+    can win (the write takes about a second), and it did once on a loaded machine."""
+    code = ("import os, signal, sys, time; from PIL import GifImagePlugin; from platform_sim import cli\n"
+            "save = GifImagePlugin._save_all\n"
+            "def save_then_signal(im, fp, filename):\n"
+            "    save(im, fp, filename); fp.flush(); os.kill(os.getpid(), signal.SIGTERM); time.sleep(60)\n"
+            "GifImagePlugin.Image.register_save_all('GIF', save_then_signal)\n"
+            f"sys.exit(cli.main(['render', '--experiment', 'fall', '--fps', '10', '--out', {str(tmp_path / 'x.gif')!r}]))")
+    env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.run([sys.executable, "-c", code], env=env, text=True, stdout=subprocess.DEVNULL,
+                          stderr=subprocess.PIPE, timeout=120)
     assert proc.returncode == 2
     # The progress lines come before; the end is one line.
-    assert err.splitlines()[-1] == "error: interrupted by SIGTERM" and "Traceback" not in err
+    assert proc.stderr.splitlines()[-1] == "error: interrupted by SIGTERM" and "Traceback" not in proc.stderr
     assert _listing(tmp_path) == []
 
 
@@ -105,6 +115,40 @@ def test_signal_inside_an_output_writer_removes_its_temporary(tmp_path, handlers
             os.kill(os.getpid(), signum)
             time.sleep(1)  # the handler raises before this ends
     assert _listing(tmp_path) == []
+
+
+def _noisy_fall_csv(path: Path) -> Path:
+    rng = np.random.default_rng(0)
+    rows = "".join(f"{i / 1000!r},{-0.2269 + 3e-4 * rng.normal()!r},0.0\n" for i in range(300))
+    path.write_text("t,theta,force\n" + rows)
+    return path
+
+
+@pytest.mark.parametrize("argv", [
+    lambda p: ["diagnose", str(_noisy_fall_csv(p / "in.csv")), "--max-effects", "0", "--no-render", "--quiet"],
+    lambda p: ["stabilize", "--disturbance", "pitch_sine:amp_deg=1,freq_hz=2", "--controller", "hold",
+               "--sensor", "ideal", "--t-end", "0.5"],
+], ids=["diagnose", "stabilize"])
+def test_signal_while_a_report_is_written_keeps_the_earlier_folder(cli, tmp_path, monkeypatch, argv):
+    """SIGTERM from inside the first figure's write (so in the middle of the staged report,
+    at a moment fixed here rather than raced for): exit 2, one line, and the folder as it
+    was, the user's file in it untouched."""
+    import matplotlib.figure
+
+    save = matplotlib.figure.Figure.savefig
+
+    def save_then_signal(fig, *args, **kwargs):
+        save(fig, *args, **kwargs)
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)  # the handler raises before this ends
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", save_then_signal)
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "notes.txt").write_text("mine")
+    code, _, err = cli(*argv(tmp_path), "--out", tmp_path / "out")
+    assert code == 2 and err.splitlines()[-1] == "error: interrupted by SIGTERM" and "Traceback" not in err
+    assert _listing(tmp_path / "out") == ["notes.txt"] and (tmp_path / "out" / "notes.txt").read_text() == "mine"
+    assert [p for p in _listing(tmp_path) if p.startswith(".")] == []
 
 
 def test_signal_in_an_uninterrupted_step_waits_for_its_end(handlers):
