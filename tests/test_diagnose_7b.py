@@ -160,3 +160,22 @@ def test_measured_applies_the_delay_on_the_run_sample_times(series):
     np.testing.assert_allclose(got[3:], theta[:-3], rtol=0, atol=1e-12)
     np.testing.assert_allclose(got[:3], theta[0], rtol=0, atol=0)
     assert measured(theta[:1], s, [delay])[0] == theta[0]
+
+
+@pytest.mark.parametrize("name", ["joint_stiffness", "stribeck_friction"])
+def test_the_written_model_of_a_7b_effect_reproduces_the_fit(name, tmp_path):
+    """The effect found on its own candidate alone, written as a diagnosis: the reloaded
+    platform_updated.xml replays the fit to REPLAY_TOL (a spring's custom text once made
+    the file unreadable, a Stribeck law at 6 digits missed the tolerance by 1e-8 rad)."""
+    import json
+
+    from platform_sim.diagnose import report
+    from platform_sim.diagnose.updated_model import REPLAY_TOL
+
+    spec, runs = CASES[name]
+    true = fx.parse_effect(spec)
+    d = dg.diagnose(measurements([true], runs), cands=[Candidate(true.name, true.where)], max_effects=1)
+    assert [(e.name, e.where) for e in d.effects] == [(true.name, true.where)], d.verdict()
+    j = report.write(d, tmp_path / "out", render=False)
+    assert j["updated_model_replay_max_abs_rad"] <= REPLAY_TOL
+    assert json.loads((tmp_path / "out" / "diagnosis.json").read_text())["effects"][0]["name"] == name

@@ -18,6 +18,7 @@ from platform_sim import effects as fx
 from platform_sim.diagnose import codecs, noise, residuals, timestep
 from platform_sim.diagnose.screening import screen
 from platform_sim.diagnose.selection import Workflow
+from platform_sim.errors import InputError
 
 CANDIDATES = dg.catalogue()
 
@@ -361,3 +362,41 @@ def test_importing_diagnose_compiles_no_model():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "0"
+
+
+def _awkward(e_name: str, where: str | None) -> fx.Effect:
+    """The effect at values no 6-digit rounding keeps: fractions 0.1234567891, 0.37...,
+    0.62... of the parameters' plausible ranges, or the same downwards from 0.8765432109."""
+    infos = fx.param_infos(e_name, where)
+    for first, step in ((0.1234567891, 0.25), (0.8765432109, -0.25)):  # one suits a pair that must be ordered
+        values = {p.name: p.plausible[0] + (first + step * i) * (p.plausible[1] - p.plausible[0])
+                  for i, p in enumerate(infos)}
+        try:
+            return fx.make_effect(e_name, where, **values)
+        except InputError:
+            continue
+    raise AssertionError(f"no awkward values for {e_name}@{where}")
+
+
+@pytest.mark.parametrize("e_name, where", [c for c in fx.candidates() if not fx.REGISTRY[c[0]].is_sensor],
+                         ids=lambda c: str(c))
+def test_updated_xml_keeps_every_number_of_the_model(e_name, where):
+    """platform_updated.xml, reloaded, compiles to the very model its spec does, for each
+    mechanism effect of the registry. Written at 6 digits, a Stribeck law's custom numeric
+    made the replay miss REPLAY_TOL by 1e-8 rad, and the keyframes closed the loop to
+    1e-6 m; a custom text with a quote in it (a spring's) made the file unreadable."""
+    import mujoco
+
+    from platform_sim.diagnose.rollouts import build_spec
+    from platform_sim.diagnose.updated_model import full_precision_xml
+
+    spec = build_spec(PAPER, [_awkward(e_name, where)])
+    xml = full_precision_xml(spec)
+    direct, reloaded = spec.compile(), mujoco.MjModel.from_xml_string(xml)
+    fields = [f for f in dir(direct) if not f.startswith("_") and isinstance(getattr(direct, f), np.ndarray)
+              and getattr(direct, f).dtype == np.float64]
+    assert "numeric_data" in fields and "dof_frictionloss" in fields
+    # 1e-12: a unit quaternion renormalized on compile moves by 1e-16; six digits move 1e-7.
+    differ = [f for f in fields if not np.allclose(getattr(direct, f), getattr(reloaded, f), rtol=1e-12, atol=1e-15)]
+    assert differ == []
+    assert direct.ntext == reloaded.ntext and direct.text_data == reloaded.text_data

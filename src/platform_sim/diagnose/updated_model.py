@@ -22,7 +22,7 @@ REPLAY_TOL = 1e-9
 
 _SPEC_ELEMENT = {"body": "body", "joint": "joint", "geom": "geom", "site": "site", "fixed": "tendon",
                  "spatial": "tendon", "general": "actuator", "motor": "actuator", "connect": "equality",
-                 "weld": "equality"}
+                 "weld": "equality", "numeric": "numeric", "key": "key"}
 """MJCF tag → the MjSpec finder of that element by name."""
 _SPEC_ATTRIBUTE = {"diaginertia": "inertia", "solreffriction": "solref_friction",
                    "solimpfriction": "solimp_friction", "solreflimit": "solref_limit", "solimplimit": "solimp_limit"}
@@ -105,11 +105,18 @@ def full_precision_xml(spec: mujoco.MjSpec) -> str:
     (its own tests use a private setter); the workaround, here and only here: every named
     element of the written XML (bodies and their inertials, joints, geoms, sites,
     tendons, actuators, equalities, and the option) gets its numbers back from the spec
-    they were written from.
+    they were written from, and so do the keyframes and the custom numerics (a Stribeck
+    law's values).
     """
     root = ET.fromstring(spec.to_xml())
     for option in root.iter("option"):
         _full(option, spec.option)
+    for text in root.iter("text"):
+        # to_xml writes a text with quotes in it as CDATA, which ElementTree keeps only as
+        # the element's content; MuJoCo reads a text's content from CDATA or ``data``.
+        if text.text is not None:
+            text.set("data", text.text)
+            text.text = None
     for element in root.iter():
         finder = _SPEC_ELEMENT.get(element.tag)
         name = element.get("name")
@@ -119,6 +126,11 @@ def full_precision_xml(spec: mujoco.MjSpec) -> str:
         if source is None:
             continue
         _full(element, source)
+        if element.tag in ("fixed", "spatial") and np.all(np.asarray(source.springlength) == -1):
+            # to_xml writes the compiled rest length (6 digits) of a tendon whose spec
+            # leaves it to the compiler (-1: its length at qpos_spring); left out, the
+            # compiler derives it again from the full-precision springrefs.
+            element.attrib.pop("springlength", None)
         if element.tag == "body":
             for inertial in element.findall("inertial"):
                 _full(inertial, _Inertial(source))
