@@ -17,6 +17,7 @@ times the standard error.
 
 from __future__ import annotations
 
+import io
 import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -34,6 +35,13 @@ FD_EPS = 1e-6
 """Finite-difference step in the optimizer's scaled coordinates (value / scale)."""
 XTOL = 1e-6
 """The optimizer stops when a step is below this relative to the scaled solution."""
+FTOL = 1e-3
+"""The optimizer stops once an iteration lowers ½ Σ r² by less than this: BIC, n ln(RSS/n),
+then moves by less than 2 FTOL · n/RSS ≤ about 0.002 (RSS ≳ n), and each fitted number by
+a few hundredths of its standard error, while the iterations that would follow (each a
+finite-difference Jacobian, the cost of a fit) change nothing that any test or verdict
+reads. ``mujoco.minimize.least_squares`` has no such tolerance (only xtol and gtol):
+:func:`fit` stops it from its public ``iter_callback``, the one workaround."""
 MU_FACTOR = 10**0.5
 """Levenberg-Marquardt regularizer growth per rejected step (mujoco.minimize's default,
 10^0.1, spends dozens of rollouts climbing out of a bad Gauss-Newton step)."""
@@ -179,11 +187,29 @@ def _intervals(f: Fit, problem: Problem, r: np.ndarray, J: np.ndarray) -> None:
         i += 1
 
 
+class _Flat(Exception):
+    """Raised from the optimizer's ``iter_callback`` to stop it (see ``FTOL``)."""
+
+    def __init__(self, trace: list):
+        super().__init__("flat")
+        self.trace = trace
+
+
+def _stop_when_flat(trace: list) -> None:
+    last = trace[-1]
+    # The end point's entry has no step (and is past the loop): only iterations stop.
+    if last.step is not None and last.reduction < FTOL:
+        raise _Flat(trace)
+
+
 def fit(problem: Problem, z0: np.ndarray, *, max_iters: int = 40) -> Fit:
     """Bounded Levenberg-Marquardt from z0 (``mujoco.minimize.least_squares``).
 
     Its finite-difference Jacobian asks for all perturbed points in one call, so that one
-    :meth:`Problem.residuals` call rolls them all out together.
+    :meth:`Problem.residuals` call rolls them all out together. The optimizer logs each
+    iterate with its residual and Jacobian (full verbosity, printed nowhere); the fit
+    ends at the iterate where an iteration gains less than ``FTOL``, or at the
+    optimizer's own end point, and the intervals come from the Jacobian logged there.
 
     Args:
         problem: what to fit.
@@ -201,22 +227,24 @@ def fit(problem: Problem, z0: np.ndarray, *, max_iters: int = 40) -> Fit:
         nfev[0] += 1 if np.ndim(x) == 1 else np.shape(x)[1]
         return problem.residuals(x)
 
-    x, trace = minimize.least_squares(
-        z0, residual, bounds=(lo, hi), eps=FD_EPS, xtol=XTOL, x_scale="jac", mu_factor=MU_FACTOR,
-        max_iter=max_iters, verbose=minimize.Verbosity.SILENT,
-    )
-    z = np.clip(x, lo, hi)
-    r = problem.residuals(z)
+    try:
+        x, trace = minimize.least_squares(
+            z0, residual, bounds=(lo, hi), eps=FD_EPS, xtol=XTOL, x_scale="jac", mu_factor=MU_FACTOR,
+            max_iter=max_iters, verbose=minimize.Verbosity.FULLITER, output=io.StringIO(),
+            iter_callback=_stop_when_flat,
+        )
+        converged = not reached_cap(trace, x, max_iters, XTOL)
+    except _Flat as stop:
+        trace, converged = stop.trace, True
+    end = trace[-1]  # the iterate kept, with its residual and Jacobian
+    z = np.ravel(end.candidate).copy()  # inside the bounds: the optimizer's box QP keeps it there
+    r = np.ravel(end.residual)
     rss = float(r @ r)
     effs, th0, dot0 = problem.unpack(z)
     f = Fit(problem.cands, effs, th0, rss, problem.n, problem.k, bic(rss, problem.n, problem.k), problem.dt,
             nfev=nfev[0], z=z, theta_dot0=dot0)
-    f.converged = not reached_cap(trace, x, max_iters, XTOL)
-    # The Jacobian at the optimum, by the optimizer's own finite differences (public).
-    col = z.reshape(-1, 1)
-    J, _ = minimize.jacobian_fd(residual, col, r.reshape(-1, 1), np.float64(FD_EPS), 0,
-                                [lo.reshape(-1, 1), hi.reshape(-1, 1)])
-    _intervals(f, problem, r, J)
+    f.converged = converged
+    _intervals(f, problem, r, end.jacobian)
     return f
 
 
