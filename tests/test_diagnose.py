@@ -433,3 +433,31 @@ def test_same_inputs_same_diagnosis():
     a, b = (dg.diagnose(one_push_with_gain()).to_json() for _ in range(2))
     assert a["effects"][0]["name"] in ("actuator_offset", "actuator_gain")
     assert json.dumps(_untimed(a), sort_keys=True) == json.dumps(_untimed(b), sort_keys=True)
+
+
+@pytest.mark.parametrize("spec", ["viscous_friction@column_pivot:coef=2e-6", "payload:mass=0.03,x=0.01,y=-0.005"])
+def test_the_early_stop_of_a_fit_moves_nothing_that_matters(spec, monkeypatch):
+    """A fit stopped once an iteration gains < FTOL against the same fit run to the
+    optimizer's own end (FTOL = 0): BIC within 2 FTOL n / RSS, each parameter within
+    0.1 of its standard error, and fewer rollouts."""
+    from platform_sim.diagnose import problem as pb_mod
+    from platform_sim.diagnose.candidates import Candidate
+
+    fit_mod = importlib.import_module("platform_sim.diagnose.fit")
+    true = fx.parse_effect(spec)
+    series = dg.prepare(measurements([true], seed=11))
+    sim = dg.Simulator(series, nthread=1)
+    try:
+        sigma = dg.estimate_noise(series).sigma
+        pb = pb_mod.Problem(sim, [Candidate(true.name, true.where)], sigma, 1e-3)
+        start = {k: 0.5 * v for k, v in true.values.items()}  # half-way from neutral (0 for these)
+        z0 = pb.to_z([start], [float(s.theta[0]) for s in series])
+        early, ftol = fit_mod.fit(pb, z0), fit_mod.FTOL
+        monkeypatch.setattr(fit_mod, "FTOL", 0.0)
+        full = fit_mod.fit(pb, z0)
+    finally:
+        sim.close()
+    assert early.converged and full.converged and early.nfev < full.nfev
+    assert abs(early.bic - full.bic) <= 2 * ftol * early.n / full.rss
+    for key, value in full.effects[0].values.items():
+        assert abs(early.effects[0].values[key] - value) <= 0.1 * full.stderr[0][key], key

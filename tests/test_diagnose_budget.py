@@ -251,3 +251,26 @@ def test_the_special_case_is_fitted_first():
     got = [str(x.cand) for x in _nested_first(order)]
     assert got == ["coulomb_friction@shaft_pin", "stribeck_friction@shaft_pin", "payload",
                    "coulomb_friction@motor_pivot", "stribeck_friction@motor_pivot"]
+
+
+def test_a_budget_spent_in_the_round_that_adds_one_effect_cuts_no_elimination(monkeypatch):
+    """With one effect there is nothing to eliminate: a budget spent by the end of round 1
+    cuts round 2 (not started), and does not claim to have cut a backward elimination."""
+    from platform_sim.diagnose.selection import Workflow
+
+    rounds = []
+    original = Workflow.round
+
+    def round_then_spend(self, current, number):
+        rd = original(self, current, number)
+        rounds.append(rd)
+        self.budget.deadline = -math.inf  # spent as the round ends
+        return rd
+
+    monkeypatch.setattr(Workflow, "round", round_then_spend)
+    ms = data.read_dataset(DEMO)
+    d = dg.diagnose(ms, cands=[dg.Candidate("coulomb_friction", "column_pivot"), dg.Candidate("payload")],
+                    time_budget=600.0)
+    assert len(rounds) == 1 and rounds[0].accepted is not None
+    assert [e.name for e in d.effects] == ["coulomb_friction"]
+    assert d.budget_ran_out == "round 2 not started: its 1 candidates not fitted"

@@ -481,7 +481,9 @@ class Workflow:
             tried.add(key)
             found.append(Found(rd.accepted.cand, len(rounds) - 1, rd.accepted.delta_bic, ambiguous=rd.ambiguous))
             current = rd.accepted.fit
-            if not self.out_of_time(f"round {number}: backward elimination not done"):
+            # With one effect there is nothing to eliminate (prune would not refit):
+            # only a model of two or more can have the elimination cut by the budget.
+            if len(current.cands) > 1 and not self.out_of_time(f"round {number}: backward elimination not done"):
                 current = self.prune(current, found)
         self.finalize(current, found)
         return Selection(baseline, current, rounds, found, not_fitted)
