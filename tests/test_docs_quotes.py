@@ -5,7 +5,7 @@ figure is either the command's value rounded to the digits printed, or a bound t
 command's value keeps. ``validate`` runs once for the session (``validate_metrics``); the
 effect cross-validation shares its cache with ``tests/test_effects.py``. Not checked here:
 README's "The model", "Speed" and "Dependencies" (pkg) and the diagnose walk-through with
-docs/diagnose.md (diag), whose constants are checked against the code here.
+docs/diagnose.md (diag); docs/diagnose.md's named constants are checked here.
 """
 
 from __future__ import annotations
