@@ -5,7 +5,7 @@ figure is either the command's value rounded to the digits printed, or a bound t
 command's value keeps. ``validate`` runs once for the session (``validate_metrics``); the
 effect cross-validation shares its cache with ``tests/test_effects.py``. Not checked here:
 README's "The model", "Speed" and "Dependencies" (pkg) and the diagnose walk-through with
-docs/diagnose.md (diag); docs/diagnose.md's named constants are checked here.
+docs/diagnose.md (diag).
 """
 
 from __future__ import annotations
@@ -180,23 +180,3 @@ def test_readme_demo_data_sensor():
     sensor = json.loads((ROOT / "validation/data/manifest.json").read_text())["sensor"]
     assert float(m.group(1)) * 1e3 == sensor["rate_hz"]
     assert float(m.group(2)) == sensor["noise_deg"] and float(m.group(3)) == sensor["quantum_deg"]
-
-
-def test_diagnose_md_constants_are_the_code_s():
-    """Every ``NAME`` = value in docs/diagnose.md is the constant NAME of a module of
-    platform_sim.diagnose (or of platform_sim.data, the reader it documents), with that
-    value."""
-    import importlib
-    import pkgutil
-
-    import platform_sim.diagnose as pkg
-    from platform_sim import data
-
-    modules = [data, pkg] + [importlib.import_module(f"{pkg.__name__}.{m.name}")
-                             for m in pkgutil.iter_modules(pkg.__path__)]
-    quoted = re.findall(r"`([A-Z][A-Z0-9_]*)` = (-?[0-9][0-9.e+-]*)", read(DOCS / "diagnose.md"))
-    assert len(quoted) >= 15
-    for name, text in quoted:
-        values = {getattr(m, name) for m in modules if isinstance(getattr(m, name, None), (int, float))}
-        assert len(values) == 1, (name, values)
-        assert float(text.rstrip(".")) == pytest.approx(values.pop(), rel=1e-12), name

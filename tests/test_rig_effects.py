@@ -318,6 +318,21 @@ def test_sensor_delay_of_whole_samples_is_a_shift():
         effects.measure(theta, [effects.make_effect("sensor_delay", delay=0.004)])
 
 
+@pytest.mark.parametrize("specs", [
+    [], ["sensor_scale:factor=1.05"], ["sensor_bias:offset=0.01", "sensor_scale:factor=0.97"],
+    ["sensor_delay:delay=0.004", "sensor_scale:factor=1.1", "sensor_bias:offset=-0.02", "payload:mass=0.01,x=0,y=0"],
+])
+def test_sensor_affine_is_the_chain(specs):
+    """measure(θ) = a θ(t − delay) + b with (a, b, delay) = sensor_affine, whole samples of
+    delay apart, for any order of the sensor effects; mechanism effects are not in it."""
+    fx = [effects.parse_effect(x) for x in specs]
+    a, b, delay = effects.sensor_affine(fx)
+    rng = np.random.default_rng(5)
+    t, theta = np.arange(40) * 1e-3, rng.normal(size=40)
+    shift = round(delay / 1e-3)
+    np.testing.assert_allclose(effects.measure(theta, fx, t)[shift:], a * theta[: 40 - shift] + b, rtol=0, atol=1e-13)
+
+
 def test_simulated_measurement_is_delayed_and_scaled():
     fx = [effects.parse_effect("sensor_delay:delay=0.005"), effects.parse_effect("sensor_scale:factor=0.95")]
     plain = sim.make_measurement("analytic", -experiments.THETA_LIMIT, t_end=0.1)

@@ -600,6 +600,26 @@ register(
 )
 
 
+def sensor_affine(effects) -> tuple[float, float, float]:
+    """(a, b, delay [s]): the sensor chain of ``effects`` (:func:`measure`) reads the true θ
+    as a · θ(t − delay) + b (the first sample held until the delay has passed), so that
+    (measured − b) / a undoes it at any sample."""
+    static = [e for e in effects if e.kind.is_sensor and e.name != "sensor_delay"]
+    b = float(measure(np.zeros(1), static)[0])
+    a = float(measure(np.ones(1), static)[0]) - b
+    delay = sum(float(e.values["delay"]) for e in effects if e.name == "sensor_delay")
+    return a, b, delay
+
+
+def on_analytic(model: analytic.Model, effects) -> analytic.Model:
+    """The analytic model with ``effects`` applied in order (a sensor effect leaves it as
+    it is): the one place the analytic model takes effects, as :func:`platform_sim.mjcf.load_spec`
+    is for the MJCF."""
+    for effect in effects:
+        model = effect.modify_analytic(model)
+    return model
+
+
 def measure(theta: np.ndarray, effects, t: np.ndarray | None = None) -> np.ndarray:
     """The sensor-effect chain: the measured θ [rad] given the true θ [rad], after every
     sensor effect in ``effects``, in order but ``sensor_bias`` last (so a scale acts on the

@@ -14,6 +14,7 @@ from typing import Callable, Iterable, Sequence
 import numpy as np
 
 from . import analytic, mjcf, simulation
+from . import effects as fx
 from .effects import make_effect
 from .params import PAPER, Params
 from .reference import PUSH_FORCE, THETA_LIMIT
@@ -75,9 +76,7 @@ def analytic_model(
     model = analytic.Model(
         params=exp.params(base), bodies=bodies, c2=c2, eq44_sign=eq44_sign, payloads=exp.payloads
     )
-    for effect in effects:
-        model = effect.modify_analytic(model)
-    return model
+    return fx.on_analytic(model, effects)
 
 
 def run_analytic(

@@ -116,8 +116,10 @@ def set_friction(spec: mujoco.MjSpec, p: Params) -> None:
     spec.joint("shaft_slide").damping = [p.c4] + [0.0] * 2
 
 
-def load_spec(p: Params = PAPER, *, scene: bool = False, effects: Iterable = ()) -> mujoco.MjSpec:
-    """Reads the MJCF and applies the parameters and effects.
+def load_spec(p: Params = PAPER, *, scene: bool = False, effects: Iterable = (),
+              timestep: float | None = None) -> mujoco.MjSpec:
+    """Reads the MJCF and applies the parameters and effects: the one place the MJCF
+    takes effects (as :func:`platform_sim.effects.on_analytic` is for the analytic model).
 
     Args:
         p: the parameters (friction and gravity included: pass ``p.without_friction()``
@@ -125,12 +127,16 @@ def load_spec(p: Params = PAPER, *, scene: bool = False, effects: Iterable = ())
         scene: load ``scene.xml`` (floor, light, camera) instead of the bare mechanism.
         effects: objects with a ``modify_spec(spec, params)`` method
             (see :mod:`platform_sim.effects`), applied in order.
+        timestep: the timestep [s] (None: the MJCF's). Set before the effects, some of
+            which derive a constraint's stiffness from it (``solref`` = 2 timesteps).
 
     Returns:
         The spec, not yet compiled.
     """
     spec = mujoco.MjSpec.from_file(str(SCENE_XML if scene else MECHANISM_XML))
     apply_params(spec, p)
+    if timestep is not None:
+        spec.option.timestep = timestep
     for effect in effects:
         effect.modify_spec(spec, p)
     return spec

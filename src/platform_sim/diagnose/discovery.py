@@ -50,12 +50,12 @@ from scipy.optimize import minimize_scalar
 
 from .. import analytic
 from .. import effects as fx
-from .candidates import dynamic
 from .discovery_library import (BASE_TERMS, PITCHES, Term, Vars, cogging_terms, evaluate_vars, matrix, resemblance,
                                 signatures)
 from .discovery_sim import refine, simulate_term
 from .problem import bic
 from .residuals import EXPLAINED_RATIO, disagreement
+from .rollouts import true_start
 from .runs import Series
 
 if TYPE_CHECKING:
@@ -113,23 +113,6 @@ def smooth(t: np.ndarray, theta: np.ndarray, sigma: float) -> tuple[np.ndarray, 
     return sp(t), sp.derivative(1)(t), sp.derivative(2)(t)
 
 
-def _sensor_inverse(effects: Sequence[fx.Effect]) -> tuple[float, float, float]:
-    """(a, b, delay): the sensor effects found read θ as a θ(t − delay) + b."""
-    static = [e for e in effects if e.kind.is_sensor and e.name != "sensor_delay"]
-    b = float(fx.measure(np.zeros(1), static)[0])
-    a = float(fx.measure(np.ones(1), static)[0]) - b
-    delay = sum(float(e.values.get("delay", 0.0)) for e in effects if e.name == "sensor_delay")
-    return a, b, delay
-
-
-def analytic_model(effects: Sequence[fx.Effect], s: Series) -> analytic.Model:
-    """The analytic three-body model of run s with the (mechanism) effects."""
-    m = analytic.Model(params=s.params)
-    for e in dynamic(effects):
-        m = e.modify_analytic(m)
-    return m
-
-
 def _held(s: Series):
     """The measured force as a zero-order hold, a function of t [s] → [N]."""
     return lambda tt: float(s.force[max(int(np.searchsorted(s.t, tt, side="right")) - 1, 0)])
@@ -156,13 +139,13 @@ def missing_force(s: Series, effects: Sequence[fx.Effect], sigma: float, outlier
         sigma: the noise of θ [rad].
         outliers: sample indices to leave out.
     """
-    a, b, delay = _sensor_inverse(effects)
+    a, b, delay = fx.sensor_affine(effects)
     keep = np.ones(s.n, bool)
     keep[np.asarray(list(outliers), dtype=int)] = False
     t, theta = s.t[keep] - delay, (s.theta[keep] - b) / a
     th, dth, ddth = smooth(t, theta, sigma / abs(a))
     inner = (t >= max(t[0], 0.0) + EDGE_S) & (t <= t[-1] - EDGE_S)
-    model = analytic_model(effects, s)
+    model = fx.on_analytic(analytic.Model(params=s.params), effects)
     if model.coulomb or any(e.name == "stribeck_friction" for e in effects):
         inner &= np.abs(dth) > STICK_SPEED
     t, th, dth, ddth = t[inner], th[inner], dth[inner], ddth[inner]
@@ -411,8 +394,7 @@ def _candidate(d: "Diagnosis", reason: str, base: list[fx.Effect], before, k0: i
     fit = sparse_fit(X, y, terms)
     if not fit.support:
         return None
-    a, b, _ = _sensor_inverse(base)
-    start = [(float(s.theta[0]) - b) / a for s in d.series]  # the first sample, through the sensor effects
+    start = [true_start(s, base) for s in d.series]
     sel, theta0 = refine(d.series, base, start, d.fine_dt, fit.selected, d.sigma, dtheta0=dtheta0, deadline=deadline)
     for i, (t, _) in zip(fit.support, sel):
         fit.terms[i] = t

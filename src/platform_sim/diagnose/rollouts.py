@@ -21,18 +21,9 @@ from .runs import Series
 
 
 def build_spec(p: Params, effects: Sequence[fx.Effect], dt: float | None = None) -> mujoco.MjSpec:
-    """The mechanism's spec (:func:`platform_sim.mjcf.load_spec`) with ``effects``, on
-    timestep dt [s] (None: the MJCF's).
-
-    The timestep is set before the effects are applied, since some derive their
-    constraint stiffness from it (``solref`` = 2 timesteps).
-    """
-    spec = mjcf.load_spec(p)
-    if dt is not None:
-        spec.option.timestep = dt
-    for e in effects:
-        e.modify_spec(spec, p)
-    return spec
+    """The mechanism's spec with ``effects``, on timestep dt [s] (None: the MJCF's):
+    :func:`platform_sim.mjcf.load_spec`."""
+    return mjcf.load_spec(p, effects=effects, timestep=dt)
 
 
 @lru_cache(maxsize=1)
@@ -267,6 +258,13 @@ def measured(theta: np.ndarray, series: Series, effects: Sequence[fx.Effect]) ->
     which ``sensor_delay`` needs. The one place diagnose applies the sensor effects."""
     theta = np.asarray(theta, dtype=float)
     return fx.measure(theta, effects, series.t[: theta.shape[-1]])
+
+
+def true_start(series: Series, effects: Sequence[fx.Effect]) -> float:
+    """The run's first measured sample with the sensor effects among ``effects`` undone:
+    the true θ(0) [rad] they imply (:func:`platform_sim.effects.sensor_affine`)."""
+    a, b, _ = fx.sensor_affine(effects)
+    return (float(series.theta[0]) - b) / a
 
 
 def predict(sim: Simulator, effects: Sequence[fx.Effect], theta0: Sequence[float], dt: float,

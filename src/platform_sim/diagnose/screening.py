@@ -19,7 +19,7 @@ from ..errors import InputError
 from .candidates import Candidate, candidate_bounds, make_clipped
 from .fit import Fit
 from .problem import bic, residual
-from .rollouts import Job, Simulator, measured, predict
+from .rollouts import Job, Simulator, measured, predict, true_start
 from .runs import Series
 from .start import first_samples_start
 from .timestep import Choice, Timesteps, tolerance
@@ -145,8 +145,7 @@ def theta0_for(effects: Sequence[fx.Effect], theta0: Sequence[float], series: Se
     """
     out = []
     for th, s in zip(theta0, series):
-        th_m = float(s.theta[0])
-        first = th_m - (float(measured(np.array([th_m]), s, effects)[0]) - th_m)
+        first = true_start(s, effects)
         out.append(th if abs(th - first) <= THETA0_NEAR else first)
     return out
 
