@@ -366,5 +366,7 @@ def test_an_effect_outside_every_vocabulary_is_not_explained_by_named_effects(ki
     d = oov_diagnosis(kind)
     assert not d.explained or d.discovered, d.verdict()
     if not d.explained:
-        assert "explains the data" not in d.verdict()
+        # ("No set of catalogue effects explains the data" is the negative verdict.)
+        assert "the updated model explains the data" not in d.verdict()
+        assert "model explains the data to within the noise" not in d.verdict()
         assert any(not c.passed for c in d.all_checks()) or d.failures()
