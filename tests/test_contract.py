@@ -18,8 +18,8 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
+from test_diagnose_contract import csv, noisy
 
 import platform_sim
 from platform_sim import cli, experiments, outputs, render
@@ -117,15 +117,8 @@ def test_signal_inside_an_output_writer_removes_its_temporary(tmp_path, handlers
     assert _listing(tmp_path) == []
 
 
-def _noisy_fall_csv(path: Path) -> Path:
-    rng = np.random.default_rng(0)
-    rows = "".join(f"{i / 1000!r},{-0.2269 + 3e-4 * rng.normal()!r},0.0\n" for i in range(300))
-    path.write_text("t,theta,force\n" + rows)
-    return path
-
-
 @pytest.mark.parametrize("argv", [
-    lambda p: ["diagnose", str(_noisy_fall_csv(p / "in.csv")), "--max-effects", "0", "--no-render", "--quiet"],
+    lambda p: ["diagnose", str(csv(p / "in.csv", noisy())), "--max-effects", "0", "--no-render", "--quiet"],
     lambda p: ["stabilize", "--disturbance", "pitch_sine:amp_deg=1,freq_hz=2", "--controller", "hold",
                "--sensor", "ideal", "--t-end", "0.5"],
 ], ids=["diagnose", "stabilize"])

@@ -201,8 +201,9 @@ def estimate_noise(series: Sequence) -> NoiseEstimate:  # of runs.Series (runs.p
     # Pooled: on a lattice only if every run is, with the smallest quantum (the cautious
     # side: the MAD estimate is kept unless quantization dominates every run).
     pooled_q = None if None in q else min(q)
-    sigma = sigma_of(np.concatenate(d), pooled_q)
+    pooled = np.concatenate(d)
+    sigma = sigma_of(pooled, pooled_q)
     per_run = tuple(sigma_of(x, qk) for x, qk in zip(d, q))
-    if pooled_q is not None and sigma != sigma_of(np.concatenate(d)):
+    if pooled_q is not None and sigma != sigma_of(pooled):
         method = QUANTIZED_METHOD.format(quantum_deg=math.degrees(pooled_q))
     return NoiseEstimate(sigma, per_run, method)
