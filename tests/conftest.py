@@ -56,8 +56,9 @@ def validate_metrics(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def demo_out(tmp_path_factory):
-    """The demo data set (validation/data) diagnosed through the command, unbudgeted in
-    effect: its output folder (with printed.txt, what it printed, beside it)."""
+    """The demo data set (validation/data) diagnosed through the command with its default
+    options (no time limit): its output folder (with printed.txt, what it printed, beside
+    it)."""
     from platform_sim.cli import main
 
     import contextlib
@@ -70,9 +71,8 @@ def demo_out(tmp_path_factory):
         (out / name).write_text("earlier")
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
-        # The docs quote the demo's whole diagnosis: a busy machine must not cut it short.
         demo = Path(__file__).resolve().parents[1] / "validation" / "data"
-        code = main(["diagnose", str(demo), "--out", str(out), "--no-render", "--time-budget", "600"])
+        code = main(["diagnose", str(demo), "--out", str(out), "--no-render"])
     assert code == 0
     (out.parent / "printed.txt").write_text(printed.getvalue())
     return out

@@ -34,3 +34,41 @@ def swing_series():
     rng = np.random.default_rng(1)
     theta = START * np.cos(np.linspace(0, math.pi, 300)) + 3e-4 * rng.normal(size=300)
     return series_of(theta)
+
+
+TIMED_KEYS = ("seconds", "elapsed_s")
+"""diagnosis.json's wall times: reported, read by nothing (docs/diagnose.md)."""
+
+
+def untimed(x):
+    """A diagnosis.json (or part of one) without its wall times."""
+    if isinstance(x, dict):
+        return {k: untimed(v) for k, v in x.items() if k not in TIMED_KEYS}
+    if isinstance(x, list):
+        return [untimed(v) for v in x]
+    return x
+
+
+def assert_same_diagnosis(got: dict, ref: dict, rel: float = 1e-9, where: str = "") -> None:
+    """Every key of ``got`` (a diagnosis.json, wall times aside) is in ``ref`` with the same
+    value: numbers to ``rel`` relative, everything else exactly (JSON's null for a value
+    that is not finite)."""
+    if isinstance(got, dict):
+        assert isinstance(ref, dict), where
+        for k, v in got.items():
+            if k in TIMED_KEYS:
+                continue
+            assert k in ref, f"{where}.{k}"
+            assert_same_diagnosis(v, ref[k], rel, f"{where}.{k}")
+    elif isinstance(got, (list, tuple)):
+        assert isinstance(ref, list) and len(got) == len(ref), where
+        for i, (a, b) in enumerate(zip(got, ref)):
+            assert_same_diagnosis(a, b, rel, f"{where}[{i}]")
+    elif isinstance(got, float) and not isinstance(got, bool):
+        if not math.isfinite(got):
+            assert ref is None, where
+        else:
+            assert isinstance(ref, (int, float)) and abs(got - ref) <= rel * max(abs(got), abs(ref), 1e-300), \
+                (where, got, ref)
+    else:
+        assert got == ref, (where, got, ref)

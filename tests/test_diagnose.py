@@ -30,6 +30,8 @@ from platform_sim.commands.simulate import make_measurement
 from platform_sim.rig_effects import SECTION_7B
 from platform_sim.sensor import Sensor
 
+from diagnose_fixtures import untimed
+
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "validation" / "data"
 NOISE_DEG = 0.02
@@ -421,18 +423,10 @@ def test_bad_csv_names_file_line_and_column(cli, tmp_path):
     assert not out.exists()
 
 
-def _untimed(x):
-    if isinstance(x, dict):
-        return {k: _untimed(v) for k, v in x.items() if k not in ("seconds", "elapsed_s")}
-    if isinstance(x, list):
-        return [_untimed(v) for v in x]
-    return x
-
-
 def test_same_inputs_same_diagnosis():
     a, b = (dg.diagnose(one_push_with_gain()).to_json() for _ in range(2))
     assert a["effects"][0]["name"] in ("actuator_offset", "actuator_gain")
-    assert json.dumps(_untimed(a), sort_keys=True) == json.dumps(_untimed(b), sort_keys=True)
+    assert json.dumps(untimed(a), sort_keys=True) == json.dumps(untimed(b), sort_keys=True)
 
 
 @pytest.mark.parametrize("spec", ["viscous_friction@column_pivot:coef=2e-6", "payload:mass=0.03,x=0.01,y=-0.005"])

@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
+import time
 from functools import lru_cache
 from pathlib import Path
 
@@ -26,6 +29,8 @@ from platform_sim.diagnose.design import PROFILES, best_profile, tell_apart
 from platform_sim.errors import InputError
 from platform_sim.sensor import Sensor
 from platform_sim.synthesis import make_measurement
+
+from diagnose_fixtures import assert_same_diagnosis
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "validation" / "data"
@@ -109,9 +114,76 @@ def test_a_budget_cut_stops_the_round_where_it_is_and_lists_what_was_not_fitted(
     # No leader could be settled on its timestep: nothing is added, nothing explained,
     # and the leader is listed as fitted on the fit timestep only.
     assert rd.accepted is None and d.effects == [] and not d.explained
+    leader = min(fitted, key=lambda r: r.delta_bic)
     unsettled = [nf["candidate"] for nf in d.not_fitted if "not settled" in nf["reason"]]
-    assert str(min(fitted, key=lambda r: r.delta_bic).cand) in unsettled
-    assert "The time budget (6 s) ran out: round 1:" in d.verdict() and "not_fitted" in d.verdict()
+    assert str(leader.cand) in unsettled
+    # Unfinished, and said so: the leader with its figures, never "no candidate explains".
+    j = d.to_json()
+    assert not d.complete and j["complete"] is False and j["explained"] is False
+    v = d.verdict()
+    assert v.startswith("Unfinished: the time budget (6 s) ran out before the diagnosis was complete")
+    rmse = math.degrees(leader.fit.rmse * d.sigma)
+    assert (f"Best so far: the leading candidate, {leader.cand} (dBIC {leader.delta_bic:+.1f}, fitted on the "
+            f"0.001 s step only, not settled on its accurate timestep), would bring the RMSE from "
+            f"{math.degrees(d.rmse_before):.4f} deg to {rmse:.4f} deg") in v
+    assert "No candidate" not in v and "explains" not in v
+    assert f"Not done: {d.budget_ran_out}" in v and "not_fitted" in v
+    assert j["budget"]["not_done"][0] == d.budget_ran_out == d.budget_cuts[0]
+
+
+class Leaping:
+    """A clock that jumps ``step`` seconds at every reading (a machine so slow that any
+    decision taken on a clock would come out otherwise); counts its readings."""
+
+    def __init__(self, step: float = 1000.0):
+        self.t, self.step, self.reads = 0.0, step, 0
+
+    def __call__(self) -> float:
+        self.t += self.step
+        self.reads += 1
+        return self.t
+
+
+def leaping_clocks(monkeypatch) -> Leaping:
+    """Every clock of the time module made one leaping clock."""
+    clock = Leaping()
+    for name in ("perf_counter", "monotonic", "time", "process_time"):
+        monkeypatch.setattr(time, name, clock)
+    return clock
+
+
+def test_with_no_time_budget_no_clock_decides_anything(demo_out, monkeypatch):
+    """The demo with default options on a clock that leaps 1000 s per reading gives the
+    command's diagnosis.json (made on the real clock): the same effects, values to 1e-9,
+    verdict and every check. The budget itself never reads a clock then."""
+    j_ref = json.loads((demo_out / "diagnosis.json").read_text())
+    ms = data.read_dataset(DEMO)
+    clock = leaping_clocks(monkeypatch)
+    b = budget_mod.Budget(None, clock=clock)
+    assert not b.expired() and b.left() == math.inf and clock.reads == 0
+    d = dg.diagnose(ms)
+    monkeypatch.undo()
+    assert clock.reads > 0  # the wall times reported read it: they decide nothing
+    j = json.loads(json.dumps(report._finite(d.to_json())))
+    assert j["complete"] is True and j["explained"] is True and j_ref["complete"] is True
+    assert_same_diagnosis(j, j_ref)
+
+
+@pytest.mark.slow
+def test_under_load_the_command_gives_the_same_diagnosis(demo_out, tmp_path):
+    """The demo through the command while two busy processes share the cores: the same
+    diagnosis.json as the session's (made at whatever load the suite ran at)."""
+    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    try:
+        out = tmp_path / "out"
+        subprocess.run([sys.executable, "-m", "platform_sim", "diagnose", str(DEMO), "--out", str(out), "--quiet",
+                        "--no-render"], check=True, stdout=subprocess.DEVNULL, timeout=1800)
+    finally:
+        for p in busy:
+            p.kill()
+            p.wait()
+    assert_same_diagnosis(json.loads((out / "diagnosis.json").read_text()),
+                          json.loads((demo_out / "diagnosis.json").read_text()))
 
 
 def test_time_budget_spent_writes_the_result_so_far(cli, tmp_path):
@@ -120,11 +192,15 @@ def test_time_budget_spent_writes_the_result_so_far(cli, tmp_path):
     assert code == 0 and "Traceback" not in err
     assert "round 1 not started" in err  # the progress says why
     j = json.loads((out / "diagnosis.json").read_text())
-    assert j["budget"] == {"time_budget_s": 0.001, "ran_out": f"round 1 not started: its {len(dg.catalogue())} "
-                                                             "candidates not fitted"}
+    cut = f"round 1 not started: its {len(dg.catalogue())} candidates not fitted"
+    assert j["budget"]["time_budget_s"] == 0.001 and j["budget"]["ran_out"] == cut
+    assert j["budget"]["not_done"][0] == cut
     assert sorted(nf["candidate"] for nf in j["not_fitted"]) == sorted(map(str, dg.catalogue()))
     assert {nf["reason"] for nf in j["not_fitted"]} == {"time budget"}
-    assert j["effects"] == [] and j["explained"] is False and "time budget" in j["verdict"]
+    assert j["effects"] == [] and j["explained"] is False and j["complete"] is False
+    assert j["verdict"].startswith("Unfinished: the time budget (0.001 s) ran out") and "Best so far: nothing fitted" \
+        in j["verdict"] and f"Not done: {cut}" in j["verdict"]
+    assert "**Unfinished (time budget).**" in (out / "report.md").read_text()
     assert (out / "report.md").exists() and (out / "platform_updated.xml").exists()
 
 

@@ -9,6 +9,7 @@ and on the out-of-vocabulary cases (``-m slow``: one diagnosis each, 1 to 4 minu
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import re
@@ -25,6 +26,7 @@ from platform_sim import diagnose as dg
 from platform_sim import effects as fx
 from platform_sim.commands.simulate import make_measurement
 from platform_sim.diagnose import checks as ck
+from platform_sim.diagnose.budget import Budget
 from platform_sim.diagnose.candidates import Candidate, candidate_bounds
 from platform_sim.diagnose.fit import Fit
 from platform_sim.diagnose.noise import NoiseEstimate
@@ -244,21 +246,42 @@ def test_explained_needs_every_check_and_the_verdict_says_which_failed():
 ])
 def test_unfitted_candidates_and_a_cut_selection_are_never_explained(field, value, said):
     d = _diagnosis(**{field: value, "max_effects": 4})
-    assert not d.explained
-    assert said in d.verdict() and d.to_json()["explained"] is False
+    assert not d.explained and not d.complete
+    assert said in d.failures() and d.to_json()["explained"] is False and d.to_json()["complete"] is False
+    assert d.verdict().startswith("Unfinished: the time budget ran out before the diagnosis was complete")
 
 
-@pytest.mark.parametrize("delta_bic, settled, said", [
-    (-4817.7, False, "not settled on its accurate timestep before the time budget ran out"),
-    (-6.0, True, "short of the -10 needed"),
-])
-def test_the_verdict_says_why_the_best_candidate_was_not_added(delta_bic, settled, said):
-    d = _diagnosis(residual_scale=3.0, max_effects=4, budget_ran_out="round 1: 1 contenders not settled")
+def test_the_verdict_says_why_the_best_candidate_was_not_added():
+    d = _diagnosis(residual_scale=3.0, max_effects=4)
     c = Candidate("coulomb_friction", "shaft_pin")
-    r = Ranked(c, delta_bic, _fit([c], [{"level": 4e-4}], [{"level": 1e-6}], d.series), None, settled=settled)
+    r = Ranked(c, -6.0, _fit([c], [{"level": 4e-4}], [{"level": 1e-6}], d.series), None, settled=True)
     d.rounds = [Round(d.baseline, [r], None)]
     v = d.verdict()
-    assert not d.explained and f"coulomb_friction@shaft_pin (dBIC {delta_bic:+.1f}, {said})" in v
+    assert not d.explained and d.complete and "coulomb_friction@shaft_pin (dBIC -6.0, short of the -10 needed)" in v
+
+
+@pytest.mark.parametrize("settled, said", [
+    (False, "fitted on the 0.001 s step only, not settled on its accurate timestep"),
+    (True, "settled on its accurate timestep"),
+])
+def test_a_cut_diagnosis_says_it_is_unfinished_and_gives_the_best_so_far(settled, said):
+    """The issue's failure: a budget cut before the leader was settled, and the verdict
+    opened 'No candidate of the catalogue explains the data' about a leader that would."""
+    d = _diagnosis(residual_scale=3.0, max_effects=4, budget_ran_out="round 1: 1 contenders not settled",
+                   budget_cuts=["round 1: 1 contenders not settled", "the verdict's consistency refits"])
+    c = Candidate("coulomb_friction", "shaft_pin")
+    f = _fit([c], [{"level": 4e-4}], [{"level": 1e-6}], d.series)
+    r = Ranked(c, -4817.7, f, None, settled=settled)
+    d.rounds = [Round(d.baseline, [r], None)]
+    v = d.verdict()
+    assert not d.explained and not d.complete and d.to_json()["complete"] is False
+    assert v.startswith("Unfinished: the time budget ran out before the diagnosis was complete, so the data are "
+                        "not called explained. Best so far: the leading candidate, coulomb_friction@shaft_pin "
+                        f"(dBIC -4817.7, {said}), would bring the RMSE from")
+    rm = math.degrees(f.rmse * d.sigma)
+    assert f"to {rm:.4f} deg, {rm / math.degrees(d.sigma):.2f} x the noise" in v
+    assert "Not done: round 1: 1 contenders not settled; the verdict's consistency refits." in v
+    assert "No candidate" not in v and "explains" not in v
 
 
 def test_a_whole_catalogue_left_unfitted_is_counted_not_listed_in_the_verdict():
@@ -319,8 +342,10 @@ def test_leave_one_run_out_tells_a_consistent_gain_from_two_different_ones(gains
         if not consistent:  # each run alone gives its own gain back
             for x, g in zip(loo, gains[::-1]):
                 assert float(x["effects"][0].split("=")[1]) == pytest.approx(g, abs=0.02)
-        skipped = ck.consistency(wf, final, deadline=0.0)
+        spent = Budget(1.0, clock=itertools.count().__next__)  # read at 0 (start), then 1: spent
+        skipped = ck.consistency(wf, final, budget=spent)
         assert skipped.passed and not skipped.tested and "time budget" in skipped.detail
+        assert spent.cuts == ["the verdict's consistency refits"]
 
 
 def test_one_run_is_not_tested_for_consistency():

@@ -130,8 +130,8 @@ def budget_case(folder: Path) -> None:
                     "--out", str(out), "--quiet", "--no-render"], check=True, stdout=subprocess.DEVNULL)
     wall = time.perf_counter() - t
     j = json.loads((out / "diagnosis.json").read_text())
-    print(f"square + chirp, coulomb_friction@motor_pivot:level=0.0006 hidden, end to end with --time-budget "
-          f"{dg.DEFAULT_TIME_BUDGET:g} (default): {wall:.1f} s, found {[e['spec'] for e in j['effects']] or 'nothing'}, "
+    print(f"square + chirp, coulomb_friction@motor_pivot:level=0.0006 hidden, end to end with default options: "
+          f"{wall:.1f} s, found {[e['spec'] for e in j['effects']] or 'nothing'}, "
           f"RMSE {j['rmse_after_deg']:.4f} deg (noise {j['noise_deg']:.4f} deg), explained {j['explained']}, "
           f"budget ran out: {j['budget']['ran_out']}, {len(j['not_fitted'])} not fitted")
 
@@ -140,17 +140,15 @@ def run(args) -> None:
     print(f"machine: {machine()}")
     print(f"date: {time.strftime('%Y-%m-%d %H:%M')}")
     if not args.skip_cli:
-        walls, cut = [], 0
+        walls = []
         for _ in range(args.repeat):
             with tempfile.TemporaryDirectory() as out:
                 t = time.perf_counter()
                 subprocess.run([sys.executable, "-m", "platform_sim", "diagnose", str(DEMO), "--out", out, "--quiet"],
                                check=True, stdout=subprocess.DEVNULL)
                 walls.append(time.perf_counter() - t)
-                cut += json.loads((Path(out) / "diagnosis.json").read_text())["budget"]["ran_out"] is not None
         print(f"platform-sim diagnose validation/data (3 runs, {len(dg.catalogue())} candidates), end to end, "
-              f"{len(walls)} runs: min {min(walls):.1f} s, median {statistics.median(walls):.1f} s (goal <= 60 s); "
-              f"the default time budget ({dg.DEFAULT_TIME_BUDGET:g} s) ran out in {cut} of them")
+              f"{len(walls)} runs: min {min(walls):.1f} s, median {statistics.median(walls):.1f} s")
     library("library, demo set (1 hidden effect)", data.read_dataset(DEMO))
     library("library, two-effect set (payload + coulomb_friction@column_pivot)", two_effect_set())
     one_fit(dg.prepare(data.read_dataset(DEMO)), 2e-4, 1e-3)

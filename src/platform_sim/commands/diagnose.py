@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from .. import data
-from ..diagnose import DEFAULT_TIME_BUDGET, MARGIN, MAX_SAMPLES, check_time_budget, diagnose
+from ..diagnose import MARGIN, MAX_SAMPLES, check_time_budget, diagnose
 from ..diagnose import report
 from ..errors import InputError
 from ..outputs import check_out_dir
@@ -22,9 +22,10 @@ def add_arguments(parser) -> None:
                         help="BIC decrease a candidate must reach to be added (default: %(default)g)")
     parser.add_argument("--max-effects", type=int, default=4, metavar="N",
                         help="most effects to add; 0 tries none (default: %(default)s)")
-    parser.add_argument("--time-budget", default=DEFAULT_TIME_BUDGET, metavar="SECONDS",
+    parser.add_argument("--time-budget", default=None, metavar="SECONDS",
                         help="seconds the diagnosis may take: once spent, it stops where it is and writes what it "
-                             "has, the verdict saying what was not fitted (default: %(default)g)")
+                             "has, marked unfinished (\"complete\": false), the verdict saying what was not done "
+                             "(default: no limit, so that the same data give the same diagnosis on any machine)")
     parser.add_argument("--no-render", action="store_true", help="skip the picture of the mechanism")
     parser.add_argument("--quiet", action="store_true", help="print only the result, not the progress")
 
@@ -34,7 +35,7 @@ def run(args) -> int:
         raise InputError(f"--margin must be a positive number, got {args.margin!r}")
     if args.max_effects < 0:
         raise InputError(f"--max-effects must be >= 0, got {args.max_effects}")
-    time_budget = check_time_budget(args.time_budget)
+    time_budget = None if args.time_budget is None else check_time_budget(args.time_budget)
     check_out_dir(args.out, "--out")
     measurements = data.read_dataset(args.paths, max_samples=MAX_SAMPLES)
 

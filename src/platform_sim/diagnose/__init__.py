@@ -31,7 +31,7 @@ import time
 from typing import Callable, Sequence
 
 from ..params import PAPER, Params
-from .budget import DEFAULT_TIME_BUDGET, Budget, check_time_budget
+from .budget import Budget, check_time_budget
 from .candidates import Candidate, candidate_bounds, catalogue
 from .checks import Check, verdict_checks
 from .design import MAX_DESIGNED, Runs, over_noise, tell_apart
@@ -51,7 +51,7 @@ __all__ = [
     "Candidate", "Check", "Diagnosis", "EXPLAINED_RATIO", "FIT_DT_MAX", "Fit", "Job", "MARGIN", "MAX_SAMPLES", "NoiseEstimate",
     "Problem", "Series", "Simulator", "bic", "build_spec", "candidate_bounds", "catalogue", "covariance", "diagnose",
     "disagreement", "estimate_noise", "fine_timestep", "fit", "prepare", "screen_grid", "tell_apart", "verdict_checks",
-    "Budget", "DEFAULT_TIME_BUDGET", "check_time_budget",
+    "Budget", "check_time_budget",
 ]
 
 
@@ -68,7 +68,7 @@ def _ambiguity(wf: Workflow, sel, series: Sequence[Series]) -> list[list[dict]]:
                    "params": dict(r.fit.effects[-1].values)}
             ta = None
             if i < MAX_DESIGNED and not wf.out_of_time("the ambiguities: no run proposed to tell some apart"):
-                ta = tell_apart(rd.accepted.fit.effects, r.fit.effects, series[0].params, wf.budget.deadline, runs)
+                ta = tell_apart(rd.accepted.fit.effects, r.fit.effects, series[0].params, wf.budget, runs)
                 over_noise(ta, wf.sigma)
             alt["tell_apart"] = ta
             alts.append(alt)
@@ -79,7 +79,7 @@ def _ambiguity(wf: Workflow, sel, series: Sequence[Series]) -> list[list[dict]]:
 def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Candidate] | None = None,
              margin: float = MARGIN, fit_dt_max: float = FIT_DT_MAX, max_effects: int = 4,
              nthread: int | None = None, progress: Callable[[str], None] | None = None,
-             time_budget: float | None = None) -> Diagnosis:
+             time_budget: float | None = None, clock: Callable[[], float] | None = None) -> Diagnosis:
     """The discrepancy workflow on measured runs (see the package docstring).
 
     Args:
@@ -92,12 +92,14 @@ def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Ca
         max_effects: most effects to add (0: none is tried).
         nthread: rollout threads.
         progress: called with a line of text per step.
-        time_budget: seconds the work may take (None, the default: unbounded, so that
-            the same inputs give the same diagnosis however busy the machine; the
-            command line's default is ``DEFAULT_TIME_BUDGET``). It is checked between
-            fits (:mod:`.budget`): once spent, the selection stops where it is, the
-            diagnosis is finished from what was fitted, and ``budget_ran_out`` and
-            ``not_fitted`` say what was cut short.
+        time_budget: seconds the work may take (None, the default, here and on the
+            command line: unbounded, so that the same inputs give the same diagnosis
+            however busy the machine). It is checked between fits (:mod:`.budget`): once
+            spent, the selection stops where it is, the diagnosis is finished from what
+            was fitted, ``complete`` is False, and ``budget_ran_out`` and ``not_fitted``
+            say what was cut short.
+        clock: the clock the budget reads [s] (default ``time.perf_counter``; only read
+            with a ``time_budget``).
 
     Returns:
         The :class:`Diagnosis`.
@@ -106,8 +108,8 @@ def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Ca
         InputError: measurements that cannot be diagnosed (see :func:`prepare`), or a
             run on which the baseline model itself diverges.
     """
-    t0 = time.perf_counter()
-    budget = Budget(time_budget)
+    t0 = time.perf_counter()  # elapsed_s is reported, never read to decide anything
+    budget = Budget(time_budget, clock)
     series = prepare(measurements, base)
     with Workflow(series, cands=cands, margin=margin, fit_dt_max=fit_dt_max, max_effects=max_effects,
                   nthread=nthread, progress=progress, budget=budget) as wf:
@@ -127,10 +129,9 @@ def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Ca
                       budget_s=budget.seconds, budget_ran_out=budget.ran_out,
                       outliers=[s.outliers.tolist() for s in series],
                       theta_dot0=list(final.theta_dot0) or [0.0] * len(series))
-        deadline = None if budget.seconds is None else budget.deadline
-        wf.out_of_time("the verdict's consistency refits skipped")
-        d.checks = verdict_checks(wf, d, deadline=deadline)
-    discover(d, deadline=deadline)
+        d.checks = verdict_checks(wf, d, budget=budget)
+    discover(d, budget=budget)
     d.budget_ran_out = budget.ran_out
+    d.budget_cuts = list(budget.cuts)
     d.elapsed_s = time.perf_counter() - t0
     return d

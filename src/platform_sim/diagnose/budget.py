@@ -1,26 +1,24 @@
-"""The time budget of a diagnosis: one clock that every step checks between its fits.
+"""The time budget of a diagnosis: the one clock of ``diagnose``, read only when the user
+asked for a limit.
 
-A :class:`Budget` holds a deadline on ``time.perf_counter()``. The selection asks
-:meth:`Budget.expired` before each fit and stops where it is when it has run out; later
-steps (the verdict's consistency refits, discovery) are given :attr:`Budget.deadline`.
-A fit that has started runs to its end, so the work may pass the deadline by one fit.
-Whatever is cut short is recorded once (:meth:`Budget.cut`) for the verdict.
+There is no default limit: without ``--time-budget`` (``time_budget=None``) the work is
+bounded by its own counts (rounds, fits, optimizer iterations), never by the clock, so
+that the same inputs give the same diagnosis on any machine at any load. A
+:class:`Budget` is the only object of the package that reads the clock, and an
+unbounded one never reads it. The selection asks :meth:`Budget.expired` before each
+fit and stops where it is when it has run out; the later steps (the ambiguity designs,
+the verdict's consistency refits, discovery) ask it between their own pieces of work. A
+fit that has started runs to its end, so the work may pass the deadline by one fit.
+Everything cut short is recorded (:meth:`Budget.cut`) for the verdict, in order.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from typing import Callable
 
 from ..errors import InputError
-
-DEFAULT_TIME_BUDGET = 50.0
-"""[s] Default budget of the diagnosis (``diagnose --time-budget``): the 60 s end-to-end
-goal less what comes after the deadline (the fit in flight, the report and figures, the
-start of Python, together about 10 s). The demo data set (validation/data) needs about
-20 s of it on a quiet 2-core development machine, so the budget binds there only when
-that machine is several times oversubscribed (validation/benchmarks/bench_diagnose.py
-prints the demo's time and how often the budget ran out)."""
 
 
 def check_time_budget(value) -> float:
@@ -39,26 +37,46 @@ def check_time_budget(value) -> float:
 
 
 class Budget:
-    """A deadline [s on ``time.perf_counter()``] and what its running out cut short.
+    """A deadline [s on the clock] and what its running out cut short.
 
     Args:
-        seconds: the budget from now [s] (None: unbounded).
+        seconds: the budget from now [s] (None: unbounded, and the clock is never read).
+        clock: the clock [s] (default ``time.perf_counter``, looked up when read so
+            that a test can replace it).
     """
 
-    def __init__(self, seconds: float | None = None):
+    def __init__(self, seconds: float | None = None, clock: Callable[[], float] | None = None):
         self.seconds = None if seconds is None else check_time_budget(seconds)
-        self.deadline = math.inf if seconds is None else time.perf_counter() + self.seconds
-        self.ran_out: str | None = None
+        self._clock = clock
+        self.deadline = math.inf if seconds is None else self.now() + self.seconds
+        self.cuts: list[str] = []
+        """What the budget cut short, in order (the first is where the selection stopped)."""
+
+    def now(self) -> float:
+        return (self._clock or time.perf_counter)()
+
+    @property
+    def ran_out(self) -> str | None:
+        """The first thing the budget cut short (None: nothing)."""
+        return self.cuts[0] if self.cuts else None
 
     def left(self) -> float:
         """Seconds left (inf when unbounded; ≤ 0 once expired)."""
-        return self.deadline - time.perf_counter()
+        if self.deadline == math.inf:
+            return math.inf
+        return self.deadline - self.now()
 
     def expired(self) -> bool:
         return self.left() <= 0.0
 
     def cut(self, what: str) -> None:
-        """Records what the budget cut short (only the first cut is kept: it is where the
-        work stopped)."""
-        if self.ran_out is None:
-            self.ran_out = what
+        """Records what the budget cut short (each thing once, in order)."""
+        if what not in self.cuts:
+            self.cuts.append(what)
+
+    def spent(self, what: str) -> bool:
+        """The budget has run out (then ``what`` is recorded as cut short)."""
+        if not self.expired():
+            return False
+        self.cut(what)
+        return True

@@ -24,7 +24,6 @@ hit) is *absent*: it is neither asked to be determined nor counted as at its bou
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Sequence
 
@@ -33,6 +32,7 @@ import numpy as np
 from .. import simulation
 from ..errors import InputError
 from ..kinematics import LoopClosureError
+from .budget import Budget
 from .candidates import Bounds, Candidate, candidate_bounds
 from .residuals import EXPLAINED_RATIO, WHITE_ALPHA, WHITE_LAGS, ljung_box, white_lags  # noqa: F401
 from .rollouts import Job, Simulator, measured
@@ -234,7 +234,7 @@ def _agree(a: "Fit", b: "Fit") -> tuple[bool, float]:
     return worst <= 1.0, worst
 
 
-def consistency(wf: "Workflow", final: "Fit", *, deadline: float | None = None,
+def consistency(wf: "Workflow", final: "Fit", *, budget: Budget | None = None,
                 max_iters: int = LOO_ITERS) -> Check:
     """``consistent``: the final effects refitted on each leave-one-run-out subset.
 
@@ -247,8 +247,8 @@ def consistency(wf: "Workflow", final: "Fit", *, deadline: float | None = None,
     Args:
         wf: the workflow (its runs, σ̂, simulators and refit).
         final: the final fit.
-        deadline: a ``time.perf_counter()`` value; past it, the remaining refits are
-            skipped and the check says so.
+        budget: once it has run out, the remaining refits are skipped and the check
+            says so (None: unbounded).
         max_iters: optimizer iterations per refit.
     """
     runs = wf.series
@@ -257,8 +257,10 @@ def consistency(wf: "Workflow", final: "Fit", *, deadline: float | None = None,
     if not final.cands:
         return Check("consistent", None, True, "not tested: no effect fitted", {}, tested=False)
     per, failed, skipped = [], [], []
+    out_of_time = False
     for k, s in enumerate(runs):
-        if deadline is not None and time.perf_counter() > deadline:
+        if budget is not None and budget.spent("the verdict's consistency refits"):
+            out_of_time = True
             skipped.append(s.name)
             continue
         keep = [j for j in range(len(runs)) if j != k]
@@ -285,8 +287,7 @@ def consistency(wf: "Workflow", final: "Fit", *, deadline: float | None = None,
     nums = {"leave_one_out": per, "skipped": skipped}
     if failed:
         return Check("consistent", None, False, "; ".join(failed), nums)
-    tail = f"; skipped {', '.join(skipped)}" + (" (time budget)" if deadline is not None and
-                                                 time.perf_counter() > deadline else "") if skipped else ""
+    tail = f"; skipped {', '.join(skipped)}" + (" (time budget)" if out_of_time else "") if skipped else ""
     if not per:
         return Check("consistent", None, True, "not tested" + tail, nums, tested=False)
     return Check("consistent", None, True,
@@ -294,11 +295,11 @@ def consistency(wf: "Workflow", final: "Fit", *, deadline: float | None = None,
                  f"their intervals or the left-out run is predicted at the noise{tail}", nums)
 
 
-def verdict_checks(wf: "Workflow", d, *, deadline: float | None = None) -> list[Check]:
+def verdict_checks(wf: "Workflow", d, *, budget: Budget | None = None) -> list[Check]:
     """Every verdict test of diagnosis d (a :class:`~.result.Diagnosis`) in order: per run
     ``at_noise`` and ``white``, per effect ``needed``, ``determined``, ``plausible``,
-    ``off_bounds``, then ``consistent`` (the dear one, bounded by ``deadline``)."""
+    ``off_bounds``, then ``consistent`` (the dear one, bounded by ``budget``)."""
     out = run_checks(d.series, d.after, d.sigma, d.outliers)
     out += effect_checks(d.final, d.found, d.series, d.margin)
-    out.append(consistency(wf, d.final, deadline=deadline))
+    out.append(consistency(wf, d.final, budget=budget))
     return out

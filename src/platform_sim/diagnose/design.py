@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 import shlex
-import time
 from typing import Sequence
 
 import numpy as np
@@ -21,6 +20,7 @@ from .. import force_profiles, mjcf, simulation
 from ..errors import InputError
 from ..kinematics import LoopClosureError
 from ..params import PAPER, Params
+from .budget import Budget
 from .candidates import dynamic, effect_key
 from .rollouts import measured
 
@@ -86,13 +86,13 @@ class Runs:
 
 
 def best_profile(effects_a: Sequence[fx.Effect], effects_b: Sequence[fx.Effect], base: Params = PAPER,
-                 deadline: float = math.inf, runs: Runs | None = None) -> dict | None:
+                 budget: Budget | None = None, runs: Runs | None = None) -> dict | None:
     """The force profile of ``PROFILES`` (from ±13°) on which two fitted models differ most.
 
     Args:
         effects_a, effects_b: the two models' effects.
         base: the mechanism's parameters (gravity and friction as they are).
-        deadline: ``time.perf_counter()`` value after which no further profile is run.
+        budget: once it has run out, no further profile is run (None: unbounded).
         runs: the runs already simulated (None: a fresh :class:`Runs`).
 
     Returns:
@@ -105,7 +105,7 @@ def best_profile(effects_a: Sequence[fx.Effect], effects_b: Sequence[fx.Effect],
     for spec in PROFILES:
         force = force_profiles.parse(spec, hold=PROFILE_HOLD)
         for th0 in PROFILE_THETA0_DEG:
-            if time.perf_counter() > deadline:
+            if budget is not None and budget.expired():
                 return best
             got = runs.difference(effects_a, effects_b, base, (), math.radians(th0), force, spec)
             if got is None or (best is not None and got[0] <= best["rms_diff_deg"]):
@@ -120,7 +120,7 @@ def best_profile(effects_a: Sequence[fx.Effect], effects_b: Sequence[fx.Effect],
 
 
 def tell_apart(effects_a: Sequence[fx.Effect], effects_b: Sequence[fx.Effect], base: Params = PAPER,
-               deadline: float = math.inf, runs: Runs | None = None) -> dict | None:
+               budget: Budget | None = None, runs: Runs | None = None) -> dict | None:
     """The standard experiment (docs/conventions.md §5) on which two fitted models differ
     most, and the force profile (:func:`best_profile`).
 
@@ -136,14 +136,14 @@ def tell_apart(effects_a: Sequence[fx.Effect], effects_b: Sequence[fx.Effect], b
     runs = Runs() if runs is None else runs
     best = None
     for exp in ex.standard_experiments():
-        if time.perf_counter() > deadline:
+        if budget is not None and budget.expired():
             break
         got = runs.difference(effects_a, effects_b, exp.params(base), ex.payload_effects(exp.payloads), exp.theta0,
                               exp.force, exp.name)
         if got is not None and (best is None or got[0] > best["rms_diff_deg"]):
             best = {"experiment": exp.name, "rms_diff_deg": got[0], "max_diff_deg": got[1]}
     if best is not None:
-        best["profile"] = best_profile(effects_a, effects_b, base, deadline, runs)
+        best["profile"] = best_profile(effects_a, effects_b, base, budget, runs)
     return best
 
 

@@ -39,7 +39,6 @@ A discovered term is reported under ``discovered`` (docs/conventions.md §8), ne
 from __future__ import annotations
 
 import math
-import time
 import warnings
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Sequence
@@ -52,6 +51,7 @@ from .. import analytic
 from .. import effects as fx
 from .discovery_library import (BASE_TERMS, PITCHES, Term, Vars, cogging_terms, evaluate_vars, matrix, resemblance,
                                 signatures)
+from .budget import Budget
 from .discovery_sim import refine, simulate_term
 from .problem import bic
 from .residuals import EXPLAINED_RATIO, disagreement
@@ -324,7 +324,7 @@ class Discovery:
         xml_after: per run, the same with only the part the MJCF carries [rad].
         bic_named: BIC of θ with the effects found (the diagnosis's final model).
         bic_without, bic_with: BIC of θ of the base model without and with the term.
-        stopped: what the deadline cut short (None: nothing).
+        stopped: what the time budget cut short (None: nothing).
     """
 
     reason: str
@@ -384,7 +384,7 @@ def _n_numbers(selected: Sequence[tuple[Term, float]]) -> int:
 
 
 def _candidate(d: "Diagnosis", reason: str, base: list[fx.Effect], before, k0: int, outl, dtheta0,
-               deadline: float | None) -> Discovery | None:
+               budget: Budget | None) -> Discovery | None:
     """Discovery on top of the named effects ``base`` (``before``: that model's θ)."""
     est = [missing_force(s, base, d.sigma, o) for s, o in zip(d.series, outl)]
     est = [e for e in est if e.t.size >= 10]
@@ -395,7 +395,7 @@ def _candidate(d: "Diagnosis", reason: str, base: list[fx.Effect], before, k0: i
     if not fit.support:
         return None
     start = [true_start(s, base) for s in d.series]
-    sel, theta0 = refine(d.series, base, start, d.fine_dt, fit.selected, d.sigma, dtheta0=dtheta0, deadline=deadline)
+    sel, theta0 = refine(d.series, base, start, d.fine_dt, fit.selected, d.sigma, dtheta0=dtheta0, budget=budget)
     for i, (t, _) in zip(fit.support, sel):
         fit.terms[i] = t
     fit.coef = np.array([c for _, c in sel])
@@ -439,7 +439,7 @@ def _finish(d: "Diagnosis", disc: Discovery, k0: int) -> None:
     disc.xml_after = disc.after_term if all(t.affine is not None for t, _ in sel) else run(sel, True)
 
 
-def discover(d: "Diagnosis", deadline: float | None = None) -> Discovery | None:
+def discover(d: "Diagnosis", budget: Budget | None = None) -> Discovery | None:
     """Runs discovery on a diagnosis when it needs it (:func:`needs_discovery`); fills
     ``d.discovered`` (§8) and ``d.discovery``.
 
@@ -449,8 +449,8 @@ def discover(d: "Diagnosis", deadline: float | None = None) -> Discovery | None:
 
     Args:
         d: the diagnosis, with the effects found.
-        deadline: a ``time.perf_counter()`` value; discovery stops at the next stage once
-            it has passed (``stopped`` says where).
+        budget: once it has run out, discovery stops at the next stage (``stopped``
+            says where; None: unbounded).
 
     Returns:
         The :class:`Discovery`, or None when the residual needs none, or no term helps
@@ -466,10 +466,11 @@ def discover(d: "Diagnosis", deadline: float | None = None) -> Discovery | None:
     best, stopped = None, None
     for base, before, f in bases:
         k0, dtheta0 = f.k, [float(x) for x in f.theta_dot0] or None
-        if deadline is not None and time.perf_counter() > deadline:
-            stopped = "discovery on top of " + (", ".join(map(str, base)) or "the baseline") + " (time budget)"
+        what = "discovery on top of " + (", ".join(map(str, base)) or "the baseline")
+        if budget is not None and budget.spent(what):
+            stopped = what + " (time budget)"
             break
-        cand = _candidate(d, reason, base, before, k0, outl, dtheta0, deadline)
+        cand = _candidate(d, reason, base, before, k0, outl, dtheta0, budget)
         if cand is not None and (best is None or cand.bic_with < best[0].bic_with):
             best = (cand, k0)
     if best is None or not best[0].bic_with < best[0].bic_without:

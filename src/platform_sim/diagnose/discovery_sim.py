@@ -5,7 +5,6 @@ of its coefficients."""
 from __future__ import annotations
 
 import math
-import time
 from typing import Sequence
 
 import mujoco
@@ -14,6 +13,7 @@ from scipy.optimize import least_squares
 
 from .. import effects as fx
 from .. import kinematics, simulation
+from .budget import Budget
 from .candidates import dynamic
 from .discovery_library import Term, Vars, cogging_terms
 from .rollouts import SampleGrid, build_spec, controls, measured, sampled, start_state
@@ -115,13 +115,13 @@ class _OutOfTime(Exception):
 
 def refine(series: Sequence[Series], effects: Sequence[fx.Effect], theta0: Sequence[float], dt: float,
            selected: Sequence[tuple[Term, float]], sigma: float, max_nfev: int = REFINE_NFEV,
-           dtheta0: Sequence[float] | None = None, deadline: float | None = None
+           dtheta0: Sequence[float] | None = None, budget: Budget | None = None
            ) -> tuple[list[tuple[Term, float]], list[float]]:
     """The term's coefficients (and a cogging pitch) and every run's θ(0) refitted by least
     squares on θ simulated forward (:func:`simulate_term`, θ̇(0) held), from the
     equation-error fit: that fit sees θ̈ through the spline, which flattens the fast parts
-    (a cogging ripple), and its θ(0) is not the one the model needs. Past the deadline (a
-    ``time.perf_counter()`` value) the best point so far is returned.
+    (a cogging ripple), and its θ(0) is not the one the model needs. Once the budget has
+    run out (None: unbounded) the best point so far is returned.
 
     Returns:
         (the selected terms with refitted coefficients, θ(0) per run [rad]).
@@ -143,7 +143,7 @@ def refine(series: Sequence[Series], effects: Sequence[fx.Effect], theta0: Seque
     best = [math.inf, None]
 
     def resid(z):
-        if deadline is not None and time.perf_counter() > deadline:
+        if budget is not None and budget.spent("discovery's refinement"):
             raise _OutOfTime
         sel, th0 = unpack(z)
         pr = simulate_term(series, effects, th0, dt, sel, dtheta0=dtheta0)

@@ -221,8 +221,8 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
     effects found, the RMSE before and after, the candidate ranking, the figures, the
     updated model and the method."""
     deg = math.degrees
-    out = ["# platform-sim diagnose", "", "**" + ("Explained." if d.explained else "Not explained.") + "** "
-           + d.verdict(), ""]
+    status = "Explained." if d.explained else "Not explained." if d.complete else "Unfinished (time budget)."
+    out = ["# platform-sim diagnose", "", "**" + status + "** " + d.verdict(), ""]
     out += [f"RMSE over all {sum(s.n for s in d.series)} samples: **{j['rmse_before_deg']:.4f}° before, "
             f"{j['rmse_after_deg']:.4f}° after**; noise σ̂ = {j['noise_deg']:.4f}° "
             f"(explained needs every check below to pass; one of them: each run's RMSE ≤ {EXPLAINED_RATIO:g} σ̂ = "
@@ -332,7 +332,7 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
     if d.not_fitted or d.budget_ran_out:
         out += ["## Not fitted", ""]
         if d.budget_ran_out:
-            out += [f"The time budget ({d.budget_s:g} s) ran out: {d.budget_ran_out}.", ""]
+            out += [f"The time budget ({d.budget_s:g} s) ran out; not done: {'; '.join(d.not_done())}.", ""]
         if d.not_fitted:
             out += markdown.table(("round", "candidate", "why"),
                                   [(nf.get("round", "—"), nf["candidate"], nf["reason"]) for nf in d.not_fitted])

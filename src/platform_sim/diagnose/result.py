@@ -44,7 +44,9 @@ class Diagnosis:
         not_fitted: candidates that were only screened, never fitted, each
             ``{"candidate": str, "reason": str}`` (a verdict resting on them says so).
         budget_s: the time budget [s] (None: unbounded).
-        budget_ran_out: what the budget cut short (None: it did not run out).
+        budget_ran_out: the first thing the budget cut short (None: it did not run out).
+        budget_cuts: everything it cut short, in order (empty: nothing; where only
+            ``budget_ran_out`` is set, that one).
         discovered: terms found from the data when no named effect accounts for the
             residual (docs/conventions.md §8 ``discovered``), never effects.
         outliers: per run, the sample indices set aside as wild samples.
@@ -76,6 +78,7 @@ class Diagnosis:
     not_fitted: list[dict] = field(default_factory=list)
     budget_s: float | None = None
     budget_ran_out: str | None = None
+    budget_cuts: list[str] = field(default_factory=list)
     discovered: list[dict] = field(default_factory=list)
     outliers: list[list[int]] = field(default_factory=list)
     theta_dot0: list[float] = field(default_factory=list)
@@ -108,6 +111,20 @@ class Diagnosis:
         return (ck.run_checks(self.series, self.after, self.sigma, self.outliers)
                 + ck.effect_checks(self.final, self.found, self.series, self.margin))
 
+    @property
+    def complete(self) -> bool:
+        """The diagnosis did all its work: no time budget cut anything short (with no
+        ``--time-budget`` it is always complete). An unfinished one is never explained."""
+        return self.budget_ran_out is None and not any(
+            nf.get("reason", "").startswith(BUDGET_REASON) for nf in self.not_fitted)
+
+    def not_done(self) -> list[str]:
+        """What the time budget cut short, in order (empty when complete)."""
+        cuts = list(self.budget_cuts) or ([self.budget_ran_out] if self.budget_ran_out else [])
+        if not cuts and not self.complete:
+            cuts = ["candidates left unfitted (see not_fitted)"]
+        return cuts
+
     def selection_cut(self) -> bool:
         """The time budget ran out before the selection ended on its own (its last round
         still added an effect and more were allowed, or no round ran)."""
@@ -128,6 +145,8 @@ class Diagnosis:
         if self.pick_unfinished():
             names = _some([x["candidate"] for x in self.not_fitted if x.get("reason", "").startswith(BUDGET_REASON)])
             out.append(f"the time budget left candidates unfitted where an effect was picked: {names}")
+        if not self.complete and not out:
+            out.append(f"the time budget ran out before the diagnosis was complete ({self.not_done()[0]})")
         out += [f"{c.label()}: {c.detail}" for c in self.all_checks() if not c.passed]
         return out
 
@@ -135,8 +154,7 @@ class Diagnosis:
     def explained(self) -> bool:
         """Every verdict test passes (:mod:`.checks`: each run at the noise and white, each
         effect needed, determined, plausible and off its fit bounds, the effects consistent
-        across runs), the budget did not cut the selection short and no effect was picked
-        while the budget left candidates of its round unfitted."""
+        across runs), and the diagnosis is complete (no time budget cut anything short)."""
         return not self.failures()
 
     def pick_unfinished(self) -> bool:
@@ -149,9 +167,9 @@ class Diagnosis:
 
     def budget_clause(self) -> str:
         """The verdict's last sentence on what was not fitted and why ('' if all were, or
-        their special cases were: ``selection.NESTED_REASON``)."""
-        budget = f" ({self.budget_s:g} s)" if self.budget_s is not None else ""
-        out = f" The time budget{budget} ran out: {self.budget_ran_out}." if self.budget_ran_out else ""
+        their special cases were: ``selection.NESTED_REASON``; what the budget cut short
+        opens an unfinished verdict instead)."""
+        out = ""
         # Those whose special case was fitted and did not help are decided by that fit.
         unfit = [nf for nf in self.not_fitted if not nf.get("reason", "").startswith(NESTED_REASON)]
         if unfit:
@@ -184,8 +202,36 @@ class Diagnosis:
 
     def verdict(self) -> str:
         """One paragraph: what was found and whether it explains the data; when it does
-        not, which test failed and why; what the time budget cut short."""
-        return self._verdict() + self.discovered_clause() + self.budget_clause()
+        not, which test failed and why; when a time budget cut the work short, that the
+        diagnosis is unfinished, the best so far and what was not done."""
+        head = self._verdict() if self.complete else self._unfinished()
+        return head + self.discovered_clause() + self.budget_clause()
+
+    def _unfinished(self) -> str:
+        """The verdict of a diagnosis the time budget cut short: never a negative claim
+        about a candidate it had no time to settle."""
+        deg = math.degrees
+        nb, na, sg = deg(self.rmse_before), deg(self.rmse_after), deg(self.sigma)
+        budget = f" ({self.budget_s:g} s)" if self.budget_s is not None else ""
+        head = (f"Unfinished: the time budget{budget} ran out before the diagnosis was complete, so the data "
+                "are not called explained. Best so far: ")
+        best = self.best_candidate()
+        lead = best is not None and (self.rounds[-1].accepted is None or best is not self.rounds[-1].accepted)
+        if self.effects:
+            head += (f"{', '.join(str(e) for e in self.effects)}, which brings the RMSE from {nb:.4f} deg to "
+                     f"{na:.4f} deg, {na / sg:.2f} x the noise ({sg:.4f} deg)")
+        elif not lead:
+            head += (f"nothing fitted; the baseline leaves the RMSE at {nb:.4f} deg, {nb / sg:.1f} x the noise "
+                     f"({sg:.4f} deg)")
+        if lead:
+            rm = deg(best.fit.rmse * self.sigma)
+            how = ("settled on its accurate timestep" if best.settled else
+                   f"fitted on the {best.fit.dt:g} s step only, not settled on its accurate timestep")
+            head += ("; next, " if self.effects else "the leading candidate, ")
+            head += (f"{best.cand} (dBIC {best.delta_bic:+.1f}, {how}), would bring the RMSE "
+                     f"{'' if self.effects else f'from {nb:.4f} deg '}to {rm:.4f} deg, {rm / sg:.2f} x the noise"
+                     f"{'' if self.effects else f' ({sg:.4f} deg)'}")
+        return head + ". Not done: " + "; ".join(self.not_done()) + "."
 
     def discovered_clause(self) -> str:
         """The verdict's sentence on the terms found from the data ('' if none)."""
@@ -224,9 +270,7 @@ class Diagnosis:
                         f"{nb / sg:.1f} x the noise ({sg:.4f} deg)")
             if best is not None and not self.effects:
                 rm = deg(best.fit.rmse * self.sigma)
-                why = (f"short of the -{self.margin:g} needed" if best.delta_bic > -self.margin else
-                       "not settled on its accurate timestep before the time budget ran out" if not best.settled else
-                       "not added")
+                why = f"short of the -{self.margin:g} needed" if best.delta_bic > -self.margin else "not added"
                 head += (f". The best candidate, {best.cand} (dBIC {best.delta_bic:+.1f}, {why}), "
                          f"would bring it to {rm:.4f} deg")
             head += f"; {100 * self.excess_left():.0f} % of the residual above the noise is left unexplained."
@@ -295,6 +339,7 @@ class Diagnosis:
             "noise_deg": deg(self.sigma),
             "candidates": candidates,
             "explained": self.explained,
+            "complete": self.complete,
             "verdict": self.verdict(),
             "checks": [c.to_json() for c in checks],
             "excess_residual_left": self.excess_left(),
@@ -331,7 +376,7 @@ class Diagnosis:
             "runs": self.runs_json(),
             "discovered": list(self.discovered),
             "not_fitted": list(self.not_fitted),
-            "budget": {"time_budget_s": self.budget_s, "ran_out": self.budget_ran_out},
+            "budget": {"time_budget_s": self.budget_s, "ran_out": self.budget_ran_out, "not_done": self.not_done()},
             "elapsed_s": self.elapsed_s,
             "updated_model": "platform_updated.xml",
         }

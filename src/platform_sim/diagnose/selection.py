@@ -341,11 +341,8 @@ class Workflow:
         r.fit, r.delta_bic, r.settled = g, g.bic - current.bic, True
 
     def out_of_time(self, what: str) -> bool:
-        """The budget has run out (recording ``what`` it cuts short, the first time)."""
-        if not self.budget.expired():
-            return False
-        self.budget.cut(what)
-        return True
+        """The budget has run out (recording ``what`` it cuts short)."""
+        return self.budget.spent(what)
 
     # -- one round -------------------------------------------------------------------
 
