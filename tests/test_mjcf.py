@@ -185,3 +185,34 @@ def test_models_readme_sources_every_parameter():
     values = " ".join(cells[2] for cells in rows)
     tokens = set(re.findall(r"[A-Za-z_]\w*", values))
     assert sorted({f.name for f in dataclasses.fields(PAPER)} - tokens) == []
+
+
+def _arrays(model: mujoco.MjModel) -> dict[str, np.ndarray]:
+    out = {}
+    for name in dir(model):
+        if not name.startswith("_"):
+            value = getattr(model, name, None)
+            if isinstance(value, np.ndarray):
+                out[name] = value
+    return out
+
+
+@pytest.mark.parametrize("scene", [False, True])
+def test_load_spec_copies_of_the_read_file_are_the_file_read_afresh(scene):
+    """load_spec reads the MJCF once per (scene, params, timestep) and hands out copies:
+    a spec edited by effects leaves the next one untouched, and every compiled array is
+    that of the file read afresh."""
+    from platform_sim import effects as fx
+
+    p = dataclasses.replace(PAPER, m_p=0.1)
+    effects = [fx.make_effect("coulomb_friction", "column_pivot", level=3e-4), fx.make_effect("payload", mass=0.03, x=0.01, y=0.0)]
+    with_effects = mjcf.load_spec(p, scene=scene, effects=effects, timestep=1e-3).compile()
+    cached = mjcf.load_spec(p, scene=scene, timestep=1e-3).compile()
+    fresh_spec = mujoco.MjSpec.from_file(str(mjcf.SCENE_XML if scene else mjcf.MECHANISM_XML))
+    mjcf.apply_params(fresh_spec, p)
+    fresh_spec.option.timestep = 1e-3
+    fresh = fresh_spec.compile()
+    a, b = _arrays(cached), _arrays(fresh)
+    assert set(a) == set(b)
+    assert [k for k in a if not np.array_equal(a[k], b[k], equal_nan=True)] == []
+    assert with_effects.nbody == fresh.nbody + 1 and cached.nbody == fresh.nbody

@@ -10,6 +10,7 @@ effects) are built on the spec with ``mujoco.MjSpec``, never by editing XML text
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import Iterable
@@ -133,12 +134,21 @@ def load_spec(p: Params = PAPER, *, scene: bool = False, effects: Iterable = (),
     Returns:
         The spec, not yet compiled.
     """
+    spec = _mechanism_spec(scene, p, timestep).copy()
+    for effect in effects:
+        effect.modify_spec(spec, p)
+    return spec
+
+
+@lru_cache(maxsize=32)
+def _mechanism_spec(scene: bool, p: Params, timestep: float | None) -> mujoco.MjSpec:
+    """The MJCF read and given the parameters and timestep, once per (scene, p, timestep):
+    :func:`load_spec` hands out copies (reading the file and applying the parameters cost
+    three times the compile, and diagnose builds thousands of models)."""
     spec = mujoco.MjSpec.from_file(str(SCENE_XML if scene else MECHANISM_XML))
     apply_params(spec, p)
     if timestep is not None:
         spec.option.timestep = timestep
-    for effect in effects:
-        effect.modify_spec(spec, p)
     return spec
 
 

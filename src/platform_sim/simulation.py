@@ -85,8 +85,14 @@ def sensor_slices(model: mujoco.MjModel) -> dict[str, slice]:
     return out
 
 
-def assemble(model: mujoco.MjModel, theta0: float, p: Params = PAPER) -> mujoco.MjData:
+def assemble(model: mujoco.MjModel, theta0: float, p: Params = PAPER, data: mujoco.MjData | None = None
+             ) -> mujoco.MjData:
     """Data at rest at θ0 with the loop closed by the closed-form kinematics.
+
+    Args:
+        model, theta0 [rad], p: the model, the angle and the parameters it was built from.
+        data: an MjData of the model's size to reset and reuse (None: a new one; making
+            one costs more than the assembly itself).
 
     Raises:
         kinematics.LoopClosureError: if the loop cannot close at θ0, or the assembled
@@ -95,7 +101,10 @@ def assemble(model: mujoco.MjModel, theta0: float, p: Params = PAPER) -> mujoco.
     if not math.isfinite(theta0):
         raise kinematics.LoopClosureError(f"theta0 must be a finite angle, got {theta0!r}")
     kin = kinematics.evaluate(theta0, p)
-    data = mujoco.MjData(model)
+    if data is None:
+        data = mujoco.MjData(model)
+    else:
+        mujoco.mj_resetData(model, data)
     data.joint("column_pivot").qpos = theta0
     data.joint("motor_pivot").qpos = float(kin.alpha)
     data.joint("shaft_slide").qpos = float(kin.S)
@@ -109,9 +118,10 @@ def assemble(model: mujoco.MjModel, theta0: float, p: Params = PAPER) -> mujoco.
     return data
 
 
-def initial_state(model: mujoco.MjModel, theta0: float, p: Params = PAPER) -> np.ndarray:
-    """The full physics state of :func:`assemble`, shape (nstate,)."""
-    data = assemble(model, theta0, p)
+def initial_state(model: mujoco.MjModel, theta0: float, p: Params = PAPER, data: mujoco.MjData | None = None
+                  ) -> np.ndarray:
+    """The full physics state of :func:`assemble` (data: see there), shape (nstate,)."""
+    data = assemble(model, theta0, p, data)
     state = np.empty(mujoco.mj_stateSize(model, FULL))
     mujoco.mj_getState(model, data, state, FULL)
     return state

@@ -81,14 +81,16 @@ class _Pending(NamedTuple):
     params: Params
 
 
-def start_state(model: mujoco.MjModel, theta0: float, theta_dot0: float, p: Params) -> np.ndarray:
+def start_state(model: mujoco.MjModel, theta0: float, theta_dot0: float, p: Params,
+                data: mujoco.MjData | None = None) -> np.ndarray:
     """The full physics state at θ0 [rad] moving at θ̇0 [rad/s], shape (nstate,): the
-    loop assembled at θ0 (:func:`simulation.assemble`) with every loop joint at the rate
-    the closed-form kinematics give (α̇ = α'(θ) θ̇, Ṡ = S'(θ) θ̇), so that the loop's
-    velocity constraint holds too. θ̇0 = 0 is :func:`simulation.initial_state` exactly."""
+    loop assembled at θ0 (:func:`simulation.assemble`, reusing ``data`` if given) with
+    every loop joint at the rate the closed-form kinematics give (α̇ = α'(θ) θ̇,
+    Ṡ = S'(θ) θ̇), so that the loop's velocity constraint holds too. θ̇0 = 0 is
+    :func:`simulation.initial_state` exactly."""
     if theta_dot0 == 0.0:
-        return simulation.initial_state(model, theta0, p)
-    data = simulation.assemble(model, theta0, p)
+        return simulation.initial_state(model, theta0, p, data)
+    data = simulation.assemble(model, theta0, p, data)
     kin = kinematics.evaluate(theta0, p)
     data.joint("column_pivot").qvel = theta_dot0
     data.joint("motor_pivot").qvel = float(kin.dalpha) * theta_dot0
@@ -130,6 +132,7 @@ class Simulator:
         self._runs: dict = {}
         self._datas: dict = {}
         self._grids: dict = {}
+        self._scratch: dict = {}
         self._pool = mj_rollout.Rollout(nthread=self.nthread if self.nthread > 1 else 0)
         self.n_rollouts = 0
         self.n_steps = 0
@@ -144,6 +147,9 @@ class Simulator:
         m = self._models.get(key)
         if m is None:
             m = build_spec(p, dyn, dt).compile()
+            # Diagnose reads θ and the loop's gap only: the energy sensors, a third of
+            # each step's cost, are left uncomputed (the dynamics are the same, bit for bit).
+            m.opt.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_ENERGY)
             if len(self._models) > 4000:
                 self._models.clear()
             self._models[key] = m
@@ -159,7 +165,10 @@ class Simulator:
         key = (sig, p, theta0, theta_dot0)
         s = self._states.get(key)
         if s is None:
-            s = start_state(model, theta0, theta_dot0, p)
+            scratch = self._scratch.get(sig)
+            if scratch is None:
+                scratch = self._scratch[sig] = mujoco.MjData(model)
+            s = start_state(model, theta0, theta_dot0, p, scratch)
             if len(self._states) > 20000:
                 self._states.clear()
             self._states[key] = s
