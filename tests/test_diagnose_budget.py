@@ -26,6 +26,7 @@ from platform_sim import experiments as ex
 from platform_sim.diagnose import budget as budget_mod
 from platform_sim.diagnose import design, report
 from platform_sim.diagnose.design import PROFILES, best_profile, tell_apart
+from platform_sim.diagnose.selection import SCREENED_REASON
 from platform_sim.errors import InputError
 from platform_sim.sensor import Sensor
 from platform_sim.synthesis import make_measurement
@@ -71,14 +72,20 @@ def test_dry_friction_at_the_motor_pivot_under_square_waves_and_a_chirp_is_found
     assert (e.name, e.where) == ("coulomb_friction", "motor_pivot")
     ci = d.final.ci95[0]["level"]
     assert ci is not None and abs(e.values["level"] - FRICTION) <= ci
-    assert d.rmse_after <= dg.EXPLAINED_RATIO * d.sigma and d.explained
-    assert d.not_fitted == [] and d.budget_ran_out is None
-    # Every candidate of the round was fitted (the issue's failure: the true one, scored
-    # on the coarse grid only, was never fitted), and the pick on the finer step it needs.
+    assert d.rmse_after <= dg.EXPLAINED_RATIO * d.sigma and d.explained and d.complete
+    assert d.budget_ran_out is None
+    # Every candidate of the round was fitted or screened out with its reason, none left
+    # by a budget (the issue's failure: the true one, scored on the coarse grid only, was
+    # never fitted), and the pick is on the finer step it needs.
     (rd,) = d.rounds
-    assert all(r.fit is not None for r in rd.ranking)
+    assert all(nf["reason"].startswith(SCREENED_REASON) for nf in d.not_fitted)
+    assert {nf["candidate"] for nf in d.not_fitted} == {str(r.cand) for r in rd.ranking if r.fit is None}
     true = next(r for r in rd.ranking if r.cand == rd.accepted.cand)
     assert true.settled and true.fit.dt < d.fit_dt
+    # Each candidate screened out: its promise short of half the best ΔBIC seen before it.
+    for nf in d.not_fitted:
+        promise, best = (float(x.split(" ")[0].rstrip(")")) for x in nf["reason"].split("(dBIC ")[1:])
+        assert promise > 0.5 * best and best <= min(r.screen.delta_bic for r in rd.ranking)
 
 
 class Clock:
@@ -104,13 +111,16 @@ def test_a_budget_cut_stops_the_round_where_it_is_and_lists_what_was_not_fitted(
     fitted = [r for r in rd.ranking if r.fit is not None]
     assert len(fitted) == 4
     cut = [nf for nf in d.not_fitted if nf["reason"] == "time budget"]
-    assert len(cut) == len(rd.ranking) - 4 and all(nf["round"] == 1 for nf in cut)
-    # The cut candidates are those the screening ranked last (each special case moved
-    # just before the candidate nesting it).
+    screened = [nf for nf in d.not_fitted if nf["reason"].startswith(SCREENED_REASON)]
+    assert len(cut) + len(screened) == len(rd.ranking) - 4 and all(nf["round"] == 1 for nf in cut) and cut
+    # The cut candidates are those the screening ranked after the fourth fit (each
+    # special case moved just before the candidate nesting it), but those it screened out.
     from platform_sim.diagnose.selection import _nested_first
 
-    order = _nested_first(sorted((r.screen for r in rd.ranking), key=lambda sc: sc.delta_bic))
-    assert [nf["candidate"] for nf in cut] == [str(sc.cand) for sc in order[4:]]
+    order = [str(sc.cand) for sc in _nested_first(sorted((r.screen for r in rd.ranking), key=lambda sc: sc.promise))]
+    fourth = max(order.index(str(r.cand)) for r in fitted)
+    assert [nf["candidate"] for nf in cut] == [c for c in order[fourth + 1:]
+                                               if c not in {nf["candidate"] for nf in screened}]
     # No leader could be settled on its timestep: nothing is added, nothing explained,
     # and the leader is listed as fitted on the fit timestep only.
     assert rd.accepted is None and d.effects == [] and not d.explained
@@ -297,19 +307,22 @@ def test_an_ambiguity_in_the_report_names_the_profile(tmp_path):
 # a candidate decided by the special case it nests
 
 
-def test_stribeck_is_not_fitted_where_its_coulomb_case_does_not_help(demo_out):
-    """The demo's round 2 (nothing helps): Stribeck friction at each joint whose Coulomb
-    friction (static = kinetic) gains less than the margin is listed as decided by it,
-    and neither the verdict nor the round's line counts it as a fit not made."""
+def test_candidates_decided_by_their_special_case_or_the_screening_are_not_fits_not_made(demo_out):
+    """The demo's round 2 (nothing helps): no candidate is fitted; each is listed in
+    not_fitted as decided by its special case (Stribeck friction whose Coulomb case does
+    not help) or by the screening (its promise short of half the margin), and neither
+    the verdict nor the round's line counts it as a fit not made."""
     from platform_sim.diagnose.selection import MARGIN, NESTED_REASON
 
     j = json.loads((demo_out / "diagnosis.json").read_text())
-    nested = [nf for nf in j["not_fitted"] if nf["reason"].startswith(NESTED_REASON)]
-    assert {nf["candidate"].split("@")[0] for nf in nested} == {"stribeck_friction"} and len(nested) >= 1
-    assert all(nf["round"] == 2 for nf in nested)  # round 1: Coulomb friction helps at every joint
-    for nf in nested:
-        dbic = float(nf["reason"].split("does not help (dBIC ")[1].split(")")[0])
-        assert dbic > -MARGIN
+    second = [nf for nf in j["not_fitted"] if nf["round"] == 2]
+    assert len(second) == len(dg.catalogue()) - 1
+    assert all(nf["reason"].startswith((NESTED_REASON, SCREENED_REASON)) for nf in second)
+    for nf in second:
+        if nf["reason"].startswith(SCREENED_REASON):
+            promise = float(nf["reason"].split("promise (dBIC ")[1].split(" ")[0])
+            assert promise > -0.5 * MARGIN
+    assert [r["scored_by"] for r in j["rounds"][1]["ranking"]] == ["screen"] * len(second)
     printed = (demo_out.parent / "printed.txt").read_text()
     assert "not made" not in j["verdict"] and "not fitted" not in printed
 

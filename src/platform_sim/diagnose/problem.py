@@ -143,29 +143,28 @@ class Problem:
         dot0 = self.theta_dot0(z)
         return np.array(vals + self.theta0(z) + [dot0[k] for k in self.moving])
 
+    def jobs(self, z: np.ndarray) -> tuple[list[Job], list[fx.Effect]]:
+        """The rollouts of one point z, shape (k,): one :class:`Job` per run, and its effects."""
+        effs, th0, dot0 = self.unpack(z)
+        return [Job(effs, k, th0[k], dot0[k]) for k in range(len(self.series))], effs
+
     def predict(self, Z: np.ndarray) -> list[list[np.ndarray]]:
         """Measured-θ predictions [rad] per column of Z (shape (k,) or (k, K)), per run."""
-        cols = np.asarray(Z, dtype=float).reshape(self.k, -1)
-        nrun = len(self.series)
-        jobs, packs = [], []
-        for c in range(cols.shape[1]):
-            effs, th0, dot0 = self.unpack(cols[:, c])
-            packs.append(effs)
-            jobs += [Job(effs, k, th0[k], dot0[k]) for k in range(nrun)]
-        thetas = self.sim.true_theta(jobs, self.dt)
-        return [[measured(thetas[c * nrun + k], self.series[k], packs[c]) for k in range(nrun)]
-                for c in range(cols.shape[1])]
+        return predict_many([(self, Z)])[0]
 
     def residual_blocks(self, Z: np.ndarray) -> list[np.ndarray]:
         """Per run, (θ_pred − θ_meas)/σ̂ on the samples kept, shape (n_k, K) (or (n_k,)
         for a vector Z), n_k the run's samples less its outliers."""
         Z = np.asarray(Z, dtype=float)
-        preds = self.predict(Z)
+        return self.blocks_of(self.predict(Z), Z.ndim > 1)
+
+    def blocks_of(self, preds: list[list[np.ndarray]], matrix: bool = True) -> list[np.ndarray]:
+        """:meth:`residual_blocks` from the predictions of :meth:`predict`."""
         blocks = []
         for k, s in enumerate(self.series):
             keep = self.keep[k]
             cols = [residual(pc[k][keep], s.theta[keep], self.sigma) for pc in preds]
-            blocks.append(np.stack(cols, axis=1) if Z.ndim > 1 else cols[0])
+            blocks.append(np.stack(cols, axis=1) if matrix else cols[0])
         return blocks
 
     def residuals(self, Z: np.ndarray) -> np.ndarray:
@@ -175,3 +174,30 @@ class Problem:
     def rss(self, z: np.ndarray) -> float:
         r = self.residuals(np.asarray(z, dtype=float))
         return float(r @ r)
+
+
+def predict_many(items: Sequence[tuple[Problem, np.ndarray]]) -> list[list[list[np.ndarray]]]:
+    """:meth:`Problem.predict` of several problems on one simulator and timestep, their
+    rollouts in one batched call: per item, per column of its Z, per run [rad]."""
+    if not items:
+        return []
+    sim, dt = items[0][0].sim, items[0][0].dt
+    jobs, packs, counts = [], [], []
+    for pb, Z in items:
+        assert pb.sim is sim and pb.dt == dt, "one simulator and timestep per batch"
+        cols = np.asarray(Z, dtype=float).reshape(pb.k, -1)
+        counts.append(cols.shape[1])
+        for c in range(cols.shape[1]):
+            js, effs = pb.jobs(cols[:, c])
+            jobs += js
+            packs.append(effs)
+    thetas = sim.true_theta(jobs, dt)
+    nrun = len(sim.series)
+    out, i = [], 0
+    for count in counts:
+        per = []
+        for _ in range(count):
+            per.append([measured(thetas[i * nrun + k], sim.series[k], packs[i]) for k in range(nrun)])
+            i += 1
+        out.append(per)
+    return out

@@ -16,7 +16,7 @@ from .fit import Fit
 from .noise import NoiseEstimate
 from .residuals import EXPLAINED_RATIO, disagreement
 from .runs import Series
-from .selection import BUDGET_REASON, NESTED_REASON, Found, Ranked, Round
+from .selection import BUDGET_REASON, NESTED_REASON, SCREENED_REASON, Found, Ranked, Round
 
 
 @dataclass
@@ -167,11 +167,12 @@ class Diagnosis:
 
     def budget_clause(self) -> str:
         """The verdict's last sentence on what was not fitted and why ('' if all were, or
-        their special cases were: ``selection.NESTED_REASON``; what the budget cut short
+        their special cases or the screening decided them: ``selection.NESTED_REASON``,
+        ``selection.SCREENED_REASON``; what the budget cut short
         opens an unfinished verdict instead)."""
         out = ""
         # Those whose special case was fitted and did not help are decided by that fit.
-        unfit = [nf for nf in self.not_fitted if not nf.get("reason", "").startswith(NESTED_REASON)]
+        unfit = [nf for nf in self.not_fitted if not nf.get("reason", "").startswith((NESTED_REASON, SCREENED_REASON))]
         if unfit:
             n = len(unfit)
             out += (f" {n} candidate fit{' was' if n == 1 else 's were'} not made (see not_fitted for why): "
@@ -196,9 +197,10 @@ class Diagnosis:
         return self.rounds[-1].ranking if self.rounds else []
 
     def best_candidate(self) -> Ranked | None:
-        """The best-scoring candidate of the last round (what would come next)."""
-        ranked = [r for r in self.last_ranking() if r.fit is not None]
-        return ranked[0] if ranked else None
+        """The best-scoring candidate of the last round (what would come next): the best
+        fitted one, or where none was fitted the best screened."""
+        ranked = [r for r in self.last_ranking() if r.fit is not None] or self.last_ranking()
+        return min(ranked, key=lambda r: r.delta_bic) if ranked else None
 
     def verdict(self) -> str:
         """One paragraph: what was found and whether it explains the data; when it does
@@ -224,9 +226,10 @@ class Diagnosis:
             head += (f"nothing fitted; the baseline leaves the RMSE at {nb:.4f} deg, {nb / sg:.1f} x the noise "
                      f"({sg:.4f} deg)")
         if lead:
-            rm = deg(best.fit.rmse * self.sigma)
+            rm = deg((best.fit.rmse if best.fit else best.screen.rmse) * self.sigma)
             how = ("settled on its accurate timestep" if best.settled else
-                   f"fitted on the {best.fit.dt:g} s step only, not settled on its accurate timestep")
+                   f"fitted on the {best.fit.dt:g} s step only, not settled on its accurate timestep" if best.fit
+                   else "at its best screening point, not fitted")
             head += ("; next, " if self.effects else "the leading candidate, ")
             head += (f"{best.cand} (dBIC {best.delta_bic:+.1f}, {how}), would bring the RMSE "
                      f"{'' if self.effects else f'from {nb:.4f} deg '}to {rm:.4f} deg, {rm / sg:.2f} x the noise"
@@ -269,9 +272,10 @@ class Diagnosis:
                 head = (f"No candidate of the catalogue explains the data: the RMSE stays at {nb:.4f} deg, "
                         f"{nb / sg:.1f} x the noise ({sg:.4f} deg)")
             if best is not None and not self.effects:
-                rm = deg(best.fit.rmse * self.sigma)
+                rm = deg((best.fit.rmse if best.fit else best.screen.rmse) * self.sigma)
                 why = f"short of the -{self.margin:g} needed" if best.delta_bic > -self.margin else "not added"
-                head += (f". The best candidate, {best.cand} (dBIC {best.delta_bic:+.1f}, {why}), "
+                how = "" if best.fit else " at its best screening point, not worth a fit"
+                head += (f". The best candidate, {best.cand} (dBIC {best.delta_bic:+.1f}{how}, {why}), "
                          f"would bring it to {rm:.4f} deg")
             head += f"; {100 * self.excess_left():.0f} % of the residual above the noise is left unexplained."
         else:

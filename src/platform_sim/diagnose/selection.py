@@ -35,7 +35,7 @@ from .noise import NOISE_FLOOR, estimate_noise
 from .problem import Problem
 from .rollouts import Simulator, fine_timestep, measured, predict
 from .runs import Series
-from .screening import Screen, screen, theta0_for
+from .screening import Screen, choose_timesteps, screen, screen_grids, theta0_for
 from .timestep import FIT_DT_MAX, Timesteps, tolerance
 
 MARGIN = 10.0
@@ -55,12 +55,25 @@ NESTS = {"stribeck_friction": "coulomb_friction"}
 :meth:`Workflow._nested_does_not_help`)."""
 NESTED_REASON = "nested"
 """How a ``not_fitted`` reason begins when the special case decided it."""
+SCREENED_REASON = "screened out"
+"""How a ``not_fitted`` reason begins when the screening decided it (see ``FIT_SHARE``)."""
+FIT_SHARE = 0.5
+"""A candidate is fitted when its promise (:attr:`Screen.promise`: the better of its best
+screening score and the ΔBIC its linear step predicts) reaches this share of the best
+ΔBIC seen in its round, or of −margin while nothing reaches the margin; the others are
+listed in ``not_fitted`` as screened out. Fits gained at most 2 times the linear
+prediction on the cases measured (dry friction at the motor pivot under square waves:
+1.96), so a candidate short of half the best would have to outgain that to matter."""
 BUDGET_REASON = "time budget"
 """How a ``not_fitted`` reason begins when the time budget left the fit undone."""
 SHORT_HORIZON = 0.2
 """[s] Every candidate is first fitted on each run's first 0.2 s, then on the whole run:
 long runs that stick and slip depend so sharply on friction that a fit started from a
 grid point on the whole run gets lost, while their first swing depends on it smoothly."""
+
+SHORT_SHARE = 0.6
+"""The short-horizon stage (screening and first fits on the first ``SHORT_HORIZON`` s)
+is used only where those hold at most this share of the samples."""
 
 log = logging.getLogger(__name__)
 
@@ -190,7 +203,8 @@ class Workflow:
                              "noise-free data cannot be diagnosed (simulated data: give them --noise-deg)")
         self.sim = Simulator(self.series, nthread=nthread)
         short = [s.head(SHORT_HORIZON) for s in self.series]
-        self.has_short = any(a.n < 0.8 * b.n for a, b in zip(short, self.series))
+        # Only where it spares work: runs that end within about the horizon are fitted whole.
+        self.has_short = sum(a.n for a in short) <= SHORT_SHARE * sum(b.n for b in self.series)
         self.sim_short = Simulator(short, nthread=nthread) if self.has_short else self.sim
         self.steps = Timesteps(self.series, fit_dt_max, fine_timestep())
         self.progress = progress or (lambda msg: None)
@@ -264,9 +278,10 @@ class Workflow:
             self.steps.require(c, dt)
         return self.refit(f.cands, f.values(), f.theta0, dt, POLISH_ITERS, theta_dot0=f.theta_dot0)
 
-    def _fit_candidate(self, current: Fit, sc: Screen, max_iters: int) -> Fit | str:
+    def _fit_candidate(self, current: Fit, sc: Screen, max_iters: int, screened: Fit) -> tuple[Fit | str, float]:
         """The whole-run fit of current + the screened candidate on current's timestep
-        (if it fails: why)."""
+        (if it fails: why), and its ΔBIC on the screening runs (against ``screened``,
+        current scored there: the short-horizon fit's where there is one)."""
         cands = [*current.cands, sc.cand]
         dt = current.dt
         values = [*current.values(), sc.values]
@@ -287,10 +302,10 @@ class Workflow:
                 f = self.refit(cands, f.values(), f.theta0, finer, max_iters=max_iters, theta_dot0=f.theta_dot0)
             log.debug("fit %s on %g s: %.2f s, %d evaluations, dBIC %.1f%s", sc.cand, f.dt, time.perf_counter() - t0,
                       f.nfev, f.bic - current.bic, "" if f.converged else " (not converged)")
-            return f
+            return f, (fs.bic if self.has_short else f.bic) - screened.bic
         except (InputError, simulation.SimulationError, LoopClosureError) as exc:
             log.info("fit of %s failed: %s", sc.cand, exc)
-            return f"its fit failed: {exc}"
+            return f"its fit failed: {exc}", math.inf
 
     def _nested_does_not_help(self, sc: Screen, done: Mapping[Candidate, Ranked]) -> str | None:
         """Why a candidate is not fitted because the special case it nests was fitted and
@@ -361,7 +376,7 @@ class Workflow:
             return None
         coarse = self.on_fit_step(current)
         base = evaluate(coarse, self.sim_short, self.sigma) if self.has_short else coarse
-        screens = screen(pool, base, self.series, self.sim_short, self.sigma, self.steps)
+        screens = screen(pool, base, self.series, self.sim_short, self.sigma, self.steps, FIT_SHARE * self.margin)
         if not screens:
             return None
         log.debug("screening: %.2f s", time.perf_counter() - t0)
@@ -371,18 +386,36 @@ class Workflow:
         ranking = []
         done: dict[Candidate, Ranked] = {}
         screens = _nested_first(screens)
+        # The best ΔBIC seen on the screening runs: the screening's, then the fits'.
+        best = min(sc.delta_bic for sc in screens)
+
+        def bar() -> float:
+            return FIT_SHARE * min(best, -self.margin)
+
+        # The candidates that may be fitted: the grids of those the linear step does not
+        # stand for, then the timesteps, all in batches.
+        may = [sc for sc in screens if sc.promise <= bar()]
+        screen_grids([sc for sc in may if not sc.trusted], base, self.series, self.sim_short, self.sigma)
+        choose_timesteps(may, self.sim_short, base, self.sigma, self.steps)
+        best = min(best, min(sc.delta_bic for sc in screens))
         for i, sc in enumerate(screens):
             f = None
             nested = self._nested_does_not_help(sc, done)
             if nested is not None:
                 not_fitted.append({"candidate": str(sc.cand), "reason": nested, "round": number})
+            elif sc.promise > bar():
+                not_fitted.append({"candidate": str(sc.cand), "round": number, "reason": (
+                    f"{SCREENED_REASON}: its promise (dBIC {sc.promise:+.1f} on the screening runs) is short of "
+                    f"{FIT_SHARE:g} x the best there (dBIC {min(best, -self.margin):+.1f})")})
             elif self.out_of_time(f"round {number}: {len(screens) - i} of {len(screens)} candidates not fitted"):
                 not_fitted.append({"candidate": str(sc.cand), "reason": BUDGET_REASON, "round": number})
             else:
-                f = self._fit_candidate(coarse, sc, STAGE_A_ITERS)
+                f, on_screen = self._fit_candidate(coarse, sc, STAGE_A_ITERS, base)
                 if isinstance(f, str):
                     not_fitted.append({"candidate": str(sc.cand), "reason": f, "round": number})
                     f = None
+                else:
+                    best = min(best, on_screen)
             ranking.append(Ranked(sc.cand, sc.delta_bic if f is None else f.bic - coarse.bic, f, sc))
             done[sc.cand] = ranking[-1]
         fitted = [r for r in ranking if r.fit is not None]
@@ -408,8 +441,12 @@ class Workflow:
             rd.ambiguous = [r for r in fitted[1:] if r.delta_bic - accepted.delta_bic < self.margin]
         rd.seconds = time.perf_counter() - t0
         shown = ", ".join(f"{r.cand} {r.delta_bic:+.1f}" for r in fitted[:3])
-        # (candidates decided by their special case are not counted: see _nested_does_not_help)
-        n_unfit = len(ranking) - len(fitted) - sum(nf["reason"].startswith(NESTED_REASON) for nf in not_fitted)
+        if len(fitted) < 3:  # and the best screened out, by their screening score
+            shown = ", ".join([shown] * bool(shown) + [f"{r.cand} {r.delta_bic:+.1f} (screened)"
+                                                       for r in ranking if r.fit is None][:3 - len(fitted)])
+        # (candidates decided by their special case or by the screening are not counted)
+        n_unfit = len(ranking) - len(fitted) - sum(nf["reason"].startswith((NESTED_REASON, SCREENED_REASON))
+                                                   for nf in not_fitted)
         unfit = f", {n_unfit} of {len(ranking)} not fitted" if n_unfit > 0 else ""
         self.progress(f"round {number} ({rd.seconds:.1f} s): {shown}{unfit}"
                       + (f" -> add {accepted.cand}" if accepted else " -> nothing helps"))
