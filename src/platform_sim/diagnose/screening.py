@@ -8,9 +8,10 @@ Two scores, both on the screening runs (the short horizon, see :mod:`.selection`
   current model with the candidate added at its neutral values (the current model's
   columns once per round, then ``LINEAR_STEP`` secants for each parameter of the
   candidate), the bounded Gauss–Newton step it gives (every θ(0), θ̇(0) and current
-  effect refitted with it), the ΔBIC that step predicts (``Screen.predicted``), and
-  the model at the step, simulated (what the step achieves). One Jacobian column per
-  parameter: the score test of forward selection.
+  effect refitted with it: a current effect fitted without the candidate compensates
+  for it), the ΔBIC that step predicts (``Screen.predicted``), and the model at the
+  step, simulated: what the step achieves. One Jacobian column per parameter: the score test of forward
+  selection.
 - The **grid** (:func:`screen_grid`), for the candidates whose linear step cannot be
   trusted (:func:`_trusted`): no response at neutral (an end stop out of reach), or a
   step that achieves less than ``TRUST`` of what it predicts (a payload or a spring,
@@ -44,8 +45,6 @@ from .timestep import Choice, Timesteps, tolerance
 LINEAR_STEP = 0.3
 """Secant step of a candidate's own coordinates in its linear step [its ``ParamInfo.scale``
 s]: a finite step, so that a response that starts with a kink (dry friction) is seen."""
-STEP_FRACTIONS = (1.0, 0.5, 0.25)
-"""The linear step and the fractions of it simulated where the whole step falls short."""
 TRUST = 0.5
 """A linear step is trusted when the model at the step achieves at least this share of
 the BIC it predicts (or it predicts no gain)."""
@@ -303,28 +302,26 @@ def _best_of(sc: Screen, base: Fit, sim: Simulator, sigma: float) -> None:
 class Linear(NamedTuple):
     """One candidate's linear step (see the module docstring)."""
 
-    points: list[GridPoint]
-    """The model at each of ``STEP_FRACTIONS`` of the step."""
-    predictions: list[float]
-    """The ΔBIC the linear model predicts at each."""
+    point: GridPoint
+    """The model at the step."""
+    predicted: float
+    """The ΔBIC the linear model predicts there."""
     silent: int
     """How many of the candidate's columns see nothing."""
     size: int
     """The candidate's columns."""
 
-    @property
-    def predicted(self) -> float:
-        """The ΔBIC predicted for the whole step."""
-        return self.predictions[0]
-
 
 def linear_steps(pool: Sequence[Candidate], base: Fit, sim: Simulator, sigma: float) -> dict[Candidate, Linear]:
     """The linear step of every candidate of ``pool`` added to ``base`` on ``sim``'s runs
-    (see the module docstring): two batched rollout calls (the current model's columns,
-    then every candidate's point at neutral and its secants)."""
+    (see the module docstring), in one batched rollout call: the current model's columns
+    and every candidate's secants, each from the current model (a candidate at its
+    neutral values is the current model, or within a step of it: an actuator lag of
+    ``LAG_MIN_STEPS`` timesteps)."""
     pb0 = Problem(sim, base.cands, sigma, base.dt)
     z0 = pb0.to_z(base.values(), base.theta0, base.theta_dot0 or None)
     lo0, hi0 = pb0.bounds_z()
+    p0 = pb0.n_effect
     h0 = np.where(z0 + FD_EPS <= hi0, FD_EPS, -FD_EPS)
     probs, Zs = [], []
     for c in pool:
@@ -334,36 +331,34 @@ def linear_steps(pool: Sequence[Candidate], base: Fit, sim: Simulator, sigma: fl
             pc.unpack(zc)
         except InputError:
             continue
-        p0, p = pb0.n_effect, pc.codecs[-1].size
+        p = pc.codecs[-1].size
         _, hi = pc.bounds_z()
-        cols = [zc]
+        cols = []
         for j in range(p0, p0 + p):
             z = zc.copy()
             z[j] += LINEAR_STEP if zc[j] + LINEAR_STEP <= hi[j] else -LINEAR_STEP
             cols.append(z)
         probs.append(pc)
-        Zs.append(np.stack(cols, axis=1))
-    Z0 = z0[:, None] + np.diag(h0)
-    preds = predict_many([(pb0, Z0)] + list(zip(probs, Zs)))
-    J0 = (np.concatenate(pb0.blocks_of(preds[0])) - pb0.residuals(z0)[:, None]) / h0[None, :]
+        Zs.append((zc, cols))
+    Z0 = np.concatenate([z0[:, None], z0[:, None] + np.diag(h0)], axis=1)
+    preds = predict_many([(pb0, Z0)] + [(pc, np.stack(cols, axis=1)) for pc, (_, cols) in zip(probs, Zs)])
+    R0 = np.concatenate(pb0.blocks_of(preds[0]))
+    r = R0[:, 0]
+    J0 = (R0[:, 1:] - r[:, None]) / h0[None, :]
     out: dict[Candidate, Linear] = {}
-    for pc, Z, pred in zip(probs, Zs, preds[1:]):
+    for pc, (zc, cols), pred in zip(probs, Zs, preds[1:]):
         R = np.concatenate(pc.blocks_of(pred))
-        r, zc = R[:, 0], Z[:, 0]
-        p0, p = pb0.n_effect, pc.codecs[-1].size
-        steps_c = Z[p0:p0 + p, 1:].diagonal() - zc[p0:p0 + p]
-        Jc = (R[:, 1:] - r[:, None]) / steps_c[None, :]
-        silent = int(np.count_nonzero(np.linalg.norm(R[:, 1:] - r[:, None], axis=0) < SILENT))
+        p = pc.codecs[-1].size
+        steps_c = np.array([z[p0 + j] - zc[p0 + j] for j, z in enumerate(cols)])
+        Jc = (R - r[:, None]) / steps_c[None, :]
+        silent = int(np.count_nonzero(np.linalg.norm(R - r[:, None], axis=0) < SILENT))
         J = np.concatenate([J0[:, :p0], Jc, J0[:, p0:]], axis=1)
         lo, hi = pc.bounds_z()
         dz = _box_gauss_newton(J, r, lo - zc, hi - zc)
+        effs, th0, dot0 = pc.unpack(np.clip(zc + dz, lo, hi))
         c = pc.cands[-1]
-        pts, preds_ = [], []
-        for a in STEP_FRACTIONS:
-            effs, th0, dot0 = pc.unpack(np.clip(zc + a * dz, lo, hi))
-            pts.append(GridPoint(c, dict(effs[-1].values), effs, th0, dot0 if pc.moving else None))
-            preds_.append(bic(float(np.sum((r + a * (J @ dz)) ** 2)), pc.n, pc.k) - base.bic)
-        out[c] = Linear(pts, preds_, silent, p)
+        pt = GridPoint(c, dict(effs[-1].values), effs, th0, dot0 if pc.moving else None)
+        out[c] = Linear(pt, bic(float(np.sum((r + J @ dz) ** 2)), pc.n, pc.k) - base.bic, silent, p)
     return out
 
 
@@ -389,19 +384,18 @@ def _box_gauss_newton(J: np.ndarray, r: np.ndarray, lower: np.ndarray, upper: np
     return dz
 
 
-def _trusted(lin: Linear, achieved: Sequence[float], min_gain: float) -> bool:
+def _trusted(lin: Linear, achieved: float, min_gain: float) -> bool:
     """Whether a linear step stands for the candidate (else its grid is screened too):
     not when none of its columns sees anything (an end stop out of reach); when it
     predicts a gain of less than ``min_gain`` (a column that sees nothing, the speed of a
     Stribeck law without an excess, a payload's mass at the pivot, matters only with the
-    others); otherwise only when every column sees something and the step, or a
-    fraction of it, achieves at least ``TRUST`` of the gain predicted there (ΔBIC
-    ``achieved``, one per fraction)."""
+    others); otherwise only when every column sees something and the step achieves at
+    least ``TRUST`` of the gain it predicts (``achieved``: its ΔBIC, simulated)."""
     if lin.silent == lin.size:
         return False
     if lin.predicted > -min_gain:
         return True
-    return lin.silent == 0 and any(a <= TRUST * p for a, p in zip(achieved, lin.predictions) if p < 0)
+    return lin.silent == 0 and achieved <= TRUST * lin.predicted
 
 
 def screen(pool: Sequence[Candidate], base: Fit, series: Sequence[Series], sim: Simulator, sigma: float,
@@ -424,16 +418,12 @@ def screen(pool: Sequence[Candidate], base: Fit, series: Sequence[Series], sim: 
         (their timesteps are not checked: :func:`choose_timesteps`).
     """
     lin = {c: x for c, x in linear_steps(pool, base, sim, sigma).items() if x.silent < x.size}
-    got: dict[Candidate, list] = {}
+    pts = [lin[c].point for c in pool if c in lin]
+    got = {pt.cand: [(pt, pred)] for pt, pred in zip(pts, _run(sim, pts, base.dt))}
 
     def achieved(c):
-        return [bic(_score(pred, sim, sigma), base.n, base.k + len(c.params)) - base.bic for _, pred in got[c]]
+        return bic(_score(got[c][0][1], sim, sigma), base.n, base.k + len(c.params)) - base.bic
 
-    # The whole steps, then the fractions of those that fall short of their prediction.
-    for k in range(len(STEP_FRACTIONS)):
-        pts = [lin[c].points[k] for c in pool if c in lin and (k == 0 or not _trusted(lin[c], achieved(c), min_gain))]
-        for pt, pred in zip(pts, _run(sim, pts, base.dt)):
-            got.setdefault(pt.cand, []).append((pt, pred))
     out = [Screen(c, {}, math.inf, math.inf, min(base.dt, steps.need(c, base.dt)), 0.0, predicted=lin[c].predicted,
                   trusted=_trusted(lin[c], achieved(c), min_gain), points=got[c]) for c in pool if c in lin]
     # Those the linear step does not see at all are screened on their grid now; the

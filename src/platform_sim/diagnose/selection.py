@@ -35,7 +35,7 @@ from .noise import NOISE_FLOOR, estimate_noise
 from .problem import Problem
 from .rollouts import Simulator, fine_timestep, measured, predict
 from .runs import Series
-from .screening import Screen, choose_timesteps, screen, screen_grids, theta0_for
+from .screening import HALF_STEP_FACTOR, Screen, choose_timesteps, screen, screen_grids, theta0_for
 from .timestep import FIT_DT_MAX, Timesteps, tolerance
 
 MARGIN = 10.0
@@ -260,17 +260,25 @@ class Workflow:
         """The model's measured θ per run [rad] (on the fit's timestep unless dt is given)."""
         return predict(self.sim, f.effects, f.theta0, f.dt if dt is None else dt, f.theta_dot0 or None)
 
-    def dt_error(self, f: Fit, dt: float | None = None) -> float:
-        """RMS of (θ on timestep dt (default f's) − θ on the fine one) for f, in units of σ̂."""
-        a, b = self.predictions(f, dt), self.predictions(f, self.fine_dt)
+    def dt_error(self, f: Fit, dt: float | None = None, ref: float | None = None) -> float:
+        """RMS of (θ on timestep dt (default f's) − θ on timestep ref (default the fine
+        one)) for f, in units of σ̂."""
+        a, b = self.predictions(f, dt), self.predictions(f, self.fine_dt if ref is None else ref)
         d = np.concatenate([x - y for x, y in zip(a, b)])
         return float(np.sqrt(np.nanmean(d**2))) / self.sigma
 
     def checked(self, f: Fit) -> Fit:
         """f on the coarsest timestep of the ladder whose error on the whole runs is within
-        tolerance (refitted there if that is finer than f's)."""
+        tolerance (refitted there if that is finer than f's). The error is first bounded
+        by the step half as long (``screening.HALF_STEP_FACTOR``), then measured against
+        the fine step."""
         tol = tolerance(f.n)
-        if self.steps.is_fine(f.dt) or self.dt_error(f) <= tol:
+        if self.steps.is_fine(f.dt):
+            return f
+        half = f.dt / 2
+        if not self.steps.is_fine(half) and HALF_STEP_FACTOR * self.dt_error(f, f.dt, half) <= tol:
+            return f
+        if self.dt_error(f) <= tol:
             return f
         dt = next((d for d in self.steps.ladder if d < f.dt and self.dt_error(f, d) <= tol), self.fine_dt)
         self.progress(f"  {f.label()}: timestep {f.dt:g} s is off by more than {tol:.3f} x noise; refitting on {dt:g} s")
@@ -284,6 +292,9 @@ class Workflow:
         current scored there: the short-horizon fit's where there is one)."""
         cands = [*current.cands, sc.cand]
         dt = current.dt
+        # The current effects as fitted (a linear step that moved them with the candidate
+        # overshoots along the directions the data determine least) and, from the
+        # screening point, the candidate's values and the initial states.
         values = [*current.values(), sc.values]
         try:
             effs = [*current.effects, make_clipped(sc.cand, sc.values)]
@@ -392,15 +403,16 @@ class Workflow:
         def bar() -> float:
             return FIT_SHARE * min(best, -self.margin)
 
-        # The candidates that may be fitted: the grids of those the linear step does not
-        # stand for, then the timesteps, all in batches.
-        may = [sc for sc in screens if sc.promise <= bar()]
-        screen_grids([sc for sc in may if not sc.trusted], base, self.series, self.sim_short, self.sigma)
-        choose_timesteps(may, self.sim_short, base, self.sigma, self.steps)
-        best = min(best, min(sc.delta_bic for sc in screens))
         for i, sc in enumerate(screens):
             f = None
             nested = self._nested_does_not_help(sc, done)
+            if nested is None and sc.promise <= bar():
+                # To be fitted: its grid where the linear step does not stand for it, and
+                # its timestep (each may improve its start, and the best).
+                if not sc.trusted:
+                    screen_grids([sc], base, self.series, self.sim_short, self.sigma)
+                choose_timesteps([sc], self.sim_short, base, self.sigma, self.steps)
+                best = min(best, sc.delta_bic)
             if nested is not None:
                 not_fitted.append({"candidate": str(sc.cand), "reason": nested, "round": number})
             elif sc.promise > bar():
