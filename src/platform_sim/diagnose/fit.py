@@ -91,6 +91,8 @@ class Fit:
     z: np.ndarray | None = None
     theta_dot0: list = field(default_factory=list)
     theta_dot0_stderr: list = field(default_factory=list)
+    scored_only: bool = False
+    """Its values were fitted elsewhere (other runs) and only scored here (:func:`evaluate`)."""
 
     @property
     def rmse(self) -> float:
@@ -254,4 +256,4 @@ def evaluate(f: Fit, sim: Simulator, sigma: float) -> Fit:
     z = pb.to_z(f.values(), f.theta0, f.theta_dot0 or None)
     rss = pb.rss(z)
     return Fit(f.cands, f.effects, f.theta0, rss, pb.n, pb.k, bic(rss, pb.n, pb.k), f.dt, z=z,
-               theta_dot0=list(f.theta_dot0))
+               theta_dot0=list(f.theta_dot0), scored_only=True)

@@ -320,15 +320,17 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
             txt = ", ".join(f"{k}={v:.4g}" + (" (at its bound)" if at_bound(v, b, pi.scale) else "")
                             for (k, v), b, pi in zip(vals.items(), bounds, rk.cand.params))
             rm = f"{deg(rk.fit.rmse * d.sigma):.4f}" if rk.fit else "—"
-            how = "screen" if not rk.fit else "fit" if rk.settled else f"fit on {rk.fit.dt:g} s, not settled"
-            rows.append((r, rk.cand, f"{rk.delta_bic:+.1f}", how, txt, rm))
+            rows.append((r, rk.cand, f"{rk.delta_bic:+.1f}", rk.scored_by, txt, rm))
         out += [f"### Round {i + 1}: from {rd.base.label()}, {acc} ({rd.seconds:.1f} s)", ""] + markdown.table(
             ("rank", "candidate", "ΔBIC", "scored by", "fitted values", "RMSE [°]"), rows) + [""]
     out += ["ΔBIC is BIC with the candidate added (all effects refitted) minus BIC without it. Every candidate "
-            f"is fitted on the {d.fit_dt:g} s fit timestep; the contenders of a round are then settled (refitted "
-            "on the timestep accurate for them, or fitted on): `fit` is a settled fit, `fit on ... s, not "
-            "settled` one scored on the fit timestep only. `screen`: not fitted (see below), ranked by the best "
-            "point of its screening grid on the runs' first 0.2 s.", ""]
+            "is screened (its linear step, and where that cannot stand for it its grid); those whose promise "
+            "reaches half the best score of the round are fitted on the round's timestep, and the contenders "
+            "are then settled (refitted on the timestep accurate for them, or fitted on): `fit` is a settled "
+            "fit, `fit on ... s, not settled` one scored on the fit timestep only, `fit on the first ... s` "
+            "one fitted on the runs' first part (short of the bar there) and scored on the whole runs. "
+            "`screen`: not fitted (see below), ranked by its best screening point; `linear prediction`: by "
+            "what its linear step predicts (no gain worth simulating).", ""]
     if d.not_fitted or d.budget_ran_out:
         out += ["## Not fitted", ""]
         if d.budget_ran_out:

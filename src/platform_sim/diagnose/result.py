@@ -334,7 +334,7 @@ class Diagnosis:
                 "rank": rank, "name": r.cand.name, "where": r.cand.where, "delta_bic": r.delta_bic,
                 "params": dict(f.effects[-1].values) if f else dict(r.screen.values),
                 "rmse_deg": deg(f.rmse * self.sigma) if f else None,
-                "scored_by": "fit" if f else "screen",
+                "scored_by": r.scored_by,
             })
         return {
             "effects": effects,
@@ -371,7 +371,7 @@ class Diagnosis:
                 {"base": rd.base.label(), "seconds": rd.seconds,
                  "accepted": str(rd.accepted.cand) if rd.accepted else None,
                  "ranking": [{"candidate": str(r.cand), "delta_bic": r.delta_bic,
-                              "scored_by": "fit" if r.fit else "screen"} for r in rd.ranking]}
+                              "scored_by": r.scored_by} for r in rd.ranking]}
                 for rd in self.rounds
             ],
             "timestep": {"fit_s": self.fit_dt, "fine_s": self.fine_dt,

@@ -133,7 +133,8 @@ class Screen:
         cand: the candidate.
         values: its values there.
         rss: Σ r² there.
-        delta_bic: BIC there minus the current model's (an upper bound on the fitted ΔBIC).
+        delta_bic: BIC there minus the current model's (an upper bound on the fitted ΔBIC;
+            where its linear step predicts no gain, that prediction: not simulated).
         dt: the timestep its fit runs on [s].
         dt_error: RMS of (θ on the fit timestep − θ on the fine one) at the screening
             point that moves θ most, in units of σ̂ (0 when the fine step is used anyway,
@@ -165,6 +166,11 @@ class Screen:
     def rmse(self) -> float:
         """RMS residual at the best point [σ̂] over the screening runs."""
         return math.sqrt(self.rss / self.n) if self.n else math.inf
+
+    @property
+    def simulated(self) -> bool:
+        """Its score is of a model simulated (else the prediction of its linear step)."""
+        return bool(self.points)
 
     @property
     def promise(self) -> float:
@@ -306,6 +312,8 @@ class Linear(NamedTuple):
     """The model at the step."""
     predicted: float
     """The ΔBIC the linear model predicts there."""
+    rss: float
+    """The Σ r² it predicts there."""
     silent: int
     """How many of the candidate's columns see nothing."""
     size: int
@@ -358,7 +366,8 @@ def linear_steps(pool: Sequence[Candidate], base: Fit, sim: Simulator, sigma: fl
         effs, th0, dot0 = pc.unpack(np.clip(zc + dz, lo, hi))
         c = pc.cands[-1]
         pt = GridPoint(c, dict(effs[-1].values), effs, th0, dot0 if pc.moving else None)
-        out[c] = Linear(pt, bic(float(np.sum((r + J @ dz) ** 2)), pc.n, pc.k) - base.bic, silent, p)
+        rss = float(np.sum((r + J @ dz) ** 2))
+        out[c] = Linear(pt, bic(rss, pc.n, pc.k) - base.bic, rss, silent, p)
     return out
 
 
@@ -418,14 +427,26 @@ def screen(pool: Sequence[Candidate], base: Fit, series: Sequence[Series], sim: 
         (their timesteps are not checked: :func:`choose_timesteps`).
     """
     lin = {c: x for c, x in linear_steps(pool, base, sim, sigma).items() if x.silent < x.size}
-    pts = [lin[c].point for c in pool if c in lin]
+    # Only the steps that predict a gain are simulated: a step that does not is trusted
+    # (its promise cannot reach the selection's bar), and scored by its prediction.
+    pts = [lin[c].point for c in pool if c in lin and lin[c].predicted <= -min_gain]
     got = {pt.cand: [(pt, pred)] for pt, pred in zip(pts, _run(sim, pts, base.dt))}
 
     def achieved(c):
         return bic(_score(got[c][0][1], sim, sigma), base.n, base.k + len(c.params)) - base.bic
 
-    out = [Screen(c, {}, math.inf, math.inf, min(base.dt, steps.need(c, base.dt)), 0.0, predicted=lin[c].predicted,
-                  trusted=_trusted(lin[c], achieved(c), min_gain), points=got[c]) for c in pool if c in lin]
+    out = []
+    for c in pool:
+        if c not in lin:
+            continue
+        x = lin[c]
+        sc = Screen(c, {}, math.inf, math.inf, min(base.dt, steps.need(c, base.dt)), 0.0, predicted=x.predicted,
+                    trusted=c not in got or _trusted(x, achieved(c), min_gain), points=got.get(c, []))
+        if c not in got:  # scored by its prediction
+            pt = x.point
+            sc.values, sc.rss, sc.delta_bic, sc.n = dict(pt.values), x.rss, x.predicted, base.n
+            sc.theta0, sc.theta_dot0 = list(pt.theta0), (list(pt.theta_dot0) if pt.theta_dot0 else None)
+        out.append(sc)
     # Those the linear step does not see at all are screened on their grid now; the
     # others it does not stand for, when they are to be fitted (screen_grids).
     out += screen_grids([Screen(c, {}, math.inf, math.inf, min(base.dt, steps.need(c, base.dt)), 0.0)
@@ -433,7 +454,7 @@ def screen(pool: Sequence[Candidate], base: Fit, series: Sequence[Series], sim: 
     for sc in out:
         if sc.points:
             _best_of(sc, base, sim, sigma)
-    out = [sc for sc in out if sc.points]
+    out = [sc for sc in out if sc.values]
     return sorted(out, key=lambda sc: sc.promise)
 
 

@@ -99,6 +99,18 @@ class Ranked:
     otherwise it is the first fit on the fit timestep, scored against the current model
     there."""
 
+    @property
+    def scored_by(self) -> str:
+        """How its ΔBIC was had: ``fit`` (settled), ``fit on DT s, not settled``, ``fit on
+        the first H s`` (fitted on the short horizon, scored on the whole runs),
+        ``screen`` (its best screening point) or ``linear prediction`` (what its linear
+        step predicts: no gain worth simulating)."""
+        if self.fit is None:
+            return "screen" if self.screen.simulated else "linear prediction"
+        if self.fit.scored_only:
+            return f"fit on the first {SHORT_HORIZON:g} s"
+        return "fit" if self.settled else f"fit on {self.fit.dt:g} s, not settled"
+
 
 @dataclass
 class Round:
@@ -286,10 +298,13 @@ class Workflow:
             self.steps.require(c, dt)
         return self.refit(f.cands, f.values(), f.theta0, dt, POLISH_ITERS, theta_dot0=f.theta_dot0)
 
-    def _fit_candidate(self, current: Fit, sc: Screen, max_iters: int, screened: Fit) -> tuple[Fit | str, float]:
+    def _fit_candidate(self, current: Fit, sc: Screen, max_iters: int, screened: Fit,
+                       bar: float = -math.inf) -> tuple[Fit | str, float]:
         """The whole-run fit of current + the screened candidate on current's timestep
         (if it fails: why), and its ΔBIC on the screening runs (against ``screened``,
-        current scored there: the short-horizon fit's where there is one)."""
+        current scored there: the short-horizon fit's where there is one). A candidate
+        whose short-horizon fit does not reach ``bar`` there is not fitted on the whole
+        runs: its Fit is that fit's values scored on them (not converged)."""
         cands = [*current.cands, sc.cand]
         dt = current.dt
         # The current effects as fitted (a linear step that moved them with the candidate
@@ -303,6 +318,8 @@ class Workflow:
             if self.has_short:
                 fs = self.refit(cands, values, theta0, dt, max_iters=max_iters, sim=self.sim_short,
                                 theta_dot0=theta_dot0)
+                if fs.bic - screened.bic > bar:
+                    return evaluate(fs, self.sim, self.sigma), fs.bic - screened.bic
                 values, theta0, theta_dot0 = fs.values(), fs.theta0, fs.theta_dot0
             f = self.refit(cands, values, theta0, dt, max_iters=max_iters, theta_dot0=theta_dot0)
             # A lag pressed against its timestep bound that still helps wants a shorter
@@ -341,17 +358,6 @@ class Workflow:
         window = max((POLISH_WINDOW[0] - 1) * self.margin, POLISH_WINDOW[1] * abs(lead))
         return r.delta_bic <= max(lead, bar + window)
 
-    def on_fit_step(self, current: Fit) -> Fit:
-        """current on the fit timestep: itself, or refitted there when it needs a finer one
-        (if that fails: itself)."""
-        if current.dt >= self.fit_dt * (1 - 1e-9):
-            return current
-        try:
-            return self.refit(current.cands, current.values(), current.theta0, self.fit_dt, STAGE_A_ITERS,
-                              theta_dot0=current.theta_dot0)
-        except (InputError, simulation.SimulationError, LoopClosureError) as exc:
-            log.info("refit of %s on the fit timestep failed: %s", current.label(), exc)
-            return current
 
     def settle(self, r: Ranked, current: Fit) -> None:
         """A contender's fit on its accurate timestep (refitted down the ladder if the fit
@@ -385,8 +391,11 @@ class Workflow:
         pool = self.pool(current)
         if not pool:
             return None
-        coarse = self.on_fit_step(current)
-        base = evaluate(coarse, self.sim_short, self.sigma) if self.has_short else coarse
+        # The round runs on current's timestep: the fit step, or the finer one current was
+        # settled on because the fit step is off for it (an end stop's impacts: refitted on
+        # the fit step, its BIC rose by thousands, and every candidate that absorbed a
+        # share of that error looked like an effect).
+        base = evaluate(current, self.sim_short, self.sigma) if self.has_short else current
         screens = screen(pool, base, self.series, self.sim_short, self.sigma, self.steps, FIT_SHARE * self.margin)
         if not screens:
             return None
@@ -422,13 +431,13 @@ class Workflow:
             elif self.out_of_time(f"round {number}: {len(screens) - i} of {len(screens)} candidates not fitted"):
                 not_fitted.append({"candidate": str(sc.cand), "reason": BUDGET_REASON, "round": number})
             else:
-                f, on_screen = self._fit_candidate(coarse, sc, STAGE_A_ITERS, base)
+                f, on_screen = self._fit_candidate(current, sc, STAGE_A_ITERS, base, bar())
                 if isinstance(f, str):
                     not_fitted.append({"candidate": str(sc.cand), "reason": f, "round": number})
                     f = None
                 else:
                     best = min(best, on_screen)
-            ranking.append(Ranked(sc.cand, sc.delta_bic if f is None else f.bic - coarse.bic, f, sc))
+            ranking.append(Ranked(sc.cand, sc.delta_bic if f is None else f.bic - current.bic, f, sc))
             done[sc.cand] = ranking[-1]
         fitted = [r for r in ranking if r.fit is not None]
         while fitted:
