@@ -322,7 +322,7 @@ def test_candidates_decided_by_their_special_case_or_the_screening_are_not_fits_
         if nf["reason"].startswith(SCREENED_REASON):
             promise = float(nf["reason"].split("promise (dBIC ")[1].split(" ")[0])
             assert promise > -0.5 * MARGIN
-    assert [r["scored_by"] for r in j["rounds"][1]["ranking"]] == ["screen"] * len(second)
+    assert {r["scored_by"] for r in j["rounds"][1]["ranking"]} <= {"screen", "linear prediction"}
     printed = (demo_out.parent / "printed.txt").read_text()
     assert "not made" not in j["verdict"] and "not fitted" not in printed
 

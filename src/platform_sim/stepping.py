@@ -107,6 +107,34 @@ def _excess(j: _Joint, v: float) -> float:
     return sum(drop * math.exp(-((v / speed) ** 2)) for drop, speed in j.excess)
 
 
+def _one_joint(m: mujoco.MjModel, data: mujoco.MjData, j: _Joint, ctrl: np.ndarray, states: np.ndarray,
+               sensors: np.ndarray) -> None:
+    """The loop of :func:`rollout` for one trajectory with one Stribeck law on one dof
+    (the common case), its sums and lists unrolled into plain numbers: the same
+    arithmetic in the same order, so the same results to the bit, at a third less of the
+    loop's own cost."""
+    ((dof, coef),), ((drop, speed),) = j.rate, j.excess
+    array, index, base = j.array, j.index, j.base
+    qvel, qacc, dctrl = data.qvel, data.qacc, data.ctrl
+    dt, band = m.opt.timestep, BAND * speed
+    step, forward, get_state, exp = mujoco.mj_step, mujoco.mj_forward, mujoco.mj_getState, math.exp
+    v_prev = 0 + coef * qvel[dof]
+    for i in range(ctrl.shape[0]):
+        dctrl[:] = ctrl[i]
+        v = 0 + coef * qvel[dof]
+        if abs(v) < band:
+            array[index] = base + (0 + drop * exp(-((v / speed) ** 2)))
+            forward(m, data)
+            a = 0 + coef * qacc[dof]
+        else:
+            a = (v - v_prev) / dt
+        array[index] = base + (0 + drop * exp(-(((v + 0.5 * dt * a) / speed) ** 2)))
+        v_prev = v
+        step(m, data)
+        get_state(m, data, states[i], FULL)
+        sensors[i] = data.sensordata
+
+
 def needs_stepping(model: mujoco.MjModel) -> bool:
     """The model carries a Stribeck effect whose static level exceeds its kinetic one
     (by more than ``NEGLIGIBLE``)."""
@@ -146,6 +174,12 @@ def rollout(models: mujoco.MjModel | Sequence[mujoco.MjModel], data: mujoco.MjDa
         mujoco.mj_setState(m, data, states0[b], FULL)
         qvel, dctrl, state_b, sensor_b = data.qvel, data.ctrl, states[b], sensors[b]
         dt = m.opt.timestep
+        if len(plan) == 1 and len(plan[0].rate) == 1 and len(plan[0].excess) == 1 and before_step is None:
+            try:
+                _one_joint(m, data, plan[0], ctrl[b], state_b, sensor_b)
+            finally:
+                plan[0].array[plan[0].index] = plan[0].base
+            continue
         rates = [j.rate for j in plan]
         band = [BAND * max(sp for _, sp in j.excess) for j in plan]
         v_prev = [_rate(r, qvel) for r in rates]

@@ -1,23 +1,32 @@
-"""Speed and memory of ``platform-sim diagnose``: prints figures, asserts nothing.
+"""Speed and memory of ``platform-sim diagnose``, against another checkout: prints figures,
+asserts nothing.
 
 1. The demo data set (validation/data: fall, push, pull; one hidden effect) against the
-   full catalogue, end to end as a user runs it (a subprocess, imports and outputs
-   included), ``--repeat`` times: minimum and median. Goal: <= 60 s on the 2-core
-   development machine.
-2. The library call alone on the demo set and on a two-effect set (payload + dry
-   friction), with the time of each forward-selection round.
-3. One candidate fit (coulomb_friction@column_pivot on the demo set, 1 ms step, start
-   2e-4 N m; ``diagnose.fit``, i.e. ``mujoco.minimize.least_squares``).
-4. A 1e6-row CSV (1000 s at 1 kHz): reading it (``data.read_csv``), and ``diagnose`` on
-   it, which refuses it after ``diagnose.MAX_SAMPLES`` rows: wall time and peak memory
-   (resident set) of each, as a subprocess.
-5. A case whose fits need the 0.1 ms step (dry friction at the motor pivot under 0.2 N
-   square waves at 5 Hz and a 3-15 Hz chirp, 1 s each), end to end with the default
-   ``--time-budget``: wall time, what was found and what the budget cut short.
+   full catalogue, end to end as a user runs it (``python -m platform_sim diagnose DIR
+   --out OUT`` with default options: imports, figures and the mechanism picture
+   included): wall time, and the CPU time of the process (its threads together).
+2. The library call ``diagnose()`` alone, in a fresh process, on three data sets written
+   once as CSV files (so that every tree reads the same samples): the demo; the
+   two-effect set (payload + dry friction at the column pivot, fall/push/pull by MuJoCo);
+   Stribeck friction at the shaft pin (the analytic model, fall/push/pull and two slow
+   pushes, as tests/test_diagnose_7b.py makes its Stribeck case). Wall and CPU time, the
+   MuJoCo steps and trajectories its simulators ran (the work, the same on any machine),
+   and what it found.
+3. One candidate fit, a 1e6-row CSV (read, and refused by diagnose: time and peak
+   memory) and square waves + a chirp end to end (this tree only).
 
-Usage: python validation/benchmarks/bench_diagnose.py [--skip-cli] [--repeat N] [--save]
-(``--save`` also writes the output to bench_diagnose.out.txt beside this script, the
-file docs/diagnose.md quotes.)
+With ``--baseline PATH`` (a checkout of another commit, e.g. ``git worktree add
+/tmp/main-5646cbd 5646cbd``), items 1 and 2 also run that tree's code (its ``src`` first
+on ``PYTHONPATH``), the two trees' runs alternating so that a change of load hits both
+alike; each figure is the minimum over ``--repeat`` runs (the machine's speed with the
+least interference) and the median, and the ratio baseline / this tree is that of the
+minimums (of the medians also printed). On a shared machine the times mean little; the
+steps and their ratio do not depend on the load.
+
+Usage: python validation/benchmarks/bench_diagnose.py [--baseline PATH] [--repeat N] [--skip-extra] [--save]
+(``--save`` writes the output to bench_diagnose.out.txt beside this script and the
+figures to validation/quotes/bench_diagnose.json, the quotes of README.md and
+docs/diagnose.md.)
 """
 
 from __future__ import annotations
@@ -27,6 +36,8 @@ import contextlib
 import io
 import json
 import math
+import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -39,37 +50,133 @@ import numpy as np
 from platform_sim import data, force_profiles
 from platform_sim import diagnose as dg
 from platform_sim import effects as fx
-from platform_sim.commands.simulate import make_measurement
 from platform_sim.sensor import Sensor
+from platform_sim.synthesis import make_measurement
 
 from bench_baseline import machine  # noqa: E402  (this folder is on sys.path when run as a script)
 
 ROOT = Path(__file__).resolve().parents[2]
 DEMO = ROOT / "validation" / "data"
 SAVED = Path(__file__).with_name("bench_diagnose.out.txt")
+QUOTES = ROOT / "validation" / "quotes" / "bench_diagnose.json"
+SOURCE = "python validation/benchmarks/bench_diagnose.py --baseline PATH --save"
+GOALS = {"demo_e2e": 5.0, "two": 15.0, "stribeck": 20.0}
+"""[s] issue 16's goals on the idle 2-core development machine (the demo also ≥ 4× faster
+than the baseline)."""
+STRIBECK = "stribeck_friction@shaft_pin:static=6e-4,kinetic=3e-4,speed=0.1"
+
+RUNNER = r"""
+import json, sys, time
+from platform_sim import data
+from platform_sim import diagnose as dg
+from platform_sim.diagnose import rollouts
+work = [0, 0]
+close = rollouts.Simulator.close
+def counted(self):
+    work[0] += self.n_steps
+    work[1] += self.n_rollouts
+    close(self)
+rollouts.Simulator.close = counted
+ms = data.read_dataset(sys.argv[1])
+wall, cpu = time.perf_counter(), time.process_time()
+d = dg.diagnose(ms)
+print(json.dumps({"wall": time.perf_counter() - wall, "cpu": time.process_time() - cpu, "steps": work[0],
+                  "rollouts": work[1], "effects": [str(e) for e in d.effects], "explained": bool(d.explained)}))
+"""
+"""The library call in a fresh process: its code is that of the tree first on PYTHONPATH
+(every tree's Simulator counts its steps and closes when done)."""
 
 
-def two_effect_set() -> list:
+def env_of(tree: Path) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(tree / "src"), MPLBACKEND="Agg")
+    return env
+
+
+def children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def end_to_end(tree: Path, folder: Path) -> dict:
+    """The demo through the command of ``tree``: wall and CPU time, what it found."""
+    with tempfile.TemporaryDirectory() as out:
+        cpu, t = children_cpu(), time.perf_counter()
+        subprocess.run([sys.executable, "-m", "platform_sim", "diagnose", str(folder), "--out", out, "--quiet"],
+                       check=True, stdout=subprocess.DEVNULL, env=env_of(tree), cwd=out)
+        wall, cpu = time.perf_counter() - t, children_cpu() - cpu
+        j = json.loads((Path(out) / "diagnosis.json").read_text())
+    return {"wall": wall, "cpu": cpu, "effects": [e["spec"] for e in j["effects"]], "explained": j["explained"],
+            "cut": (j.get("budget") or {}).get("ran_out")}
+
+
+def library(tree: Path, folder: Path) -> dict:
+    out = subprocess.run([sys.executable, "-c", RUNNER, str(folder)], check=True, capture_output=True, text=True,
+                         env=env_of(tree), cwd=str(folder))
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def write_cases(folder: Path) -> dict[str, Path]:
+    """The data sets of item 2 as CSV folders: demo (a copy), two, stribeck."""
+    cases = {"demo": DEMO}
+    two = folder / "two"
+    two.mkdir()
     effects = [fx.make_effect("payload", mass=0.03, x=0.008, y=0.012),
                fx.make_effect("coulomb_friction", "column_pivot", level=4e-4)]
-    out = []
     for k, (name, th, f) in enumerate((("fall", -13.0, 0.0), ("push", -13.0, 0.2), ("pull", 13.0, -0.2))):
-        out.append(make_measurement("mujoco", math.radians(th), f, effects=effects,
-                                    sensor=Sensor.from_degrees(1000.0, 0.02, 0.005, 21 + k), name=name))
-    return out
+        data.write_csv(two / f"{name}.csv", make_measurement("mujoco", math.radians(th), f, effects=effects,
+                       sensor=Sensor.from_degrees(1000.0, 0.02, 0.005, 21 + k), name=name))
+    cases["two"] = two
+    st = folder / "stribeck"
+    st.mkdir()
+    runs = (("fall", -13.0, 0.0, None), ("push", -13.0, 0.2, None), ("pull", 13.0, -0.2, None),
+            ("stop", 13.0, -0.03, 0.5), ("creep", 13.0, 0.025, 0.5))
+    for k, (name, th, f, t_end) in enumerate(runs):
+        m = make_measurement("analytic", math.radians(th), f, effects=[fx.parse_effect(STRIBECK)], t_end=t_end,
+                             sensor=Sensor.from_degrees(1000.0, 0.02, 0.005, 7 + k), name=name)
+        keep = m.t <= 0.5 + 1e-9
+        data.write_csv(st / f"{name}.csv", data.Measurement(m.t[keep], m.theta[keep], m.force[keep],
+                                                            metadata=m.metadata))
+    cases["stribeck"] = st
+    return cases
 
 
-def library(label: str, ms) -> None:
-    d = dg.diagnose(ms)
-    print(f"{label}: {d.elapsed_s:.1f} s, found {[str(e) for e in d.effects] or 'nothing'}, "
-          f"RMSE {math.degrees(d.rmse_before):.4f} -> {math.degrees(d.rmse_after):.4f} deg "
-          f"(noise {math.degrees(d.sigma):.4f} deg)")
-    for rd in d.rounds:
-        n_fit = sum(r.fit is not None for r in rd.ranking)
-        n_settled = sum(r.settled for r in rd.ranking)
-        print(f"    round from {rd.base.label()}: {rd.seconds:.1f} s, {n_fit} of {len(rd.ranking)} candidates fitted "
-              f"({n_settled} settled on their accurate timestep), "
-              f"{'added ' + str(rd.accepted.cand) if rd.accepted else 'nothing added'}")
+def summary(xs: list[float]) -> tuple[float, float]:
+    return min(xs), statistics.median(xs)
+
+
+def compare(label: str, runs: dict[str, list[dict]], key: str, figures: dict, name: str, goal: float | None) -> None:
+    """Prints one case's line per tree and the ratio; fills ``figures``."""
+    mine = runs["this"]
+    lo, med = summary([r[key] for r in mine])
+    cpu = min(r["cpu"] for r in mine)
+    goal_txt = f" (goal <= {goal:g} s)" if goal else ""
+    steps = f", {mine[0]['steps']:,} MuJoCo steps" if "steps" in mine[0] else ""
+    print(f"{label}, this tree: min {lo:.1f} s, median {med:.1f} s, CPU {cpu:.1f} s{steps}{goal_txt}; "
+          f"found {mine[0]['effects'] or 'nothing'}, explained {mine[0]['explained']}")
+    figures[f"{name}_min_s"] = {"value": lo, "text": f"{lo:.1f} s", "check": "timing"}
+    figures[f"{name}_median_s"] = {"value": med, "text": f"{med:.1f} s", "check": "timing"}
+    figures[f"{name}_cpu_s"] = {"value": cpu, "text": f"{cpu:.1f} s", "check": "timing"}
+    if "steps" in mine[0]:
+        figures[f"{name}_steps"] = {"value": mine[0]["steps"], "text": f"{mine[0]['steps']:,}", "check": "timing"}
+    base = runs.get("baseline")
+    if not base:
+        return
+    blo, bmed = summary([r[key] for r in base])
+    bcpu = min(r["cpu"] for r in base)
+    cut = f", its time budget ran out in {sum(bool(r.get('cut')) for r in base)} of {len(base)}" if "cut" in base[0] else ""
+    bsteps = f", {base[0]['steps']:,} MuJoCo steps" if "steps" in base[0] else ""
+    print(f"{label}, baseline:  min {blo:.1f} s, median {bmed:.1f} s, CPU {bcpu:.1f} s{bsteps}; "
+          f"found {base[0]['effects'] or 'nothing'}, explained {base[0]['explained']}{cut}")
+    ratio, ratio_med, ratio_cpu = blo / lo, bmed / med, bcpu / cpu
+    work = f", MuJoCo steps {base[0]['steps'] / mine[0]['steps']:.1f}x fewer" if "steps" in mine[0] else ""
+    print(f"{label}: this tree {ratio:.1f}x faster (minimums; medians {ratio_med:.1f}x, CPU {ratio_cpu:.1f}x){work}")
+    figures[f"baseline_{name}_min_s"] = {"value": blo, "text": f"{blo:.1f} s", "check": "timing"}
+    figures[f"baseline_{name}_median_s"] = {"value": bmed, "text": f"{bmed:.1f} s", "check": "timing"}
+    figures[f"{name}_speedup"] = {"value": ratio, "text": f"{ratio:.1f}×", "check": "timing"}
+    figures[f"{name}_cpu_speedup"] = {"value": ratio_cpu, "text": f"{ratio_cpu:.1f}×", "check": "timing"}
+    if "steps" in mine[0]:
+        r = base[0]["steps"] / mine[0]["steps"]
+        figures[f"{name}_steps_ratio"] = {"value": r, "text": f"{r:.1f}×", "check": "timing"}
 
 
 def one_fit(series: list, level0: float, dt: float) -> None:
@@ -117,7 +224,7 @@ def big_file(folder: Path) -> None:
           .replace(str(folder) + "/", ""))
 
 
-def budget_case(folder: Path) -> None:
+def square_chirp(folder: Path) -> None:
     hidden = [fx.make_effect("coulomb_friction", "motor_pivot", level=6e-4)]
     runs = (("square", "square:amp=0.2,freq_hz=5,offset=-0.07"), ("chirp", "chirp:amp=0.2,f0_hz=3,f1_hz=15,t1=1,offset=-0.07"))
     for k, (name, spec) in enumerate(runs):
@@ -133,36 +240,46 @@ def budget_case(folder: Path) -> None:
     print(f"square + chirp, coulomb_friction@motor_pivot:level=0.0006 hidden, end to end with default options: "
           f"{wall:.1f} s, found {[e['spec'] for e in j['effects']] or 'nothing'}, "
           f"RMSE {j['rmse_after_deg']:.4f} deg (noise {j['noise_deg']:.4f} deg), explained {j['explained']}, "
-          f"budget ran out: {j['budget']['ran_out']}, {len(j['not_fitted'])} not fitted")
+          f"{j['work']['mujoco_steps']:,} MuJoCo steps")
 
 
-def run(args) -> None:
+def run(args, figures: dict) -> None:
     print(f"machine: {machine()}")
     print(f"date: {time.strftime('%Y-%m-%d %H:%M')}")
-    if not args.skip_cli:
-        walls = []
-        for _ in range(args.repeat):
-            with tempfile.TemporaryDirectory() as out:
-                t = time.perf_counter()
-                subprocess.run([sys.executable, "-m", "platform_sim", "diagnose", str(DEMO), "--out", out, "--quiet"],
-                               check=True, stdout=subprocess.DEVNULL)
-                walls.append(time.perf_counter() - t)
-        print(f"platform-sim diagnose validation/data (3 runs, {len(dg.catalogue())} candidates), end to end, "
-              f"{len(walls)} runs: min {min(walls):.1f} s, median {statistics.median(walls):.1f} s")
-    library("library, demo set (1 hidden effect)", data.read_dataset(DEMO))
-    library("library, two-effect set (payload + coulomb_friction@column_pivot)", two_effect_set())
+    trees = {"this": ROOT}
+    if args.baseline:
+        trees["baseline"] = Path(args.baseline).resolve()
+        print(f"baseline: {trees['baseline']}")
+    with tempfile.TemporaryDirectory() as folder:
+        cases = write_cases(Path(folder))
+        for name, label, fn, key in (("demo_e2e", f"platform-sim diagnose validation/data ({len(dg.catalogue())} "
+                                      "candidates), end to end", lambda tree: end_to_end(tree, DEMO), "wall"),
+                                     ("demo", "library, demo set (1 hidden effect)",
+                                      lambda tree: library(tree, cases["demo"]), "wall"),
+                                     ("two", "library, two-effect set (payload + coulomb_friction@column_pivot)",
+                                      lambda tree: library(tree, cases["two"]), "wall"),
+                                     ("stribeck", f"library, {STRIBECK} (analytic, 5 runs)",
+                                      lambda tree: library(tree, cases["stribeck"]), "wall")):
+            runs = {t: [] for t in trees}
+            for _ in range(args.repeat):
+                for t, tree in trees.items():  # alternating: a change of load hits both
+                    runs[t].append(fn(tree))
+            compare(label, runs, key, figures, name, GOALS.get(name))
+    if args.skip_extra:
+        return
     one_fit(dg.prepare(data.read_dataset(DEMO)), 2e-4, 1e-3)
     with tempfile.TemporaryDirectory() as folder:
         big_file(Path(folder))
     with tempfile.TemporaryDirectory() as folder:
-        budget_case(Path(folder))
+        square_chirp(Path(folder))
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--skip-cli", action="store_true")
-    ap.add_argument("--repeat", type=int, default=3, help="end-to-end runs (default 3)")
-    ap.add_argument("--save", action="store_true", help=f"also write the output to {SAVED.name}")
+    ap.add_argument("--baseline", metavar="PATH", help="a checkout of another commit to time against")
+    ap.add_argument("--repeat", type=int, default=3, help="runs of each case per tree (default 3)")
+    ap.add_argument("--skip-extra", action="store_true", help="only items 1 and 2")
+    ap.add_argument("--save", action="store_true", help=f"write {SAVED.name} and {QUOTES.relative_to(ROOT)}")
     args = ap.parse_args()
     buf = io.StringIO()
 
@@ -172,10 +289,15 @@ def main() -> None:
             sys.__stdout__.flush()
             return buf.write(s)
 
+    figures: dict = {}
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     with contextlib.redirect_stdout(Tee()):
-        run(args)
+        run(args, figures)
     if args.save:
         SAVED.write_text(buf.getvalue())
+        QUOTES.parent.mkdir(exist_ok=True)
+        QUOTES.write_text(json.dumps({"source": SOURCE, "machine": machine(), "date": time.strftime("%Y-%m-%d"),
+                                      "load": load, "figures": figures}, indent=2, ensure_ascii=False) + "\n")
 
 
 if __name__ == "__main__":

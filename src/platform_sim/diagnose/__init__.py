@@ -130,6 +130,7 @@ def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Ca
                       outliers=[s.outliers.tolist() for s in series],
                       theta_dot0=list(final.theta_dot0) or [0.0] * len(series))
         d.checks = verdict_checks(wf, d, budget=budget)
+        d.work = wf.work()
     discover(d, budget=budget)
     d.budget_ran_out = budget.ran_out
     d.budget_cuts = list(budget.cuts)

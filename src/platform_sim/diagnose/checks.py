@@ -35,7 +35,7 @@ from ..kinematics import LoopClosureError
 from .budget import Budget
 from .candidates import Bounds, Candidate, candidate_bounds
 from .residuals import EXPLAINED_RATIO, WHITE_ALPHA, WHITE_LAGS, ljung_box, white_lags  # noqa: F401
-from .rollouts import Job, Simulator, measured
+from .rollouts import Job, measured
 
 if TYPE_CHECKING:
     from .fit import Fit
@@ -264,7 +264,7 @@ def consistency(wf: "Workflow", final: "Fit", *, budget: Budget | None = None,
             skipped.append(s.name)
             continue
         keep = [j for j in range(len(runs)) if j != k]
-        sim = Simulator([runs[j] for j in keep], nthread=wf.sim.nthread)
+        sim = wf.simulator([runs[j] for j in keep])
         try:
             f = wf.refit(final.cands, final.values(), [final.theta0[j] for j in keep], final.dt,
                          max_iters=max_iters, sim=sim)

@@ -72,6 +72,7 @@ class Fit:
         theta_dot0_stderr: per run [rad/s] (None for a run from rest).
         converged: the optimizer stopped before its iteration cap (read from its trace).
         nfev: trajectories' parameter sets evaluated.
+        iterations: optimizer iterations made.
         z: the solution in the optimizer's coordinates.
     """
 
@@ -88,6 +89,7 @@ class Fit:
     theta0_stderr: list = field(default_factory=list)
     converged: bool = False
     nfev: int = 0
+    iterations: int = 0
     z: np.ndarray | None = None
     theta_dot0: list = field(default_factory=list)
     theta_dot0_stderr: list = field(default_factory=list)
@@ -244,7 +246,7 @@ def fit(problem: Problem, z0: np.ndarray, *, max_iters: int = 40) -> Fit:
     rss = float(r @ r)
     effs, th0, dot0 = problem.unpack(z)
     f = Fit(problem.cands, effs, th0, rss, problem.n, problem.k, bic(rss, problem.n, problem.k), problem.dt,
-            nfev=nfev[0], z=z, theta_dot0=dot0)
+            nfev=nfev[0], z=z, theta_dot0=dot0, iterations=sum(e.step is not None for e in trace))
     f.converged = converged
     _intervals(f, problem, r, end.jacobian)
     return f

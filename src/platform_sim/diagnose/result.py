@@ -38,7 +38,9 @@ class Diagnosis:
             tells each apart.
         margin: the ΔBIC margin.
         fit_dt, fine_dt: the fits' and the full-accuracy timesteps [s].
-        elapsed_s: wall time of the diagnosis [s].
+        elapsed_s: wall time of the diagnosis [s] (reported only: nothing reads it).
+        work: the work done (:meth:`Workflow.work`: MuJoCo steps, rollouts, fits,
+            optimizer iterations, parameter sets), the same on any machine.
         base_params: the mechanism parameters the model starts from.
         max_effects: the most effects the selection could add (0: no candidate tried).
         not_fitted: candidates that were only screened, never fitted, each
@@ -84,6 +86,7 @@ class Diagnosis:
     theta_dot0: list[float] = field(default_factory=list)
     checks: list[Check] = field(default_factory=list)
     discovery: object | None = None
+    work: dict = field(default_factory=dict)
 
     @property
     def sigma(self) -> float:
@@ -382,6 +385,7 @@ class Diagnosis:
             "not_fitted": list(self.not_fitted),
             "budget": {"time_budget_s": self.budget_s, "ran_out": self.budget_ran_out, "not_done": self.not_done()},
             "elapsed_s": self.elapsed_s,
+            "work": dict(self.work),
             "updated_model": "platform_updated.xml",
         }
 

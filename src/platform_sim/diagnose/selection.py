@@ -24,7 +24,6 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from .. import effects as fx
 from .. import simulation
 from ..errors import InputError
 from ..kinematics import LoopClosureError
@@ -178,6 +177,14 @@ def _nested_first(screens: Sequence[Screen]) -> list[Screen]:
     return out
 
 
+def _extra_gain(nest: Screen, inner: Screen) -> float | None:
+    """What a candidate's linear step predicts over that of the special case it nests
+    [ΔBIC] (None: either has none)."""
+    if nest.predicted is None or inner.predicted is None:
+        return None
+    return nest.predicted - inner.predicted
+
+
 def _at_timestep_bound(f: Fit) -> bool:
     """An actuator_lag of f sits on its lower bound, ``LAG_MIN_STEPS`` timesteps."""
     return any(c.name == "actuator_lag" and e.values["tau"] <= LAG_MIN_STEPS * f.dt * (1 + 1e-6)
@@ -207,17 +214,20 @@ class Workflow:
         self.cands = list(catalogue() if cands is None else cands)
         self.margin = float(margin)
         self.max_effects = int(max_effects)
+        self.nthread = nthread
         self.noise = estimate_noise(self.series)
         self.sigma = self.noise.sigma
         if self.sigma <= NOISE_FLOOR:
             raise InputError(f"diagnose: theta shows no measurement noise (its estimate is at the floor, "
                              f"{NOISE_FLOOR:g} rad): the scores and the verdict are relative to the noise, so "
                              "noise-free data cannot be diagnosed (simulated data: give them --noise-deg)")
-        self.sim = Simulator(self.series, nthread=nthread)
+        self._sims: list[Simulator] = []
+        self.fits = self.iterations = self.parameter_sets = 0
+        self.sim = self.simulator(self.series)
         short = [s.head(SHORT_HORIZON) for s in self.series]
         # Only where it spares work: runs that end within about the horizon are fitted whole.
         self.has_short = sum(a.n for a in short) <= SHORT_SHARE * sum(b.n for b in self.series)
-        self.sim_short = Simulator(short, nthread=nthread) if self.has_short else self.sim
+        self.sim_short = self.simulator(short) if self.has_short else self.sim
         self.steps = Timesteps(self.series, fit_dt_max, fine_timestep())
         self.progress = progress or (lambda msg: None)
         self.budget = Budget() if budget is None else budget
@@ -229,6 +239,19 @@ class Workflow:
     @property
     def fine_dt(self) -> float:
         return self.steps.fine
+
+    def simulator(self, series: Sequence[Series]) -> Simulator:
+        """A simulator of some runs, counted in :meth:`work` (close it after use)."""
+        sim = Simulator(series, nthread=self.nthread)
+        self._sims.append(sim)
+        return sim
+
+    def work(self) -> dict[str, int]:
+        """The work done so far, the same on any machine at any load: MuJoCo steps and
+        trajectories simulated by diagnose's simulators (discovery's own runs aside),
+        fits, optimizer iterations, parameter sets evaluated by the fits."""
+        return {"mujoco_steps": sum(s.n_steps for s in self._sims), "rollouts": sum(s.n_rollouts for s in self._sims),
+                "fits": self.fits, "optimizer_iterations": self.iterations, "parameter_sets": self.parameter_sets}
 
     def close(self) -> None:
         self.sim.close()
@@ -247,7 +270,11 @@ class Workflow:
               max_iters: int = POLISH_ITERS, sim: Simulator | None = None,
               theta_dot0: Sequence[float] | None = None) -> Fit:
         pb = Problem(self.sim if sim is None else sim, cands, self.sigma, dt)
-        return fit(pb, pb.to_z(values, theta0, theta_dot0 or None), max_iters=max_iters)
+        f = fit(pb, pb.to_z(values, theta0, theta_dot0 or None), max_iters=max_iters)
+        self.fits += 1
+        self.iterations += f.iterations
+        self.parameter_sets += f.nfev
+        return f
 
     def fit_baseline(self) -> Fit:
         """The model without effects, each run's θ0 fitted.
@@ -337,17 +364,25 @@ class Workflow:
 
     def _nested_does_not_help(self, sc: Screen, done: Mapping[Candidate, Ranked]) -> str | None:
         """Why a candidate is not fitted because the special case it nests was fitted and
-        does not help (None: fit it). ``stribeck_friction@J`` nests ``coulomb_friction@J``
-        (static = kinetic): where that gains less than the margin, and Stribeck's own
-        screening grid (every point with static > kinetic) does not reach it either, the
-        rest of the law cannot matter (its fits there are the round's costliest, stepped
-        in Python)."""
+        decides it (None: fit it). ``stribeck_friction@J`` nests ``coulomb_friction@J``
+        (static = kinetic), fitted first: where that gains less than the margin, and
+        Stribeck's own screening grid (every point with static > kinetic) does not reach
+        it either, the rest of the law cannot matter; and where the linear steps say that
+        the rest of the law (its excess over the kinetic level) gains less than the margin
+        over the special case, the special case's fit stands for it (its fits are the
+        round's costliest, stepped in Python)."""
         inner = NESTS.get(sc.cand.name)
         r = done.get(Candidate(inner, sc.cand.where)) if inner else None
-        if r is None or r.fit is None or r.delta_bic <= -self.margin or sc.delta_bic <= -self.margin:
+        if r is None or r.fit is None:
             return None
-        return (f"{NESTED_REASON}: {r.cand}, its special case, does not help (dBIC {r.delta_bic:+.1f}), "
-                f"nor does its screening grid (dBIC {sc.delta_bic:+.1f})")
+        if r.delta_bic > -self.margin and sc.delta_bic > -self.margin:
+            return (f"{NESTED_REASON}: {r.cand}, its special case, does not help (dBIC {r.delta_bic:+.1f}), "
+                    f"nor does its screening grid (dBIC {sc.delta_bic:+.1f})")
+        extra = _extra_gain(sc, r.screen)
+        if extra is not None and extra > -self.margin:
+            return (f"{NESTED_REASON}: its linear step predicts dBIC {extra:+.1f} over {r.cand}, its special "
+                    f"case, fitted at dBIC {r.delta_bic:+.1f}")
+        return None
 
     def _contends(self, r: Ranked, fitted: Sequence[Ranked]) -> bool:
         """r could decide its round: it leads, or it comes within ``POLISH_WINDOW`` of the
