@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,6 +20,8 @@ from platform_sim.diagnose import codecs, noise, residuals, timestep
 from platform_sim.diagnose.screening import screen
 from platform_sim.diagnose.selection import Workflow
 from platform_sim.errors import InputError
+
+DEMO = Path(__file__).resolve().parents[1] / "validation" / "data"
 
 CANDIDATES = dg.catalogue()
 
@@ -336,6 +339,32 @@ def test_a_candidate_without_grid_is_left_out_of_the_screening(still_series):
         base = wf.fit_baseline()
         got = screen(cands, base, wf.series, wf.sim_short, wf.sigma, wf.steps)
     assert [sc.cand.name for sc in got] == ["sensor_bias"]
+
+
+@pytest.mark.parametrize("spec", ["", "coulomb_friction@column_pivot:level=3e-4", "end_stop@column_pivot:lower=-0.45,upper=0.25",
+                                  "actuator_lag:tau=0.004"])
+@pytest.mark.parametrize("dt", [1e-3, 1e-4])
+def test_a_rollout_split_into_chunks_is_the_one_call_to_the_bit(spec, dt, monkeypatch):
+    """diagnose's rollouts in calls of a few steps (Python regains control between them,
+    where a signal handler runs) against one call per batch: the same θ to the bit."""
+    from platform_sim.diagnose import rollouts
+
+    series = dg.prepare(data.read_dataset(DEMO))
+    effects = [fx.parse_effect(spec)] if spec else []
+    jobs = [dg.Job(effects, k, float(s.theta[0]) + d) for k, s in enumerate(series) for d in (0.0, 1e-3)]
+
+    def thetas(work):
+        monkeypatch.setattr(rollouts, "CHUNK_WORK", work)
+        sim = dg.Simulator(series, nthread=2)
+        try:
+            return sim.true_theta(jobs, dt)
+        finally:
+            sim.close()
+
+    # One batch per run length, of the 2 starts: CHUNK_WORK 5 makes calls of 2 steps.
+    whole, chunked = thetas(10**9), thetas(5)
+    assert all(np.array_equal(a, b) for a, b in zip(whole, chunked))
+    assert all(np.all(np.isfinite(a)) for a in whole)
 
 
 def test_sensor_chain_is_one():

@@ -184,7 +184,7 @@ def _check(run: Run, label: str, warnings: Sequence[str] = ()) -> None:
 
 
 def rollout_runs(models, states0: np.ndarray, ctrl: np.ndarray, datas, pool: rollout.Rollout | None = None,
-                 before_step: stepping.Hook | None = None) -> tuple[list[Run], np.ndarray]:
+                 before_step: stepping.Hook | None = None, chunk: int | None = None) -> tuple[list[Run], np.ndarray]:
     """Steps a batch through ``mujoco.rollout`` and returns its :class:`Run` s, unchecked.
 
     Args:
@@ -195,6 +195,12 @@ def rollout_runs(models, states0: np.ndarray, ctrl: np.ndarray, datas, pool: rol
         pool: a persistent ``rollout.Rollout`` (its threads are reused), or None.
         before_step: a state-dependent applied force (:data:`stepping.Hook`); with one,
             the batch is stepped in Python (:func:`stepping.rollout`).
+        chunk: the most steps of one ``mujoco.rollout`` call (None: all in one), so that
+            Python regains control between calls (a signal handler runs there: a long C
+            call cannot be interrupted). Each call starts from the full-physics state the
+            last ended on, which is the same to the bit as one call only for models
+            whose solver is not warm-started (``mjDSBL_WARMSTART``: the warm start is no
+            part of that state).
 
     Returns:
         (runs, final states of shape (nbatch, nstate)); MuJoCo's warnings are left to the
@@ -208,7 +214,16 @@ def rollout_runs(models, states0: np.ndarray, ctrl: np.ndarray, datas, pool: rol
                                            states0, ctrl, before_step)
     else:
         run = rollout.rollout if pool is None else pool.rollout
-        states, sensors = run(models, datas, states0, ctrl)
+        nstep = ctrl.shape[1]
+        if chunk is None or nstep <= chunk:
+            states, sensors = run(models, datas, states0, ctrl)
+        else:
+            parts, start = [], states0
+            for a in range(0, nstep, chunk):
+                parts.append(run(models, datas, start, np.ascontiguousarray(ctrl[:, a:a + chunk])))
+                start = parts[-1][0][:, -1]
+            states = np.concatenate([p[0] for p in parts], axis=1)
+            sensors = np.concatenate([p[1] for p in parts], axis=1)
     return _runs_from(model0, states, sensors, ctrl), states[:, -1]
 
 

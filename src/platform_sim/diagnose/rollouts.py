@@ -33,6 +33,12 @@ def fine_timestep() -> float:
     return float(mjcf.load_spec(PAPER).option.timestep)
 
 
+CHUNK_WORK = 12000
+"""Trajectory-steps of one ``mujoco.rollout`` call at most (a batch of B trajectories is
+stepped CHUNK_WORK // B steps a call): about 0.2 s of CPU at 15 µs a step, after which
+Python regains control (a signal handler runs; :func:`simulation.rollout_runs`)."""
+
+
 class SampleGrid:
     """Where one series' samples fall on the simulation step grid.
 
@@ -148,8 +154,12 @@ class Simulator:
         if m is None:
             m = build_spec(p, dyn, dt).compile()
             # Diagnose reads θ and the loop's gap only: the energy sensors, a third of
-            # each step's cost, are left uncomputed (the dynamics are the same, bit for bit).
+            # each step's cost, are left uncomputed (the dynamics are the same, bit for
+            # bit). The solver starts each step cold: then a rollout split in chunks
+            # (CHUNK_WORK) is the same to the bit as one call (θ moves by < 1e-11 rad
+            # from the warm-started one, at the same cost).
             m.opt.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+            m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_WARMSTART)
             if len(self._models) > 4000:
                 self._models.clear()
             self._models[key] = m
@@ -229,7 +239,8 @@ class Simulator:
         # are caught by the divergence check below, so MuJoCo's warnings are only kept.
         with simulation.collect_warnings():
             runs, _ = simulation.rollout_runs([b.model for b in batch], states0, ctrl,
-                                              datas if self.nthread > 1 else datas[0], self._pool)
+                                              datas if self.nthread > 1 else datas[0], self._pool,
+                                              chunk=max(1, CHUNK_WORK // len(batch)))
         self.n_rollouts += len(batch)
         self.n_steps += len(batch) * nstep
         return [sampled(run, g) for run, g in zip(runs, grids)]
