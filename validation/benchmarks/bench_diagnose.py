@@ -86,6 +86,53 @@ print(json.dumps({"wall": time.perf_counter() - wall, "cpu": time.process_time()
 """The library call in a fresh process: its code is that of the tree first on PYTHONPATH
 (every tree's Simulator counts its steps and closes when done)."""
 
+PROFILE = r"""
+import collections, functools, importlib, json, sys, time
+from platform_sim import data
+from platform_sim import diagnose as dg
+from platform_sim.diagnose import rollouts, selection, screening, checks
+D = importlib.import_module("platform_sim.diagnose")
+STAGES = {  # stage: (module, function) pairs, whichever the tree has
+    "baseline fit": [(selection.Workflow, "fit_baseline")],
+    "screening": [(selection, "screen"), (selection, "screen_grids"), (selection, "choose_timesteps"),
+                  (screening, "_choose_timesteps")],
+    "candidate fits": [(selection.Workflow, "_fit_candidate"), (selection.Workflow, "on_fit_step")],
+    "settling the contenders": [(selection.Workflow, "settle")],
+    "elimination and each effect's need": [(selection.Workflow, "prune"), (selection.Workflow, "finalize")],
+    "verdict checks": [(D, "verdict_checks")],
+    "ambiguity designs": [(D, "_ambiguity")],
+    "discovery": [(D, "discover")],
+}
+stack, steps, cpu, last = ["the rest (timestep checks of the final model, predictions)"], collections.Counter(), collections.Counter(), [0.0]
+def tick():
+    now = time.process_time(); cpu[stack[-1]] += now - last[0]; last[0] = now
+for stage, places in STAGES.items():
+    for owner, name in places:
+        f = getattr(owner, name, None)
+        if f is None:
+            continue
+        def wrapped(*a, _f=f, _stage=stage, **k):
+            tick(); stack.append(_stage)
+            try:
+                return _f(*a, **k)
+            finally:
+                tick(); stack.pop()
+        setattr(owner, name, functools.wraps(f)(wrapped))
+orig = rollouts.Simulator._rollout
+def counted(self, sig, batch):
+    out = orig(self, sig, batch)
+    steps[stack[-1]] += len(batch) * max(self.grid(b.run, batch[0].model.opt.timestep).nstep for b in batch)
+    return out
+rollouts.Simulator._rollout = counted
+ms = data.read_dataset(sys.argv[1])
+last[0] = time.process_time()
+dg.diagnose(ms)
+tick()
+print(json.dumps({"steps": dict(steps), "cpu": dict(cpu)}))
+"""
+"""Where the work of one diagnosis goes, by stage (the MuJoCo steps its simulators ran and
+the CPU time, in whatever stage was running), in a fresh process of a tree."""
+
 
 def env_of(tree: Path) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree / "src"), MPLBACKEND="Agg")
@@ -179,6 +226,28 @@ def compare(label: str, runs: dict[str, list[dict]], key: str, figures: dict, na
         figures[f"{name}_steps_ratio"] = {"value": r, "text": f"{r:.1f}×", "check": "timing"}
 
 
+def profile(trees: dict[str, Path], folder: Path, label: str, name: str, figures: dict) -> None:
+    """Prints where the work of one diagnosis goes, per tree (shares of the MuJoCo steps
+    and of the CPU time by stage); fills ``figures``."""
+    print(f"where the work goes, {label} (share of the MuJoCo steps / of the CPU time):")
+    got = {}
+    for t, tree in trees.items():
+        out = subprocess.run([sys.executable, "-c", PROFILE, str(folder)], check=True, capture_output=True,
+                             text=True, env=env_of(tree), cwd=str(folder))
+        got[t] = json.loads(out.stdout.strip().splitlines()[-1])
+    stages = list(dict.fromkeys(k for g in got.values() for k in (*g["steps"], *g["cpu"])))
+    for stage in stages:
+        cells = []
+        for t, g in got.items():
+            ts, tc = sum(g["steps"].values()), sum(g["cpu"].values())
+            st, c = g["steps"].get(stage, 0) / ts, g["cpu"].get(stage, 0.0) / tc
+            cells.append(f"{t} {100 * st:4.1f} % / {100 * c:4.1f} %")
+            key = f"profile_{name}_{t}_{stage.split(' (')[0].replace(' ', '_').replace(chr(39), '')}"
+            figures[key + "_steps_share"] = {"value": st, "text": f"{100 * st:.0f} %", "check": "timing"}
+            figures[key + "_cpu_share"] = {"value": c, "text": f"{100 * c:.0f} %", "check": "timing"}
+        print(f"    {stage}: " + "; ".join(cells))
+
+
 def one_fit(series: list, level0: float, dt: float) -> None:
     sim = dg.Simulator(series)
     try:
@@ -265,6 +334,7 @@ def run(args, figures: dict) -> None:
                 for t, tree in trees.items():  # alternating: a change of load hits both
                     runs[t].append(fn(tree))
             compare(label, runs, key, figures, name, GOALS.get(name))
+        profile(trees, cases["demo"], "demo set", "demo", figures)
     if args.skip_extra:
         return
     one_fit(dg.prepare(data.read_dataset(DEMO)), 2e-4, 1e-3)

@@ -59,10 +59,11 @@ SCREENED_REASON = "screened out"
 FIT_SHARE = 0.5
 """A candidate is fitted when its promise (:attr:`Screen.promise`: the better of its best
 screening score and the ΔBIC its linear step predicts) reaches this share of the best
-ΔBIC seen in its round, or of −margin while nothing reaches the margin; the others are
-listed in ``not_fitted`` as screened out. Fits gained at most 2 times the linear
-prediction on the cases measured (dry friction at the motor pivot under square waves:
-1.96), so a candidate short of half the best would have to outgain that to matter."""
+screening score of its round (of a model simulated), or of −margin while none reaches
+the margin; the others are listed in ``not_fitted`` as screened out. The fits gained at
+most 2 times their screening promise on the cases measured (dry friction at the motor
+pivot under square waves: 1.96), so a candidate short of half the best would have to
+outgain that to matter."""
 BUDGET_REASON = "time budget"
 """How a ``not_fitted`` reason begins when the time budget left the fit undone."""
 SHORT_HORIZON = 0.2
@@ -175,14 +176,6 @@ def _nested_first(screens: Sequence[Screen]) -> list[Screen]:
         if j is not None and j > i:
             out.insert(i, out.pop(j))
     return out
-
-
-def _extra_gain(nest: Screen, inner: Screen) -> float | None:
-    """What a candidate's linear step predicts over that of the special case it nests
-    [ΔBIC] (None: either has none)."""
-    if nest.predicted is None or inner.predicted is None:
-        return None
-    return nest.predicted - inner.predicted
 
 
 def _at_timestep_bound(f: Fit) -> bool:
@@ -364,25 +357,19 @@ class Workflow:
 
     def _nested_does_not_help(self, sc: Screen, done: Mapping[Candidate, Ranked]) -> str | None:
         """Why a candidate is not fitted because the special case it nests was fitted and
-        decides it (None: fit it). ``stribeck_friction@J`` nests ``coulomb_friction@J``
-        (static = kinetic), fitted first: where that gains less than the margin, and
-        Stribeck's own screening grid (every point with static > kinetic) does not reach
-        it either, the rest of the law cannot matter; and where the linear steps say that
-        the rest of the law (its excess over the kinetic level) gains less than the margin
-        over the special case, the special case's fit stands for it (its fits are the
-        round's costliest, stepped in Python)."""
+        does not help (None: fit it). ``stribeck_friction@J`` nests ``coulomb_friction@J``
+        (static = kinetic): where that gains less than the margin, and Stribeck's own
+        screening grid (every point with static > kinetic) does not reach it either, the
+        rest of the law cannot matter (its fits there are the round's costliest, stepped
+        in Python). (The linear step cannot stand in for the grid here: at neutral, with no
+        kinetic level, Stribeck's excess acts as Coulomb friction does, and its step
+        predicted no more than Coulomb's on data made with the law at the shaft pin.)"""
         inner = NESTS.get(sc.cand.name)
         r = done.get(Candidate(inner, sc.cand.where)) if inner else None
-        if r is None or r.fit is None:
+        if r is None or r.fit is None or r.delta_bic <= -self.margin or sc.delta_bic <= -self.margin:
             return None
-        if r.delta_bic > -self.margin and sc.delta_bic > -self.margin:
-            return (f"{NESTED_REASON}: {r.cand}, its special case, does not help (dBIC {r.delta_bic:+.1f}), "
-                    f"nor does its screening grid (dBIC {sc.delta_bic:+.1f})")
-        extra = _extra_gain(sc, r.screen)
-        if extra is not None and extra > -self.margin:
-            return (f"{NESTED_REASON}: its linear step predicts dBIC {extra:+.1f} over {r.cand}, its special "
-                    f"case, fitted at dBIC {r.delta_bic:+.1f}")
-        return None
+        return (f"{NESTED_REASON}: {r.cand}, its special case, does not help (dBIC {r.delta_bic:+.1f}), "
+                f"nor does its screening grid (dBIC {sc.delta_bic:+.1f})")
 
     def _contends(self, r: Ranked, fitted: Sequence[Ranked]) -> bool:
         """r could decide its round: it leads, or it comes within ``POLISH_WINDOW`` of the
@@ -441,8 +428,11 @@ class Workflow:
         ranking = []
         done: dict[Candidate, Ranked] = {}
         screens = _nested_first(screens)
-        # The best ΔBIC seen on the screening runs: the screening's, then the fits'.
-        best = min(sc.delta_bic for sc in screens)
+        # The best ΔBIC of a model simulated in the screening (not a fit's: a fit gains
+        # up to twice its screening score, so its score would raise the bar for the
+        # others' screening scores by as much; seen: dry friction at the shaft slide fitted
+        # first, at twice its screen, left the true Stribeck law at the shaft pin below it).
+        best = min((sc.delta_bic for sc in screens if sc.simulated), default=math.inf)
 
         def bar() -> float:
             return FIT_SHARE * min(best, -self.margin)
@@ -466,12 +456,10 @@ class Workflow:
             elif self.out_of_time(f"round {number}: {len(screens) - i} of {len(screens)} candidates not fitted"):
                 not_fitted.append({"candidate": str(sc.cand), "reason": BUDGET_REASON, "round": number})
             else:
-                f, on_screen = self._fit_candidate(current, sc, STAGE_A_ITERS, base, bar())
+                f, _ = self._fit_candidate(current, sc, STAGE_A_ITERS, base, bar())
                 if isinstance(f, str):
                     not_fitted.append({"candidate": str(sc.cand), "reason": f, "round": number})
                     f = None
-                else:
-                    best = min(best, on_screen)
             ranking.append(Ranked(sc.cand, sc.delta_bic if f is None else f.bic - current.bic, f, sc))
             done[sc.cand] = ranking[-1]
         fitted = [r for r in ranking if r.fit is not None]
