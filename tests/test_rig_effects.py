@@ -252,6 +252,44 @@ def test_stepping_is_mujoco_rollout_when_nothing_varies():
 
 
 @pytest.mark.parametrize("where", effects.JOINTS)
+def test_stepping_in_stretches_is_the_loop_to_the_bit(where):
+    """Diagnose's models (the solver started cold each step): the stretches where every
+    Stribeck joint is fast, run by mujoco.rollout in threads, and the rest in Python, give
+    the Python loop's states and θ to the bit."""
+    from mujoco import rollout
+
+    spec = CASES[("stribeck_friction", where)]
+    model = mjcf.load_spec(PAPER, effects=[effects.parse_effect(spec)], timestep=1e-3).compile()
+    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_WARMSTART)
+    runs = ((-0.2269, 0.0), (-0.2269, 0.2), (0.2269, -0.2), (0.2269, -0.03))
+    states0 = np.stack([simulation.initial_state(model, th, PAPER) for th, _ in runs])
+    ctrl = np.stack([np.full((400, model.nu), f) for _, f in runs])
+    loop = stepping.rollout(model, mujoco.MjData(model), states0, ctrl)
+    in_c = [0]
+    fast = stepping._fast
+
+    def counted(m, plan, start, states, v_prev):
+        ok = fast(m, plan, start, states, v_prev)
+        in_c[0] += ok * states.shape[0]
+        return ok
+
+    pool = rollout.Rollout(nthread=2)
+    datas = [mujoco.MjData(model) for _ in range(2)]
+    try:
+        stepping._fast = counted
+        got = stepping.rollout(model, datas[0], states0, ctrl, run=pool.rollout, datas=datas)
+    finally:
+        stepping._fast = fast
+        pool.close()
+    np.testing.assert_array_equal(got[0], loop[0])
+    theta = slice(0, 5)  # θ, α, S, θ̇ and the loop's gap (not the energies: stale in a reused MjData)
+    np.testing.assert_array_equal(got[1][:, :, theta], loop[1][:, :, theta])
+    np.testing.assert_array_equal(model.dof_frictionloss, mjcf.load_spec(
+        PAPER, effects=[effects.parse_effect(spec)], timestep=1e-3).compile().dof_frictionloss)
+    assert in_c[0] >= 2 * stepping.STRETCH  # some of fall, push and pull ran in C
+
+
+@pytest.mark.parametrize("where", effects.JOINTS)
 def test_stribeck_at_vanishing_speed_is_coulomb_at_kinetic(where):
     """speed → 0: past the break-away the level is ``kinetic`` at once."""
     spec = CASES[("stribeck_friction", where)]

@@ -210,8 +210,9 @@ def rollout_runs(models, states0: np.ndarray, ctrl: np.ndarray, datas, pool: rol
     if before_step is not None or any(map(stepping.needs_stepping, [models] if models is model0 else models)):
         # MuJoCo lacks rate-dependent dry friction and per-step callbacks in rollout: the
         # one workaround (stepping.py).
+        run = rollout.rollout if pool is None else pool.rollout
         states, sensors = stepping.rollout(models, datas if isinstance(datas, mujoco.MjData) else datas[0],
-                                           states0, ctrl, before_step)
+                                           states0, ctrl, before_step, run, datas)
     else:
         run = rollout.rollout if pool is None else pool.rollout
         nstep = ctrl.shape[1]

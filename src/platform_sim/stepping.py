@@ -49,6 +49,15 @@ fits of Stribeck friction to data without it spend their evaluations there."""
 BAND = 3.0
 """Below this many Stribeck speeds the acceleration is computed (``mj_forward``) rather
 than taken from the last step."""
+CUT = 6.0
+"""Beyond this many Stribeck speeds the excess (below exp(−36) ≈ 2e-16 of static −
+kinetic: round-off) is left out, so that the model is the compiled one there and
+``mujoco.rollout`` steps it."""
+STRETCH = 100
+"""Steps of one stretch of :func:`rollout`: run in C where the joints stay fast."""
+FAST_MARGIN = 1.5
+"""A stretch is tried in C when every Stribeck joint starts it beyond this many times
+``CUT`` speeds (a stretch that slows below ``CUT`` is stepped again in Python)."""
 PREFIX = "stribeck_friction@"
 """Name prefix of the custom numeric elements that mark a Stribeck effect."""
 
@@ -71,6 +80,10 @@ class _Joint(NamedTuple):
     """(dof, coefficient) pairs: the rate across the joint is Σ coefficient · qvel[dof]."""
     excess: tuple[tuple[float, float], ...]
     """(static − kinetic, speed) of each Stribeck effect there."""
+    band: float
+    """``BAND`` times the largest speed: below, the acceleration is computed."""
+    cut: float
+    """``CUT`` times the largest speed: beyond, the excess is left out."""
 
 
 def _plan(model: mujoco.MjModel) -> list[_Joint]:
@@ -94,7 +107,8 @@ def _plan(model: mujoco.MjModel) -> list[_Joint]:
         else:
             dof = int(model.joint(where).dofadr[0])
             rate, array, index = ((dof, 1.0),), model.dof_frictionloss, dof
-        out.append(_Joint(array, index, float(array[index]), rate, tuple(items)))
+        top = max(sp for _, sp in items)
+        out.append(_Joint(array, index, float(array[index]), rate, tuple(items), BAND * top, CUT * top))
     return out
 
 
@@ -105,34 +119,6 @@ def _rate(rate, qvel) -> float:
 def _excess(j: _Joint, v: float) -> float:
     """The level above the compiled one at rate v."""
     return sum(drop * math.exp(-((v / speed) ** 2)) for drop, speed in j.excess)
-
-
-def _one_joint(m: mujoco.MjModel, data: mujoco.MjData, j: _Joint, ctrl: np.ndarray, states: np.ndarray,
-               sensors: np.ndarray) -> None:
-    """The loop of :func:`rollout` for one trajectory with one Stribeck law on one dof
-    (the common case), its sums and lists unrolled into plain numbers: the same
-    arithmetic in the same order, so the same results to the bit, at a third less of the
-    loop's own cost."""
-    ((dof, coef),), ((drop, speed),) = j.rate, j.excess
-    array, index, base = j.array, j.index, j.base
-    qvel, qacc, dctrl = data.qvel, data.qacc, data.ctrl
-    dt, band = m.opt.timestep, BAND * speed
-    step, forward, get_state, exp = mujoco.mj_step, mujoco.mj_forward, mujoco.mj_getState, math.exp
-    v_prev = 0 + coef * qvel[dof]
-    for i in range(ctrl.shape[0]):
-        dctrl[:] = ctrl[i]
-        v = 0 + coef * qvel[dof]
-        if abs(v) < band:
-            array[index] = base + (0 + drop * exp(-((v / speed) ** 2)))
-            forward(m, data)
-            a = 0 + coef * qacc[dof]
-        else:
-            a = (v - v_prev) / dt
-        array[index] = base + (0 + drop * exp(-(((v + 0.5 * dt * a) / speed) ** 2)))
-        v_prev = v
-        step(m, data)
-        get_state(m, data, states[i], FULL)
-        sensors[i] = data.sensordata
 
 
 def needs_stepping(model: mujoco.MjModel) -> bool:
@@ -146,10 +132,87 @@ Hook = Callable[[mujoco.MjModel, mujoco.MjData], None]
 state (a force that depends on it, which ``mujoco.rollout`` cannot apply)."""
 
 
+def _level(j: _Joint, v: float, vm: float) -> float:
+    """The joint's level for a step at rate v [per s] whose mid-step rate is vm: the
+    compiled level plus the excess at vm, left out beyond ``CUT`` speeds (then the level
+    is the compiled one exactly, as in :func:`mujoco.rollout`)."""
+    return j.base + (_excess(j, vm) if abs(vm) < j.cut else 0.0)
+
+
+def _segment(m: mujoco.MjModel, data: mujoco.MjData, plan: list[_Joint], ctrl: np.ndarray, v_prev: list,
+             states: np.ndarray, sensors: np.ndarray, before_step: Hook | None = None) -> list:
+    """Steps data (at the state of the first step) through ``len(ctrl)`` steps in Python,
+    setting each Stribeck joint's level before each step (see the module docstring);
+    records as ``mujoco.rollout`` does. ``v_prev``: the rates at the start of the step
+    before (the first step's own where it is the first of the run). Returns the rates at
+    the start of the last step."""
+    qvel, dctrl, dt = data.qvel, data.ctrl, m.opt.timestep
+    rates = [j.rate for j in plan]
+    for i in range(ctrl.shape[0]):
+        dctrl[:] = ctrl[i]
+        if before_step is not None:
+            before_step(m, data)
+        v_now = [_rate(r, qvel) for r in rates]
+        if any(abs(v) < j.band for v, j in zip(v_now, plan)):
+            # Near rest the rate's history says nothing of a break-away: the
+            # acceleration at the current level does.
+            for j, v in zip(plan, v_now):
+                j.array[j.index] = j.base + _excess(j, v)
+            mujoco.mj_forward(m, data)
+            acc = [_rate(r, data.qacc) for r in rates]
+        else:
+            acc = [(v - v0) / dt for v, v0 in zip(v_now, v_prev)]
+        for j, v, a in zip(plan, v_now, acc):
+            # The level at the rate of mid-step (held over the step, the level of its
+            # start makes the error first order in dt).
+            j.array[j.index] = _level(j, v, v + 0.5 * dt * a)
+        v_prev = v_now
+        mujoco.mj_step(m, data)
+        mujoco.mj_getState(m, data, states[i], FULL)
+        sensors[i] = data.sensordata
+    return v_prev
+
+
+def _rates_of(j: _Joint, rows: np.ndarray, qv: int) -> np.ndarray:
+    """The joint's rate at each full-physics state of ``rows`` (shape (n, nstate); qvel
+    starts at column ``qv``), shape (n,): the arithmetic of :func:`_rate`, elementwise."""
+    out = 0
+    for d, c in j.rate:
+        out = out + c * rows[:, qv + d]
+    return np.asarray(out, dtype=float)
+
+
+def _fast(m: mujoco.MjModel, plan: list[_Joint], start: np.ndarray, states: np.ndarray, v_prev: list) -> bool:
+    """Whether a stretch that ``mujoco.rollout`` stepped from the state ``start`` (its
+    states after each step: ``states``) is what :func:`_segment` would have stepped:
+    at every step every Stribeck joint beyond its band and its mid-step rate beyond
+    ``CUT`` speeds (the same decisions on the same numbers, elementwise), so its level
+    is the compiled one. ``v_prev``: the rates at the start of the step before the first."""
+    dt, qv = m.opt.timestep, 1 + m.nq  # the full-physics state is (time, qpos, qvel, ...)
+    rows = np.concatenate([start[None], states[:-1]])  # the state at the start of each step
+    for j, v0 in zip(plan, v_prev):
+        v = _rates_of(j, rows, qv)
+        prev = np.concatenate([[v0], v[:-1]])
+        if np.any(np.abs(v) < j.band) or np.any(np.abs(v + 0.5 * dt * ((v - prev) / dt)) < j.cut):
+            return False
+    return True
+
+
 def rollout(models: mujoco.MjModel | Sequence[mujoco.MjModel], data: mujoco.MjData, states0: np.ndarray,
-            ctrl: np.ndarray, before_step: Hook | None = None) -> tuple[np.ndarray, np.ndarray]:
+            ctrl: np.ndarray, before_step: Hook | None = None, run: Callable | None = None,
+            datas=None) -> tuple[np.ndarray, np.ndarray]:
     """``mujoco.rollout.rollout`` for models with Stribeck friction or a state-dependent
-    applied force, stepped in Python.
+    applied force, stepped in Python where it has to be.
+
+    Where every Stribeck joint of a trajectory turns faster than ``CUT`` speeds, its
+    level is the compiled one, and ``mujoco.rollout`` (``run``, in threads) steps it:
+    the trajectories go in stretches of ``STRETCH`` steps, each stretch run in C for
+    those that were fast at its start and kept where it stayed fast throughout (checked
+    on its states, the same decisions as the loop's on the same numbers), stepped in
+    Python otherwise. With models whose solver starts each step cold (no
+    ``mjDSBL_WARMSTART`` warm start carried from step to step: diagnose's) this is the
+    Python loop to the bit; other models, or a ``before_step`` hook, are stepped in
+    Python throughout.
 
     Args:
         models: one model, or one per trajectory (same sizes).
@@ -157,6 +220,8 @@ def rollout(models: mujoco.MjModel | Sequence[mujoco.MjModel], data: mujoco.MjDa
         states0: initial full-physics states, shape (nbatch, nstate).
         ctrl: the controls at each step, shape (nbatch, nstep, nu).
         before_step: see :data:`Hook`; None: no applied force.
+        run: ``mujoco.rollout.rollout`` or a pool's ``rollout`` (None: the loop alone).
+        datas: the MjData (one per thread, or one) ``run`` is given.
 
     Returns:
         (states after each step, shape (nbatch, nstep, nstate); sensordata at the start
@@ -168,45 +233,58 @@ def rollout(models: mujoco.MjModel | Sequence[mujoco.MjModel], data: mujoco.MjDa
     m0 = models[0]
     states = np.empty((nbatch, nstep, mujoco.mj_stateSize(m0, FULL)))
     sensors = np.empty((nbatch, nstep, m0.nsensordata))
-    for b, m in enumerate(models):
-        plan = _plan(m)
-        mujoco.mj_resetData(m, data)
-        mujoco.mj_setState(m, data, states0[b], FULL)
-        qvel, dctrl, state_b, sensor_b = data.qvel, data.ctrl, states[b], sensors[b]
-        dt = m.opt.timestep
-        if len(plan) == 1 and len(plan[0].rate) == 1 and len(plan[0].excess) == 1 and before_step is None:
-            try:
-                _one_joint(m, data, plan[0], ctrl[b], state_b, sensor_b)
-            finally:
-                plan[0].array[plan[0].index] = plan[0].base
-            continue
-        rates = [j.rate for j in plan]
-        band = [BAND * max(sp for _, sp in j.excess) for j in plan]
-        v_prev = [_rate(r, qvel) for r in rates]
-        try:
-            for i in range(nstep):
-                dctrl[:] = ctrl[b, i]
-                if before_step is not None:
-                    before_step(m, data)
-                v_now = [_rate(r, qvel) for r in rates]
-                if any(abs(v) < w for v, w in zip(v_now, band)):
-                    # Near rest the rate's history says nothing of a break-away: the
-                    # acceleration at the current level does.
-                    for j, v in zip(plan, v_now):
-                        j.array[j.index] = j.base + _excess(j, v)
-                    mujoco.mj_forward(m, data)
-                    acc = [_rate(r, data.qacc) for r in rates]
-                else:
-                    acc = [(v - v0) / dt for v, v0 in zip(v_now, v_prev)]
-                for j, v, a in zip(plan, v_now, acc):
-                    # The level at the rate of mid-step (held over the step, the level
-                    # of its start makes the error first order in dt).
-                    j.array[j.index] = j.base + _excess(j, v + 0.5 * dt * a)
-                v_prev = v_now
-                mujoco.mj_step(m, data)
-                mujoco.mj_getState(m, data, state_b[i], FULL)
-                sensor_b[i] = data.sensordata
-        finally:
-            for j in plan:  # the model is shared (cached): leave it as compiled
+    plans = [_plan(m) for m in models]
+    cold = all(m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_WARMSTART) for m in models)
+    hybrid = run is not None and before_step is None and cold
+    try:
+        if not hybrid:
+            for b, m in enumerate(models):
+                mujoco.mj_resetData(m, data)
+                mujoco.mj_setState(m, data, states0[b], FULL)
+                v0 = [_rate(j.rate, data.qvel) for j in plans[b]]
+                _segment(m, data, plans[b], ctrl[b], v0, states[b], sensors[b], before_step)
+            return states, sensors
+        _stretches(models, plans, data, states0, ctrl, run, datas, states, sensors)
+        return states, sensors
+    finally:
+        for plan in plans:  # the models are shared (cached): leave them as compiled
+            for j in plan:
                 j.array[j.index] = j.base
-    return states, sensors
+
+
+def _stretches(models, plans, data, states0, ctrl, run, datas, states, sensors) -> None:
+    """The trajectories in stretches of ``STRETCH`` steps (see :func:`rollout`)."""
+    nbatch, nstep = ctrl.shape[:2]
+    qv = 1 + models[0].nq
+    starts = [states0[b] for b in range(nbatch)]
+    v_prev = [[float(_rates_of(j, states0[b][None], qv)[0]) for j in plans[b]] for b in range(nbatch)]
+    fast = [not plan for plan in plans]  # a Stribeck law from rest: the first stretch in Python
+    for a in range(0, nstep, STRETCH):
+        e = min(nstep, a + STRETCH)
+        in_c = [b for b in range(nbatch) if fast[b]]
+        done = set()
+        if in_c:
+            for plan in plans:  # the compiled levels (the models are shared)
+                for j in plan:
+                    j.array[j.index] = j.base
+            st, sd = run([models[b] for b in in_c], datas, np.stack([starts[b] for b in in_c]),
+                         np.ascontiguousarray(ctrl[in_c, a:e]))
+            for k, b in enumerate(in_c):
+                if _fast(models[b], plans[b], starts[b], st[k], v_prev[b]):
+                    states[b, a:e], sensors[b, a:e] = st[k], sd[k]
+                    done.add(b)
+        for b in range(nbatch):
+            if b not in done:
+                m = models[b]
+                mujoco.mj_resetData(m, data)
+                mujoco.mj_setState(m, data, starts[b], FULL)
+                _segment(m, data, plans[b], ctrl[b, a:e], v_prev[b], states[b, a:e], sensors[b, a:e])
+            # The rates at the start of the stretch's last step, and whether the next
+            # stretch starts fast (every joint beyond its band and CUT speeds).
+            last = states[b, e - 2] if e - a >= 2 else starts[b]
+            v_prev[b] = [float(_rates_of(j, last[None], qv)[0]) for j in plans[b]]
+            starts[b] = states[b, e - 1]
+            v_end = [float(_rates_of(j, starts[b][None], qv)[0]) for j in plans[b]]
+            fast[b] = all(abs(v) >= FAST_MARGIN * j.cut for v, j in zip(v_end, plans[b]))
+
+
