@@ -24,13 +24,14 @@ import pytest
 
 from platform_sim import PAPER, data, simulation
 from platform_sim import diagnose as dg
+from platform_sim.diagnose import report as report_mod
 from platform_sim.diagnose.updated_model import REPLAY_TOL
 from platform_sim import effects as fx
 from platform_sim.commands.simulate import make_measurement
 from platform_sim.rig_effects import SECTION_7B
 from platform_sim.sensor import Sensor
 
-from diagnose_fixtures import untimed
+from diagnose_fixtures import assert_same_diagnosis, untimed
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "validation" / "data"
@@ -220,22 +221,52 @@ def test_clean_data_get_no_effect():
     assert min(r.delta_bic for r in d.last_ranking()) > -dg.MARGIN
 
 
+TWO = (fx.make_effect("payload", mass=0.03, x=0.008, y=0.012),
+       fx.make_effect("coulomb_friction", "column_pivot", level=4e-4))
+
+
+@lru_cache(maxsize=None)
+def two_effects() -> dg.Diagnosis:
+    # Two effects at most: the round after (nothing helps) is what the clean-data test
+    # checks; here, which two are found and how well.
+    return dg.diagnose(measurements(TWO, seed=21), max_effects=2)
+
+
 def test_two_hidden_effects_are_both_found():
     """The paper's case: a larger load on the platform, and dry friction in its bearing.
 
     (With a payload to fit as well, friction at the column pivot and at the shaft pin come
     within the margin of each other below ~3e-4 N m on these three runs, and the diagnosis
     then reports them as ambiguous; at 4e-4 N m they are 25-35 apart.)"""
-    true = [fx.make_effect("payload", mass=0.03, x=0.008, y=0.012),
-            fx.make_effect("coulomb_friction", "column_pivot", level=4e-4)]
-    # Two effects at most: the round after (nothing helps, ~12 s) is what the clean-data
-    # test checks; here, which two are found and how well.
-    d = dg.diagnose(measurements(true, seed=21), max_effects=2)
+    true = list(TWO)
+    d = two_effects()
     assert sorted((e.name, e.where) for e in d.effects) == sorted((e.name, e.where) for e in true)
     for t in true:
         (f,) = [e for e in d.effects if e.name == t.name]
         assert max(param_errors(f, t).values()) <= PARAM_TOL, (str(f), str(t))
     assert math.degrees(d.rmse_after) <= RMSE_RATIO * NOISE_DEG
+
+
+@pytest.mark.slow
+def test_two_effects_are_found_alike_on_a_leaping_clock(monkeypatch):
+    """The two-effect set diagnosed with every clock of the time module leaping 1000 s
+    per reading (with no time budget nothing may read a clock to decide): the same
+    diagnosis.json as on the real clock, wall times aside."""
+    import time
+
+    ref = json.loads(json.dumps(report_mod._finite(two_effects().to_json())))
+    ms = measurements(TWO, seed=21)
+
+    def leap(state=[0.0]):
+        state[0] += 1000.0
+        return state[0]
+
+    for name in ("perf_counter", "monotonic", "time", "process_time"):
+        monkeypatch.setattr(time, name, leap)
+    d = dg.diagnose(ms, max_effects=2)
+    monkeypatch.undo()
+    assert_same_diagnosis(json.loads(json.dumps(report_mod._finite(d.to_json()))), ref)
+    assert sorted(e.name for e in d.effects) == ["coulomb_friction", "payload"]
 
 
 @lru_cache(maxsize=None)
@@ -288,7 +319,8 @@ def test_a_second_diagnosis_in_one_folder_replaces_the_first(demo_out):
 
 _TIME = re.compile(r"\(\d+\.\d s\)")
 CONSTANT_HOMES = ["platform_sim.data"] + [f"platform_sim.diagnose.{m}" for m in (
-    "runs", "noise", "timestep", "selection", "residuals", "fit", "updated_model", "budget", "outliers", "start", "design")]
+    "runs", "noise", "timestep", "selection", "screening", "residuals", "fit", "updated_model", "budget", "outliers", "start",
+    "design")]
 
 
 def test_diagnose_md_quotes_its_commands(demo_out):
