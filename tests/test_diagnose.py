@@ -343,6 +343,22 @@ def test_diagnose_md_quotes_its_commands(demo_out):
         assert actual is not None and float(value) == pytest.approx(float(actual), rel=1e-12), name
 
 
+QUOTE = re.compile(r"<!-- q:bench_diagnose\.([A-Za-z0-9_]+) -->(.*?)<!-- /q -->")
+
+
+def test_the_benchmark_figures_quoted_are_its_json():
+    """Every figure of bench_diagnose.py that README.md and docs/diagnose.md quote (the
+    quotes convention's blocks) is the text of validation/quotes/bench_diagnose.json, and
+    each is a timing (measured, quoted with machine, date and load)."""
+    j = json.loads((ROOT / "validation" / "quotes" / "bench_diagnose.json").read_text())
+    assert {"source", "machine", "date", "load", "figures"} <= set(j)
+    blocks = [m for f in ("README.md", "docs/diagnose.md") for m in QUOTE.findall((ROOT / f).read_text())]
+    assert len(blocks) >= 20
+    for key, text in blocks:
+        assert key in j["figures"], key
+        assert j["figures"][key]["text"] == text and j["figures"][key]["check"] == "timing", key
+
+
 def _readme_section(title: str) -> str:
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     start = text.index(f"## {title}\n")

@@ -363,6 +363,8 @@ def main() -> None:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     with contextlib.redirect_stdout(Tee()):
         run(args, figures)
+    if load is not None:
+        figures["load"] = {"value": load, "text": f"{load:.2f}", "check": "timing"}
     if args.save:
         SAVED.write_text(buf.getvalue())
         QUOTES.parent.mkdir(exist_ok=True)
