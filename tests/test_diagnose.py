@@ -27,7 +27,6 @@ from platform_sim import diagnose as dg
 from platform_sim.diagnose.updated_model import REPLAY_TOL
 from platform_sim import effects as fx
 from platform_sim.commands.simulate import make_measurement
-from platform_sim.rig_effects import SECTION_7B
 from platform_sim.sensor import Sensor
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -136,15 +135,7 @@ def test_batched_simulator_matches_simulate_on_the_fine_step(mj_model):
         sim.close()
 
 
-def test_every_candidate_has_a_screening_grid():
-    series = dg.prepare(measurements(seed=1))
-    cands = dg.catalogue()
-    assert {(c.name, c.where) for c in cands} == set(fx.candidates())
-    for c in cands:
-        grid = dg.screen_grid(c, series, 1e-3)
-        assert grid, c
-        for vals in grid:
-            fx.make_effect(c.name, c.where, **vals)  # every grid point is a valid effect
+# (every candidate's screening grid: tests/test_registry.py)
 
 
 # ---------------------------------------------------------------------------------------
@@ -153,7 +144,7 @@ def test_every_candidate_has_a_screening_grid():
 SUBSET = ["payload"]
 """The default suite's share of the sweep: the demo data set covers
 coulomb_friction@column_pivot, the ambiguity test the actuator, the rest is -m slow."""
-SWEEP = [str(c) for c in dg.catalogue() if c.name not in SECTION_7B]
+SWEEP = [str(c) for c in dg.catalogue() if c.kind.section == "7"]
 """Every §7 effect at every joint. The §7b effects have their own blind cases
 (tests/test_diagnose_7b.py), with runs and values chosen so that each is identifiable:
 draws around neutral do not fit their placement parameters (a Stribeck speed, a spring's

@@ -1,5 +1,5 @@
 """diagnose on the effects of docs/conventions.md §7b (issue 11, item 2): blind cases, one
-per effect, and the new candidates' grids, codecs and the sample times of the sensor chain.
+per effect, the spring's codec and the sample times of the sensor chain.
 
 The data are made by the analytic model (independent of the MuJoCo model diagnose fits
 with) with the effect hidden, read by the sensor model at 1 kHz with 0.02° noise and
@@ -28,10 +28,9 @@ import pytest
 from platform_sim import data
 from platform_sim import diagnose as dg
 from platform_sim import effects as fx
-from platform_sim.diagnose.candidates import Candidate, catalogue
+from platform_sim.diagnose.candidates import Candidate
 from platform_sim.diagnose.codecs import codec
 from platform_sim.diagnose.rollouts import measured
-from platform_sim.rig_effects import SECTION_7B
 from platform_sim.sensor import Sensor
 from platform_sim.synthesis import make_measurement
 
@@ -96,10 +95,7 @@ def test_hidden_7b_effect_is_named_on_the_whole_catalogue(name):
 
 
 # ---------------------------------------------------------------------------------------
-# grids, codecs and the sample times
-
-
-NEW = [c for c in catalogue() if c.name in SECTION_7B]
+# the spring's codec and the sample times
 
 
 @pytest.fixture(scope="module")
@@ -107,35 +103,7 @@ def series():
     return dg.prepare(measurements([], STANDARD))
 
 
-def test_catalogue_holds_every_7b_candidate():
-    assert {(c.name, c.where) for c in NEW} == {(n, w) for n, w in fx.candidates() if n in SECTION_7B}
-    assert len(NEW) == 2 * len(fx.JOINTS) + 2
-
-
-@pytest.mark.parametrize("cand", NEW, ids=str)
-def test_grid_points_are_valid_and_round_trip_through_the_codec(cand, series):
-    cd = codec(cand, series, 1e-3)
-    lo, hi = cd.z_bounds()
-    grid = dg.screen_grid(cand, series, 1e-3)
-    assert grid
-    for vals in grid:
-        fx.make_effect(cand.name, cand.where, **vals)
-        z = cd.encode(vals)
-        assert np.all(lo <= z) and np.all(z <= hi)
-        back = cd.decode(z)
-        for key, v in vals.items():
-            assert back[key] == pytest.approx(v, rel=1e-12, abs=1e-15 * cd.scales.max())
-
-
-@pytest.mark.parametrize("cand", NEW, ids=str)
-def test_every_point_of_the_codec_box_is_a_valid_effect(cand, series):
-    """Random z within the bounds decode to effects the registry accepts (Stribeck:
-    kinetic ≤ static by construction)."""
-    cd = codec(cand, series, 1e-3)
-    lo, hi = cd.z_bounds()
-    rng = np.random.default_rng(0)
-    for u in rng.random((50, cd.size)):
-        fx.make_effect(cand.name, cand.where, **cd.decode(lo + u * (hi - lo)))
+# (the grids and codecs of every kind, §7b included: tests/test_registry.py)
 
 
 def test_spring_codec_is_linear_in_the_spring_force(series):

@@ -20,23 +20,13 @@ from platform_sim.diagnose.screening import screen
 from platform_sim.diagnose.selection import Workflow
 from platform_sim.errors import InputError
 
-CANDIDATES = dg.catalogue()
 
 
 # ---------------------------------------------------------------------------------------
 # codecs
 
 
-@pytest.mark.parametrize("cand", CANDIDATES, ids=str)
-def test_codec_round_trip(cand, swing_series):
-    cd = codecs.codec(cand, swing_series, 1e-3)
-    lo, hi = cd.z_bounds()
-    for values in dg.screen_grid(cand, swing_series, 1e-3):
-        z = cd.encode(values)
-        assert np.all(z >= lo - 1e-12) and np.all(z <= hi + 1e-12)
-        back = cd.decode(z)
-        for name, v in values.items():
-            assert back[name] == pytest.approx(v, rel=1e-12, abs=1e-15 * abs(cd.scales).max()), name
+# (every kind's codec round-trips: tests/test_registry.py)
 
 
 def test_payload_codec_is_mass_and_moments():

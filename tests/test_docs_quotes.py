@@ -156,7 +156,7 @@ def test_readme_effect_crossvalidation(effects_check):
     s = effects_check["summary"]
     assert m.group(1) == "eleven" and len(experiments.standard_experiments()) == 11
     assert quotes(s["smooth_max_dev_deg"], m.group(2)) and float(m.group(3)) == effect_crossval.SMOOTH_TOL_DEG
-    assert quotes(s["coulomb_max_dev_deg"], m.group(4)) and quotes(s["end_stop_max_dev_deg"], m.group(5))
+    assert quotes(s["dry_friction_max_dev_deg"], m.group(4)) and quotes(s["end_stop_max_dev_deg"], m.group(5))
     assert float(m.group(6)) == effect_crossval.NONSMOOTH_TOL_DEG
     assert quotes(s["min_size_deg"], m.group(7)) and quotes(s["max_size_deg"], m.group(8))
 

@@ -1,62 +1,41 @@
-"""The effects of docs/conventions.md §7b (:mod:`platform_sim.rig_effects`): each in MuJoCo against
-the analytic model on the standard experiments fall, push and pull, plus closed-form checks
-of the spring and of the friction law, the sensor effects on known signals, the CLI.
+"""The effects of docs/conventions.md §7b beyond their cross-validation (which
+tests/test_effects.py runs for every kind of the registry, on all eleven standard
+experiments): closed-form checks of the spring and of the friction law, the Python
+stepping that carries Stribeck friction in MuJoCo, the sensor effects on known signals,
+the CLI.
 
-Tolerances (max |θ_MuJoCo − θ_analytic| over every 0.1 ms sample):
-- ``joint_stiffness``: 1e-4°, as the smooth §7 effects (measured: ≤ 8.1e-8°).
+Tolerances (max |θ_MuJoCo − θ_analytic|) are the kinds' classes
+(:mod:`platform_sim.effect_crossval`):
+- ``joint_stiffness``: 1e-4°, as the smooth §7 effects (measured: ≤ 2.9e-7°).
 - ``stribeck_friction``: 1e-2°, dry friction's tolerance. MuJoCo has no velocity-dependent
   dry friction; a model with a Stribeck effect is stepped in Python
   (:mod:`platform_sim.stepping`), its ``frictionloss`` set before each step to the §7b
   level at the current rate, while the analytic model is the exact law with its stick/slip
-  events (measured: ≤ 4.9e-7° on fall, push and pull for the cases below, against 4.1e-2°
-  for frictionloss at the kinetic level alone; a platform held between the kinetic and
-  the static level sticks in both, and breaks away within 6.1e-5° of each other).
-The full effect × joint × experiment grid is ``-m slow``; the default suite runs one case
-per effect.
+  events (measured: ≤ 1.1e-6° on the standard experiments for the cases of the registry,
+  against 4.1e-2° for frictionloss at the kinetic level alone; a platform held between
+  the kinetic and the static level sticks in both, and breaks away within 6.1e-5° of each
+  other).
 """
 
 from __future__ import annotations
 
-import functools
 import math
 
 import mujoco
 import numpy as np
 import pytest
 
-from platform_sim import analytic, effects, experiments, kinematics, linearize, mjcf, rig_effects, simulation, stepping
+from platform_sim import analytic, effects, experiments, kinematics, linearize, mjcf, simulation, stepping
 from platform_sim import effect_crossval as crossval
 from platform_sim.commands import simulate as sim
-from platform_sim.diagnose.candidates import catalogue
+from platform_sim.effects.joints import joint_value
 from platform_sim.errors import InputError
 from platform_sim.params import PAPER
 from platform_sim.sensor import Sensor
 
 SMOOTH_TOL_DEG = crossval.SMOOTH_TOL_DEG
 NONSMOOTH_TOL_DEG = crossval.NONSMOOTH_TOL_DEG
-VISIBLE_DEG = 0.1
-"""Each effect must move θ by at least this much on some run [deg]."""
-
-CASES = {
-    ("stribeck_friction", "column_pivot"): "stribeck_friction@column_pivot:static=3e-4,kinetic=2e-4,speed=0.1",
-    ("stribeck_friction", "motor_pivot"): "stribeck_friction@motor_pivot:static=4.5e-4,kinetic=3e-4,speed=0.1",
-    ("stribeck_friction", "shaft_pin"): "stribeck_friction@shaft_pin:static=3e-4,kinetic=2e-4,speed=0.1",
-    ("stribeck_friction", "shaft_slide"): "stribeck_friction@shaft_slide:static=0.015,kinetic=0.01,speed=0.003",
-    ("joint_stiffness", "column_pivot"): "joint_stiffness@column_pivot:stiffness=0.01,rest=0.1",
-    ("joint_stiffness", "motor_pivot"): "joint_stiffness@motor_pivot:stiffness=0.02,rest=1.3",
-    ("joint_stiffness", "shaft_pin"): "joint_stiffness@shaft_pin:stiffness=0.01,rest=-1.1",
-    ("joint_stiffness", "shaft_slide"): "joint_stiffness@shaft_slide:stiffness=10,rest=0.06",
-}
-EXPERIMENTS = ("fall", "push_gravity_friction", "pull_gravity_friction")
-DEFAULT = {("stribeck_friction", "motor_pivot", "push_gravity_friction"), ("joint_stiffness", "shaft_pin", "fall")}
-"""The default suite's share of the grid: one case per effect."""
-
-
-def _grid():
-    for (name, where), spec in CASES.items():
-        for exp in EXPERIMENTS:
-            marks = () if (name, where, exp) in DEFAULT else (pytest.mark.slow,)
-            yield pytest.param(spec, exp, marks=marks, id=f"{name}@{where}-{exp}")
+CASES = crossval.CASES
 
 
 def _exp(name: str) -> experiments.Experiment:
@@ -68,40 +47,18 @@ def _max_deg(a, b) -> float:
     return float(np.degrees(np.max(np.abs(np.asarray(a[:n]) - np.asarray(b[:n])))))
 
 
-@functools.lru_cache(maxsize=None)
-def _compare(spec: str, exp_name: str) -> dict[str, float]:
-    """Deviations [deg]: MuJoCo − analytic with the effect ("dev"), MuJoCo with − without
-    ("size"), and for Stribeck friction MuJoCo − MuJoCo with Coulomb at the kinetic level
-    ("excess": what the stepping adds)."""
-    effect = effects.parse_effect(spec)
-    exp = _exp(exp_name)
-    mj = experiments.run_mujoco(exp, effects=[effect])
-    an = experiments.run_analytic(exp, mj.t, effects=[effect])
-    base = experiments.run_mujoco(exp)
-    out = {"dev": _max_deg(mj.theta, an.theta), "size": _max_deg(mj.theta, base.theta)}
-    if effect.name == "stribeck_friction":
-        level = effects.make_effect("coulomb_friction", effect.where, level=effect.values["kinetic"])
-        out["excess"] = _max_deg(mj.theta, experiments.run_mujoco(exp, effects=[level]).theta)
-    return out
-
-
-def test_cases_cover_the_joints():
-    assert {name for name, _ in CASES} == {"stribeck_friction", "joint_stiffness"}
-    for name in ("stribeck_friction", "joint_stiffness"):
-        assert {w for n, w in CASES if n == name} == set(effects.JOINTS)
-
-
-@pytest.mark.parametrize("spec,exp_name", list(_grid()))
-def test_mujoco_agrees_with_analytic(spec, exp_name):
-    r = _compare(spec, exp_name)
-    assert r["size"] >= VISIBLE_DEG, f"{spec} on {exp_name} moves theta by only {r['size']:.3g} deg"
-    if spec.startswith("stribeck_friction"):
-        assert r["dev"] <= NONSMOOTH_TOL_DEG, f"{spec} on {exp_name}: {r['dev']:.3g} deg"
-        # Not trivial: the excess over the kinetic level moves θ by far more than the
-        # models differ (measured: 15 to 66 times).
-        assert r["excess"] > 5 * r["dev"], r
-    else:
-        assert r["dev"] <= SMOOTH_TOL_DEG, f"{spec} on {exp_name}: {r['dev']:.3g} deg"
+@pytest.mark.parametrize("where", [pytest.param(w, marks=() if w == "motor_pivot" else (pytest.mark.slow,))
+                                   for w in effects.JOINTS])
+def test_stribeck_excess_moves_theta_far_more_than_the_models_differ(where):
+    """The cross-validation of Stribeck friction is not trivial: what the stepping adds
+    over frictionloss at the kinetic level moves θ by far more than MuJoCo and the
+    analytic model differ (measured: 15 to 66 times)."""
+    e = effects.parse_effect(CASES[("stribeck_friction", where)])
+    exp = _exp("push_gravity_friction")
+    mj = experiments.run_mujoco(exp, effects=[e])
+    dev = _max_deg(mj.theta, experiments.run_analytic(exp, mj.t, effects=[e]).theta)
+    level = effects.make_effect("coulomb_friction", where, level=e.values["kinetic"])
+    assert _max_deg(mj.theta, experiments.run_mujoco(exp, effects=[level]).theta) > 5 * dev
 
 
 def test_effects_compose():
@@ -125,7 +82,7 @@ def test_effects_compose():
 def _spring_force(where: str, theta0: float, stiffness: float, offset: float) -> np.ndarray:
     """MuJoCo's qfrc_spring per dof at θ0, rest = the joint's absolute value there + offset."""
     kin = kinematics.evaluate(theta0, PAPER)
-    rest = float(rig_effects.joint_value(where, theta0, kin)) + offset
+    rest = float(joint_value(where, theta0, kin)) + offset
     e = effects.make_effect("joint_stiffness", where, stiffness=stiffness, rest=rest)
     model = mjcf.build_model(PAPER, effects=[e])
     data = simulation.assemble(model, theta0, PAPER)
@@ -152,7 +109,7 @@ def test_spring_is_relaxed_at_rest(where, sign, theta0_deg):
 def test_spring_oscillates_at_the_linearized_frequency(where, stiffness):
     """Gravity and friction off, F = 0, the spring relaxed at θ = 0: a small swing about
     θ = 0 at ω = |∂q/∂θ| sqrt(k / M(0)), M from ``linearize`` (the generalized inertia)."""
-    rest = float(rig_effects.joint_value(where, 0.0, kinematics.evaluate(0.0, PAPER)))
+    rest = float(joint_value(where, 0.0, kinematics.evaluate(0.0, PAPER)))
     e = effects.make_effect("joint_stiffness", where, stiffness=stiffness, rest=rest)
     exp = experiments.Experiment("swing", math.radians(0.5), gravity=False, friction=False, t_end=2.0)
     tr = experiments.run_mujoco(exp, effects=[e])
@@ -164,7 +121,7 @@ def test_spring_oscillates_at_the_linearized_frequency(where, stiffness):
     jac = float(analytic.joint_rate_jacobians(kinematics.evaluate(0.0, PAPER))[where])
     assert omega == pytest.approx(abs(jac) * math.sqrt(stiffness / M), rel=1e-3)
     # energy conservation: the turning points lie symmetric about rest in the joint's value
-    dq = rig_effects.joint_value(where, tr.theta, kinematics.evaluate(tr.theta, PAPER)) - rest
+    dq = joint_value(where, tr.theta, kinematics.evaluate(tr.theta, PAPER)) - rest
     assert dq.max() == pytest.approx(-dq.min(), rel=1e-5)
 
 
@@ -281,14 +238,6 @@ def test_stribeck_is_described_in_the_mjcf():
 # sensor_scale, sensor_delay: the measurement only
 
 
-def test_sensor_effects_leave_both_models_alone():
-    for spec in ("sensor_scale:factor=1.05", "sensor_delay:delay=0.003"):
-        e = effects.parse_effect(spec)
-        assert e.modify_analytic(analytic.Model()) == analytic.Model()
-        a, b = mjcf.build_model(PAPER), mjcf.build_model(PAPER, effects=[e])
-        assert (a.nq, a.nu, a.na, a.ntext) == (b.nq, b.nu, b.na, b.ntext)
-
-
 def test_sensor_scale_and_bias_in_either_order():
     theta = np.array([0.1, -0.2, 0.3])
     scale, bias = effects.parse_effect("sensor_scale:factor=1.05"), effects.parse_effect("sensor_bias:offset=0.01")
@@ -343,22 +292,7 @@ def test_simulated_measurement_is_delayed_and_scaled():
 
 
 # ---------------------------------------------------------------------------------------
-# the registry, the CLI and diagnose
-
-
-@pytest.mark.parametrize("name", rig_effects.SECTION_7B)
-def test_registered_with_units_bounds_and_neutral(name):
-    kind = effects.REGISTRY[name]
-    for where in kind.joints or (None,):
-        infos = kind.params_at(where)
-        assert all(p.unit and p.lower <= p.neutral <= p.upper for p in infos)
-        e = effects.make_effect(name, where, **kind.neutral(where))
-        assert effects.parse_effect(str(e)) == e
-
-
-def test_diagnose_tries_them():
-    assert {c.name for c in catalogue()} >= set(rig_effects.SECTION_7B)
-    assert len(catalogue()) == len(effects.candidates())
+# the CLI
 
 
 ALL_SPECS = [CASES[("stribeck_friction", "shaft_slide")], CASES[("joint_stiffness", "motor_pivot")],

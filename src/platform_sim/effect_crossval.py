@@ -1,17 +1,20 @@
 """Each effect of the registry in MuJoCo against the same effect in the analytic model.
 
-Every candidate (effect at each joint it applies to) is run at one realistic magnitude
-(:data:`CASES`) on all eleven standard experiments, in both models, and compared sample by
-sample on MuJoCo's 0.1 ms grid. ``platform-sim effects --check`` prints the result, and
-``tests/test_effects.py`` asserts it.
+Every candidate of the registry (each kind at each joint it applies to) is run at the
+realistic magnitude its kind declares (``EffectKind.crossval``, :data:`CASES`) on all
+eleven standard experiments, in both models, and compared sample by sample on MuJoCo's
+0.1 ms grid. A sensor effect is compared on the measurement: both models' θ read through
+it. ``stribeck_friction`` runs on MuJoCo through the Python stepping of
+:mod:`platform_sim.stepping`, as every MuJoCo run of a model that carries it.
+``platform-sim effects --check`` prints the result, and ``tests/test_effects.py`` asserts it.
 
-Tolerances (max |θ_MuJoCo − θ_analytic|):
-
-- :data:`SMOOTH_TOL_DEG` for the smooth effects, the baseline agreement of ``validate``.
-- :data:`NONSMOOTH_TOL_DEG` for dry friction and the end stop. The analytic side is exact
-  (stick/slip and stop contact found as events); what is left is MuJoCo's fixed-step RK4
-  across the kinks of the law, which shrinks when the timestep is cut (in proportion for
-  friction reversals, faster for stop impacts): discretization, not a different law.
+Tolerances (max |θ_MuJoCo − θ_analytic|): each kind's tolerance class
+(:data:`platform_sim.effects.declare.TOLERANCE_CLASSES`): ``SMOOTH_TOL_DEG`` for the
+smooth effects, the baseline agreement of ``validate``; ``NONSMOOTH_TOL_DEG`` for dry
+friction and the end stop, whose analytic side is exact (stick/slip and stop contact
+found as events), where what is left is MuJoCo's fixed-step RK4 across the kinks of the
+law, which shrinks when the timestep is cut (in proportion for friction reversals, faster
+for stop impacts): discretization, not a different law.
 """
 
 from __future__ import annotations
@@ -23,58 +26,47 @@ from typing import NamedTuple
 import numpy as np
 
 from . import effects, experiments
+from .effects.declare import DRY_FRICTION, SMOOTH, TOLERANCE_CLASSES
 from .reference import THETA_STOP
 
-SMOOTH_TOL_DEG = 1e-4
+SMOOTH_TOL_DEG = SMOOTH.tol_deg
 """Agreement required of the smooth effects [°]."""
-NONSMOOTH_TOL_DEG = 1e-2
-"""Agreement required of dry friction and the end stop [°]."""
-NONSMOOTH = ("coulomb_friction", "end_stop")
-"""The effects whose law has kinks (sticking, stop contact)."""
-STOP_T_END = 0.3
-"""Runs with end stops end here [s]: held at a stop, they never reach 25°."""
+NONSMOOTH_TOL_DEG = DRY_FRICTION.tol_deg
+"""Agreement required of dry friction and the end stop [°] (the two classes share it)."""
 
-CASES = {
-    ("coulomb_friction", "column_pivot"): "coulomb_friction@column_pivot:level=2e-4",
-    ("coulomb_friction", "motor_pivot"): "coulomb_friction@motor_pivot:level=3e-4",
-    ("coulomb_friction", "shaft_pin"): "coulomb_friction@shaft_pin:level=2e-4",
-    ("coulomb_friction", "shaft_slide"): "coulomb_friction@shaft_slide:level=0.01",
-    ("viscous_friction", "column_pivot"): "viscous_friction@column_pivot:coef=5e-5",
-    ("viscous_friction", "motor_pivot"): "viscous_friction@motor_pivot:coef=1e-4",
-    ("viscous_friction", "shaft_pin"): "viscous_friction@shaft_pin:coef=5e-5",
-    ("viscous_friction", "shaft_slide"): "viscous_friction@shaft_slide:coef=0.1",
-    ("payload", None): "payload:mass=0.03,x=-0.005,y=0.01",
-    ("actuator_gain", None): "actuator_gain:gain=0.9",
-    ("actuator_offset", None): "actuator_offset:force=0.01",
-    ("actuator_lag", None): "actuator_lag:tau=0.005",
-    ("sensor_bias", None): "sensor_bias:offset=0.005",
-    ("base_tilt", None): "base_tilt:angle=0.02",
-    ("end_stop", "column_pivot"): "end_stop@column_pivot:lower=-0.24,upper=0.24",
-}
-"""One realistic magnitude for every candidate (name, where) of the registry."""
+CASES = {(kind.name, where): str(effects.make_effect(kind.name, where, **kind.crossval.values[where]))
+         for kind in effects.REGISTRY.values() for where in kind.places()}
+"""Every candidate (name, where) of the registry → the spec of its kind's case."""
 
 
 def tolerance(name: str) -> float:
     """The agreement required of effect ``name`` [°]."""
-    return NONSMOOTH_TOL_DEG if name in NONSMOOTH else SMOOTH_TOL_DEG
+    return effects.REGISTRY[name].crossval.tolerance.tol_deg
 
 
 def experiment_for(exp: experiments.Experiment, effect: effects.Effect) -> experiments.Experiment:
-    """The standard experiment as run with ``effect`` (shortened for end stops)."""
-    return dataclasses.replace(exp, t_end=STOP_T_END) if effect.name == "end_stop" else exp
+    """The standard experiment as run with ``effect`` (ended at its case's ``t_end``)."""
+    t_end = effect.kind.crossval.t_end
+    return exp if t_end is None else dataclasses.replace(exp, t_end=t_end)
 
 
 class Agreement(NamedTuple):
     """One effect on one experiment.
 
     Attributes:
-        dev_deg: max |θ_MuJoCo − θ_analytic| with the effect [°].
+        dev_deg: max |θ_MuJoCo − θ_analytic| with the effect, as measured [°].
         size_deg: max |measured θ with − θ without the effect| in MuJoCo, while both stay
             within 25° [°]: how much the effect does, so that agreement is not trivial.
     """
 
     dev_deg: float
     size_deg: float
+
+
+@functools.lru_cache(maxsize=None)
+def _without(exp_name: str, t_end: float | None) -> experiments.Trace:
+    """Standard experiment ``exp_name`` on MuJoCo without effects (ended at t_end)."""
+    return experiments.run_mujoco(dataclasses.replace(experiments.standard(exp_name), t_end=t_end))
 
 
 @functools.lru_cache(maxsize=None)
@@ -86,22 +78,24 @@ def agreement(spec: str, exp_name: str) -> Agreement:
     an = experiments.run_analytic(exp, mj.t, effects=[effect])
     if len(an.t) != len(mj.t):
         raise RuntimeError(f"{spec} on {exp_name}: the analytic run ended at {an.t[-1]:g} s, MuJoCo's at {mj.t[-1]:g} s")
-    dev = float(np.degrees(np.max(np.abs(mj.deviation(an)))))
-    base = experiments.run_mujoco(exp)
+    # Sensor effects act on the measurement only: both models' θ read through the effect.
+    measured = effect.measure(mj.theta, mj.t)
+    dev = float(np.degrees(np.max(np.abs(measured - effect.measure(an.theta, an.t)))))
+    base = _without(exp_name, exp.t_end)
     n = min(len(base.t), len(mj.t))
     inside = (np.abs(base.theta[:n]) <= THETA_STOP) & (np.abs(mj.theta[:n]) <= THETA_STOP)
-    measured = effect.measure(mj.theta[:n])  # sensor effects act on the measurement only
-    return Agreement(dev, float(np.degrees(np.max(np.abs(measured - base.theta[:n])[inside]))))
+    return Agreement(dev, float(np.degrees(np.max(np.abs(measured[:n] - base.theta[:n])[inside]))))
 
 
 class CaseResult(NamedTuple):
     """One candidate over all standard experiments: worst deviation, largest effect size
-    [°], and the tolerance [°]."""
+    [°], the tolerance [°] and its class (``ToleranceClass.key``)."""
 
     spec: str
     dev_deg: float
     size_deg: float
     tolerance_deg: float
+    tolerance_class: str
 
     @property
     def passed(self) -> bool:
@@ -114,20 +108,24 @@ def run() -> list[CaseResult]:
     out = []
     for (name, _), spec in CASES.items():
         rows = [agreement(spec, e) for e in names]
-        out.append(CaseResult(spec, max(r.dev_deg for r in rows), max(r.size_deg for r in rows), tolerance(name)))
+        cls = effects.REGISTRY[name].crossval.tolerance
+        out.append(CaseResult(spec, max(r.dev_deg for r in rows), max(r.size_deg for r in rows), cls.tol_deg, cls.key))
     return out
 
 
 def summary(results: list[CaseResult]) -> dict[str, float]:
-    """The figures README quotes: worst deviation of the smooth effects, of dry friction
-    and of the end stop [°], and the range of effect sizes [°]."""
-    def worst(pred) -> float:
-        return max(r.dev_deg for r in results if pred(effects.parse_effect(r.spec).name))
+    """The figures README quotes: the worst deviation of each tolerance class
+    (``<key>_max_dev_deg``: smooth effects, dry friction, the end stop) and the range of
+    effect sizes [°]."""
+    out = {f"{cls.key}_max_dev_deg": max(r.dev_deg for r in results if r.tolerance_class == cls.key)
+           for cls in TOLERANCE_CLASSES if any(r.tolerance_class == cls.key for r in results)}
+    out["min_size_deg"] = min(r.size_deg for r in results)
+    out["max_size_deg"] = max(r.size_deg for r in results)
+    return out
 
-    return {
-        "smooth_max_dev_deg": worst(lambda n: n not in NONSMOOTH),
-        "coulomb_max_dev_deg": worst(lambda n: n == "coulomb_friction"),
-        "end_stop_max_dev_deg": worst(lambda n: n == "end_stop"),
-        "min_size_deg": min(r.size_deg for r in results),
-        "max_size_deg": max(r.size_deg for r in results),
-    }
+
+def summary_line(summary: dict[str, float]) -> str:
+    """The check's last line: each class's worst deviation and the effect sizes."""
+    worst = [f"{cls.label}: max {summary[f'{cls.key}_max_dev_deg']:.2g} deg" for cls in TOLERANCE_CLASSES
+             if f"{cls.key}_max_dev_deg" in summary]
+    return "; ".join(worst + [f"effect sizes {summary['min_size_deg']:.2g} to {summary['max_size_deg']:.2g} deg"])

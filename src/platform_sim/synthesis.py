@@ -118,8 +118,6 @@ def check_arguments(model: str, theta0: float, force: float | Callable, t_end: f
     if t_end is not None and not (math.isfinite(t_end) and 0 < t_end <= T_END_MAX):
         raise InputError(f"--t-end must be > 0 and <= {T_END_MAX:g} s, got {t_end!r}")
     for e in effects:
-        if e.name == "end_stop" and not e.values["lower"] < theta0 < e.values["upper"]:
-            raise InputError(
-                f"effect {e}: theta0 = {math.degrees(theta0):g} deg is not between the stops "
-                f"({math.degrees(e.values['lower']):g}, {math.degrees(e.values['upper']):g}) deg"
-            )
+        why = e.kind.start_problem(e.values, theta0) if e.kind.start_problem else None
+        if why:
+            raise InputError(f"effect {e}: {why}")

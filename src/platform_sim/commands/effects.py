@@ -1,8 +1,8 @@
 """``platform-sim effects``: the effect vocabulary with parameters, units and bounds.
 
 Everything listed comes from :data:`platform_sim.effects.REGISTRY` through
-:mod:`platform_sim.vocabulary`; see docs/effects.md. ``--check`` runs every effect in
-MuJoCo against the analytic model on the standard experiments
+:mod:`platform_sim.vocabulary`; see docs/effects.md. ``--check`` runs every effect of the
+registry in MuJoCo against the analytic model on the standard experiments
 (:mod:`platform_sim.effect_crossval`) and exits 1 if one disagrees beyond its tolerance.
 """
 
@@ -50,9 +50,7 @@ def _check(as_json: bool) -> int:
         for r in results:
             print(f"| {r.spec} | {r.dev_deg:.2g} | {r.tolerance_deg:g} | {r.size_deg:.2g} | {'pass' if r.passed else 'FAIL'} |")
         print()
-        print(f"smooth effects: max {summary['smooth_max_dev_deg']:.2g} deg; coulomb_friction: max "
-              f"{summary['coulomb_max_dev_deg']:.2g} deg; end_stop: max {summary['end_stop_max_dev_deg']:.2g} deg; "
-              f"effect sizes {summary['min_size_deg']:.2g} to {summary['max_size_deg']:.2g} deg")
+        print(crossval.summary_line(summary))
     failed = [r.spec for r in results if not r.passed]
     if failed:
         raise CheckFailed(f"{len(failed)} effect(s) disagree beyond tolerance: {', '.join(failed)}")

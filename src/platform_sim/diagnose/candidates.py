@@ -3,11 +3,11 @@ applies to, and the bounds a fit gives their parameters."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Iterable, Mapping, NamedTuple, Sequence
+from typing import Iterable, Mapping, Sequence
 
 from .. import effects as fx
+from ..effects.declare import Bounds, FitContext, fit_bounds
 from .runs import Series
 
 
@@ -51,60 +51,17 @@ def effect_key(effect: fx.Effect) -> tuple:
     return (effect.name, effect.where, tuple(float(v) for v in effect.values.values()))
 
 
-class Bounds(NamedTuple):
-    """The interval a fit keeps one parameter in [the parameter's unit]."""
-
-    lo: float
-    hi: float
-
-
-STOP_CLEARANCE = 0.005
-"""An end stop is fitted at least this far beyond every run's initial angle [rad]: the
-platform starts at rest, so no stop holds it at t = 0."""
-LAG_MIN_STEPS = 0.5
-"""actuator_lag's tau is fitted ≥ this many timesteps: RK4 steps the filter
-act' = (u − act)/tau stably only for dt/tau < 2.79 (measured: tau = 0.2 ms diverges on a
-1 ms step, tau = 0.5 ms is within 1.3e-4° of the 0.1 ms model)."""
-STRIBECK_SPEED = (0.01, 30.0)
-"""stribeck_friction's speed is fitted within these multiples of its scale (0.1 rad/s,
-3 mm/s at the slide): below, the fall to kinetic happens within the first 1e-3 rad/s,
-where the runs show no samples; above, the level never reaches kinetic on a run
-(the platform turns at ≲ 3 rad/s) and only ``static`` is seen."""
-
-
-def fit_bounds(pi: fx.ParamInfo) -> Bounds:
-    """Finite optimizer bounds from the registry's physical bounds (± 1000 scales of
-    neutral where a bound is infinite; an open lower bound moved inside by 1e-6 scale)."""
-    big = 1e3 * pi.scale
-    lo = max(pi.lower, pi.neutral - big) if math.isfinite(pi.lower) else pi.neutral - big
-    hi = min(pi.upper, pi.neutral + big) if math.isfinite(pi.upper) else pi.neutral + big
-    if pi.open_lower:
-        lo = lo + 1e-6 * pi.scale
-    return Bounds(lo, hi)
-
-
-def _stop_bounds(lo_pi: fx.ParamInfo, hi_pi: fx.ParamInfo, series: Sequence[Series]) -> list[Bounds]:
-    """The lower and the upper stop's bounds, leaving every initial angle free."""
-    th0_min = min(float(s.theta[0]) for s in series)
-    th0_max = max(float(s.theta[0]) for s in series)
-    lo = Bounds(lo_pi.lower, max(lo_pi.lower + 1e-9, min(lo_pi.upper, th0_min - STOP_CLEARANCE)))
-    hi = Bounds(min(hi_pi.upper - 1e-9, max(hi_pi.lower, th0_max + STOP_CLEARANCE)), hi_pi.upper)
-    return [lo, hi]
+def context(series: Sequence[Series], dt: float) -> FitContext:
+    """What the kinds' fit bounds and grids may depend on: the timestep dt [s] and the
+    measured angles of ``series``."""
+    return FitContext(dt, [s.theta for s in series])
 
 
 def candidate_bounds(c: Candidate, series: Sequence[Series], dt: float) -> list[Bounds]:
     """The optimizer's bounds for each parameter of c: the physical ones, narrowed where
-    the data or the timestep dt [s] require it (end stops clear of the initial angles; a
-    lag of at least ``LAG_MIN_STEPS`` steps)."""
-    if c.name == "end_stop":
-        return _stop_bounds(*c.params, series)
-    out = [fit_bounds(pi) for pi in c.params]
-    if c.name == "actuator_lag":
-        out = [Bounds(max(b.lo, LAG_MIN_STEPS * dt), b.hi) for b in out]
-    if c.name == "stribeck_friction":
-        s = c.params[2].scale
-        out[2] = Bounds(max(out[2].lo, STRIBECK_SPEED[0] * s), min(out[2].hi, STRIBECK_SPEED[1] * s))
-    return out
+    the data or the timestep dt [s] require it (:meth:`platform_sim.effects.EffectKind.fit_bounds`:
+    an end stop clear of the initial angles, a lag of at least half a step, ...)."""
+    return c.kind.fit_bounds(c.where, context(series, dt))
 
 
 def make_clipped(c: Candidate, values: Mapping[str, float]) -> fx.Effect:

@@ -21,7 +21,9 @@ from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 
-from .. import analytic, kinematics
+from .. import effects as fx
+from .. import kinematics
+from ..effects import declare
 from ..params import Params
 
 SIGN_SPEED = 0.05
@@ -119,36 +121,16 @@ def matrix(terms: Sequence[Term], v: Vars) -> np.ndarray:
 # what a discovered term resembles: the generalized forces of the named effects
 
 
-def _gravity_signature(p: Params, v: Vars, **model) -> np.ndarray:
-    """−∂U/∂θ of a model variant minus that of the bare model: the extra gravity torque."""
-    return -(analytic.terms(v.theta, analytic.Model(params=p, **model)).dU - analytic.terms(v.theta, analytic.Model(
-        params=p)).dU)
-
-
 def signatures(p: Params, v: Vars) -> dict[str, np.ndarray]:
     """Named effect (``name@where``) → the basis of the generalized forces it can produce
     along the data, shape (n, m): a discovered term that this basis reproduces resembles it.
 
-    Dry friction is taken as a sign law (its tanh), the spring at each joint as
-    −k (q − rest) (so 1 and q), the payload and tilt as their gravity torques (their inertia
-    is second order for a small mass).
+    Each kind declares its basis (``EffectKind.signature``); dry friction's sign is taken
+    here as the term's tanh(θ̇/``SIGN_SPEED``), like the library's own dry-friction term.
     """
-    kin = kinematics.evaluate(v.theta, p)
-    jac = analytic.joint_rate_jacobians(kin)
-    q = {"column_pivot": v.theta, "motor_pivot": kin.alpha, "shaft_pin": v.theta - kin.alpha, "shaft_slide": kin.S}
-    sgn = _tanh(v)
-    out = {}
-    for j, J in jac.items():
-        out[f"coulomb_friction@{j}"] = np.column_stack([np.abs(J) * sgn])
-        out[f"viscous_friction@{j}"] = np.column_stack([J**2 * v.dtheta])
-        out[f"joint_stiffness@{j}"] = np.column_stack([J, J * q[j]])
-    out["actuator_gain"] = np.column_stack([v.dSdth * v.F])
-    out["actuator_offset"] = np.column_stack([v.dSdth])
-    eps = 1e-3
-    out["payload"] = np.column_stack([_gravity_signature(p, v, payloads=(analytic.Payload(eps, 1.0, 0.0),)),
-                                      _gravity_signature(p, v, payloads=(analytic.Payload(eps, 0.0, 1.0),))])
-    out["base_tilt"] = np.column_stack([_gravity_signature(p, v, base_tilt=eps)])
-    return out
+    state = declare.state(p, v.theta, v.dtheta, v.F, _tanh(v))
+    return {f"{kind.name}@{where}" if where else kind.name: kind.signature(state, where)
+            for kind in fx.REGISTRY.values() if kind.signature is not None for where in kind.places()}
 
 
 RESEMBLES_R2 = 0.9

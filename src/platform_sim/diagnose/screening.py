@@ -16,7 +16,7 @@ import numpy as np
 
 from .. import effects as fx
 from ..errors import InputError
-from .candidates import Candidate, candidate_bounds, make_clipped
+from .candidates import Candidate, candidate_bounds, context, make_clipped
 from .fit import Fit
 from .problem import bic, residual
 from .rollouts import Job, Simulator, measured, predict, true_start
@@ -24,71 +24,13 @@ from .runs import Series
 from .start import first_samples_start
 from .timestep import Choice, Timesteps, tolerance
 
-SCREEN_STEPS = (0.1, 0.3, 1.0, 3.0, 10.0)
-"""Magnitudes tried for a one-parameter effect, in units of its ``ParamInfo.scale``
-(both signs where the bounds allow)."""
-
 
 def screen_grid(c: Candidate, series: Sequence[Series], dt: float) -> list[dict[str, float]]:
-    """The parameter values tried for candidate c before its fit (dt: the fit's timestep [s]).
-
-    One-parameter effects: neutral ± ``SCREEN_STEPS`` · scale, within the fit bounds.
-    Several parameters: neutral and ±scale for each (parameters bounded at their
-    neutral value, like a mass, get 0.3, 1, 3 · scale), all combinations. ``end_stop``:
-    each stop at, or just inside, the measured extreme of θ, the other out of reach.
-    The grid may be empty (an end stop with no room between the data and its bounds).
-    ``stribeck_friction``: kinetic at 0.3, 1, 3 · scale, static = kinetic + 0.5, 2 ·
-    scale, speed at 1, 3 · scale (never static = kinetic, Coulomb friction: see the
-    code). ``joint_stiffness``: stiffness at 0.3, 1, 3, 10 · scale (a spring
-    that matters against gravity is up to ten scales stiff), rest at neutral and ± scale.
-    """
-    params = c.params
-    neutral = c.neutral()
-    bounds = candidate_bounds(c, series, dt)
-    if c.name == "stribeck_friction":
-        # Never static = kinetic: that is coulomb_friction (its own candidate), and a fit
-        # started there stays there (below stepping.NEGLIGIBLE an excess changes nothing,
-        # so its finite differences see no slope; seen at the shaft pin: 11 x the noise
-        # where a start with an excess reached the truth).
-        ps, pk, pv = params
-        return [{"static": pk.scale * a + ps.scale * b, "kinetic": pk.scale * a, "speed": pv.scale * v}
-                for a in (0.3, 1.0, 3.0) for b in (0.5, 2.0) for v in (1.0, 3.0)]
-    if c.name == "joint_stiffness":
-        pk, pr = params
-        return [{"stiffness": pk.scale * a, "rest": pr.neutral + d * pr.scale}
-                for a in (0.3, 1.0, 3.0, 10.0) for d in (0.0, 1.0, -1.0)]
-    if c.name == "end_stop":
-        lo_b, hi_b = bounds
-        th_min = min(float(np.min(s.theta)) for s in series)
-        th_max = max(float(np.max(s.theta)) for s in series)
-        uppers = [u for u in (th_max - d for d in (0.0, 0.005, 0.02)) if hi_b.lo <= u <= hi_b.hi]
-        lowers = [v for v in (th_min + d for d in (0.0, 0.005, 0.02)) if lo_b.lo <= v <= lo_b.hi]
-        grid = [{"lower": neutral["lower"], "upper": u} for u in uppers]
-        grid += [{"lower": v, "upper": neutral["upper"]} for v in lowers]
-        grid += [{"lower": v, "upper": u} for v, u in zip(lowers[:1], uppers[:1])]
-        return grid
-
-    def values(pi, b, steps):
-        out = []
-        for st in steps:
-            for sign in (1.0, -1.0):
-                v = pi.neutral + sign * st * pi.scale
-                if b.lo <= v <= b.hi and v not in out:
-                    out.append(v)
-        return out
-
-    if len(params) == 1:
-        return [{params[0].name: v} for v in values(params[0], bounds[0], SCREEN_STEPS)]
-    axes = []
-    for pi, b in zip(params, bounds):
-        if b.lo >= pi.neutral - 1e-12 * pi.scale:  # one-sided (a mass): never at neutral
-            axes.append(values(pi, b, (0.3, 1.0, 3.0)))
-        else:
-            axes.append([pi.neutral] + values(pi, b, (1.0,)))
-    grid: list[dict] = [{}]
-    for pi, vals in zip(params, axes):
-        grid = [{**g, pi.name: v} for g in grid for v in vals]
-    return grid
+    """The parameter values tried for candidate c before its fit (dt: the fit's timestep
+    [s]): its kind's grid (``EffectKind.screen_grid``; by default neutral ± 0.1 to 10
+    scales, see :func:`platform_sim.effects.declare.default_grid`) within its fit bounds.
+    The grid may be empty (an end stop with no room between the data and its bounds)."""
+    return c.kind.screen_grid(c.where, candidate_bounds(c, series, dt), context(series, dt))
 
 
 @dataclass

@@ -29,7 +29,7 @@ from .. import simulation
 from ..errors import InputError
 from ..kinematics import LoopClosureError
 from .budget import Budget
-from .candidates import LAG_MIN_STEPS, Candidate, catalogue, make_clipped
+from .candidates import Candidate, catalogue, make_clipped
 from .fit import Fit, evaluate, fit
 from .noise import NOISE_FLOOR, estimate_noise
 from .problem import Problem
@@ -50,9 +50,6 @@ POLISH_WINDOW = (3.0, 0.05)
 max((a − 1) · margin, b · |best ΔBIC|) of what decides the round (−margin, or the leader's
 ΔBIC + margin once it passes the margin). They are settled: refitted on their accurate
 timestep, or fitted on (``POLISH_ITERS``) when not yet converged."""
-NESTS = {"stribeck_friction": "coulomb_friction"}
-"""A candidate → the effect at the same joint that is its special case (see
-:meth:`Workflow._nested_does_not_help`)."""
 NESTED_REASON = "nested"
 """How a ``not_fitted`` reason begins when the special case decided it."""
 BUDGET_REASON = "time budget"
@@ -136,17 +133,22 @@ class Selection:
 def _allowed(c: Candidate, present: Sequence[Candidate]) -> bool:
     if c in present:
         return False
-    # One lag and one pair of stops at most (the registry refuses a second).
-    return not (c.name in ("actuator_lag", "end_stop") and any(p.name == c.name for p in present))
+    # A kind a model may hold once (a lag, a pair of stops): the registry refuses a second.
+    return not (c.kind.once and any(p.name == c.name for p in present))
+
+
+def _inner(c: Candidate) -> Candidate | None:
+    """The candidate at c's joint that is c's special case (``EffectKind.nests``), if any."""
+    return Candidate(c.kind.nests.inner, c.where) if c.kind.nests else None
 
 
 def _nested_first(screens: Sequence[Screen]) -> list[Screen]:
     """The screening order, with each special case moved just before the candidate that
-    nests it (:data:`NESTS`), so that its fit is known when that one's turn comes."""
+    nests it (:func:`_inner`), so that its fit is known when that one's turn comes."""
     out = list(screens)
     for sc in list(out):
-        inner = NESTS.get(sc.cand.name)
-        j = next((k for k, x in enumerate(out) if x.cand == Candidate(inner, sc.cand.where)), None) if inner else None
+        inner = _inner(sc.cand)
+        j = next((k for k, x in enumerate(out) if x.cand == inner), None) if inner else None
         i = out.index(sc)
         if j is not None and j > i:
             out.insert(i, out.pop(j))
@@ -154,9 +156,9 @@ def _nested_first(screens: Sequence[Screen]) -> list[Screen]:
 
 
 def _at_timestep_bound(f: Fit) -> bool:
-    """An actuator_lag of f sits on its lower bound, ``LAG_MIN_STEPS`` timesteps."""
-    return any(c.name == "actuator_lag" and e.values["tau"] <= LAG_MIN_STEPS * f.dt * (1 + 1e-6)
-               for c, e in zip(f.cands, f.effects))
+    """An effect of f sits on a bound set by the timestep (``EffectKind.min_steps``: an
+    actuator lag of half a step)."""
+    return any(c.kind.at_step_bound(e.values, f.dt) for c, e in zip(f.cands, f.effects))
 
 
 class Workflow:
@@ -299,8 +301,8 @@ class Workflow:
         screening grid (every point with static > kinetic) does not reach it either, the
         rest of the law cannot matter (its fits there are the round's costliest, stepped
         in Python)."""
-        inner = NESTS.get(sc.cand.name)
-        r = done.get(Candidate(inner, sc.cand.where)) if inner else None
+        inner = _inner(sc.cand)
+        r = done.get(inner) if inner else None
         if r is None or r.fit is None or r.delta_bic <= -self.margin or sc.delta_bic <= -self.margin:
             return None
         return (f"{NESTED_REASON}: {r.cand}, its special case, does not help (dBIC {r.delta_bic:+.1f}), "
