@@ -250,6 +250,14 @@ REGISTRY: dict[str, EffectKind] = {}
 
 
 def register(kind: EffectKind) -> EffectKind:
+    """Adds ``kind`` to the registry (tests/test_registry.py checks what it declares).
+
+    Raises:
+        ValueError: its cross-validation case does not cover exactly its joints.
+    """
+    if set(kind.crossval.values) != set(kind.places()):
+        raise ValueError(f"effect kind {kind.name}: its crossval case has values for "
+                         f"{sorted(map(str, kind.crossval.values))}, it needs them for each of {list(kind.places())}")
     REGISTRY[kind.name] = kind
     return kind
 
