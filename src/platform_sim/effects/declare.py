@@ -6,6 +6,7 @@ to screen, fit, bound, nest, limit, discover and cross-validate it (see
 made of, so that :mod:`platform_sim.diagnose` and :mod:`platform_sim.effect_crossval`
 ask the kind and never test its name:
 
+- :class:`ParamInfo`: one parameter, with its unit, bounds, scale and neutral value.
 - :func:`fit_bounds` and :class:`FitContext`: the interval a fit keeps a parameter in, and
   what a kind's narrowing of it may depend on (the timestep, the measured angles).
 - :class:`Codec`: a parameter vector in the optimizer's scaled coordinates and back.
@@ -23,15 +24,67 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Callable, Mapping, NamedTuple, Sequence
+from typing import Callable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
 from .. import analytic, kinematics
+from ..errors import InputError
 from ..params import Params
 
-if TYPE_CHECKING:
-    from .registry import ParamInfo
+# ---------------------------------------------------------------------------------------
+# parameters
+
+
+@dataclass(frozen=True)
+class ParamInfo:
+    """One parameter of an effect kind.
+
+    Attributes:
+        name: as written in spec strings.
+        unit: SI unit.
+        lower, upper: physical bounds (inclusive unless ``open_lower``).
+        scale: a typical magnitude of the effect [unit] (its departure from ``neutral``),
+            for initial guesses, step sizes and random draws.
+        open_lower: the lower bound itself is excluded (e.g. tau > 0).
+        neutral: the value at which the effect does nothing (e.g. gain 1, level 0; for
+            ``end_stop`` the bound, where the stop is out of reach).
+        doc: what it is, in a few words.
+        plausible: (low, high), inclusive [unit]: the values this rig can physically
+            show (paper Table 1 sizes and masses, docs/conventions.md §2), narrower than
+            the bounds, which only keep the models valid. ``diagnose`` does not report a
+            fitted value outside it as found. None: not set (every registered parameter
+            sets it; tests/test_effects.py checks).
+        magnitude: the effect vanishes when this parameter is at ``neutral`` (a level, a
+            mass, a gain); False for one that only places or shapes it (a payload's x and
+            y, a spring's rest, a Stribeck speed): ``diagnose`` asks an effect's
+            magnitudes, not its placements, to differ from neutral.
+    """
+
+    name: str
+    unit: str
+    lower: float
+    upper: float
+    scale: float
+    open_lower: bool = False
+    neutral: float = 0.0
+    doc: str = ""
+    plausible: tuple[float, float] | None = None
+    magnitude: bool = True
+
+    def check(self, value: float, kind: str) -> float:
+        """Returns ``value`` as a float, or raises InputError if it is out of bounds."""
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise InputError(f"effect {kind}: {self.name} must be a finite number, got {value!r}")
+        low_ok = value > self.lower if self.open_lower else value >= self.lower
+        if not (low_ok and value <= self.upper):
+            op = ">" if self.open_lower else ">="
+            unit = f" {self.unit}" if self.unit not in ("", "-") else ""
+            raise InputError(
+                f"effect {kind}: {self.name} = {value:g}{unit} is not physical "
+                f"(need {op} {self.lower:g} and <= {self.upper:g})"
+            )
+        return float(value)
 
 
 # ---------------------------------------------------------------------------------------

@@ -62,7 +62,8 @@ def _spec(spec, params, where, v) -> None:
     else:
         el.springref = rest
     carrier = "tendon's stiffness and springlength" if where == "shaft_pin" else "joint's stiffness and springref"
-    describe(spec, "joint_stiffness", where, f"stiffness={v['stiffness']!r} rest={v['rest']!r}: represented by the {carrier}")
+    describe(spec, "joint_stiffness", where,
+             f"stiffness={v['stiffness']!r} rest={v['rest']!r}: represented by the {carrier}")
 
 
 def _analytic(model, where, v):
