@@ -39,6 +39,19 @@ def test_cases_cover_the_catalogue():
     assert crossval.tolerance("sensor_delay") == crossval.tolerance("joint_stiffness") == crossval.SMOOTH_TOL_DEG
 
 
+def test_effects_check_covers_every_kind(cli):
+    """``platform-sim effects --check`` runs every case of the registry with its kind's
+    tolerance class, and says so in its JSON (the runs are the cache this file shares)."""
+    code, out, err = cli("effects", "--check", "--json")
+    doc = json.loads(out)
+    assert code == 0 and err == "" and [c["spec"] for c in doc["cases"]] == list(CASES.values())
+    for (name, _), case in zip(CASES, doc["cases"]):
+        cls = effects.REGISTRY[name].crossval.tolerance
+        assert (case["tolerance_class"], case["tolerance_deg"], case["pass"]) == (cls.key, cls.tol_deg, True)
+    assert set(doc["summary"]) == {"smooth_max_dev_deg", "dry_friction_max_dev_deg", "end_stop_max_dev_deg",
+                                   "min_size_deg", "max_size_deg"}
+
+
 @pytest.mark.parametrize("exp_name", EXPERIMENTS)
 @pytest.mark.parametrize("spec", list(CASES.values()))
 def test_mujoco_agrees_with_analytic(spec, exp_name):
