@@ -49,16 +49,18 @@ def _max_deg(a, b) -> float:
 
 @pytest.mark.parametrize("where", [pytest.param(w, marks=() if w == "motor_pivot" else (pytest.mark.slow,))
                                    for w in effects.JOINTS])
-def test_stribeck_excess_moves_theta_far_more_than_the_models_differ(where):
-    """The cross-validation of Stribeck friction is not trivial: what the stepping adds
-    over frictionloss at the kinetic level moves θ by far more than MuJoCo and the
-    analytic model differ (measured: 15 to 66 times)."""
+def test_stribeck_cross_validation_sees_the_stepping(where):
+    """The cross-validation of a Stribeck case is not trivial: what the stepping adds over
+    frictionloss at the kinetic level moves θ by more than the dry-friction tolerance
+    (measured on fall_load_50g: 0.11° to 0.16°, 11 to 16 tolerances), and by far more than
+    MuJoCo and the analytic model differ."""
     e = effects.parse_effect(CASES[("stribeck_friction", where)])
-    exp = _exp("push_gravity_friction")
+    exp = _exp("fall_load_50g")
     mj = experiments.run_mujoco(exp, effects=[e])
     dev = _max_deg(mj.theta, experiments.run_analytic(exp, mj.t, effects=[e]).theta)
     level = effects.make_effect("coulomb_friction", where, level=e.values["kinetic"])
-    assert _max_deg(mj.theta, experiments.run_mujoco(exp, effects=[level]).theta) > 5 * dev
+    excess = _max_deg(mj.theta, experiments.run_mujoco(exp, effects=[level]).theta)
+    assert excess > 5 * crossval.tolerance("stribeck_friction") and excess > 1000 * dev, (excess, dev)
 
 
 def test_effects_compose():
