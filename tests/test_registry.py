@@ -14,6 +14,7 @@ tests/test_effects.py.
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -50,7 +51,7 @@ def runs():
 
 @pytest.mark.parametrize("kind", KINDS, ids=_ids)
 def test_kind_declares_everything(kind):
-    assert kind in effects.CATALOGUE and kind.section in ("7", "7b") and kind.doc and kind.params
+    assert kind in effects.CATALOGUE and re.fullmatch(r"7[a-z]?", kind.section) and kind.doc and kind.params
     assert isinstance(kind.crossval, Crossval) and kind.crossval.tolerance in TOLERANCE_CLASSES
     assert set(kind.crossval.values) == set(kind.places())
     for where in kind.places():  # a case that does something: some magnitude off neutral
@@ -72,6 +73,15 @@ def test_kind_declares_everything(kind):
         a, b = mjcf.build_model(PAPER), mjcf.build_model(PAPER, effects=[e])
         assert (a.nq, a.nu, a.na, a.ntext, a.nnumeric) == (b.nq, b.nu, b.na, b.ntext, b.nnumeric)
         assert np.array_equal(a.opt.gravity, b.opt.gravity) and np.array_equal(a.dof_damping, b.dof_damping)
+
+
+def test_the_effects_layer_imports_neither_diagnose_nor_the_cross_validation():
+    from test_package import import_graph
+
+    for module, deps in import_graph().items():
+        if module == "platform_sim.effects" or module.startswith("platform_sim.effects."):
+            bad = [d for d in deps if d.startswith(("platform_sim.diagnose", "platform_sim.effect_crossval"))]
+            assert not bad, (module, bad)
 
 
 def test_crossval_cases_are_every_candidate():
