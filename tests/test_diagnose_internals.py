@@ -21,12 +21,8 @@ from platform_sim.diagnose.selection import Workflow
 from platform_sim.errors import InputError
 
 
-
 # ---------------------------------------------------------------------------------------
-# codecs
-
-
-# (every kind's codec round-trips: tests/test_registry.py)
+# codecs (every kind's round trip: tests/test_registry.py)
 
 
 def test_payload_codec_is_mass_and_moments():
