@@ -161,11 +161,13 @@ def test_a_kind_held_once_is_refused_twice(kind):
 
 
 SIGNED = [(k, w) for k, w in CANDIDATES if k.signature is not None]
-APPROXIMATE = {"payload": 0.05, "base_tilt": 1e-5}
+APPROXIMATE = {"payload": 0.05, "base_tilt": 1e-5, "load_friction": 1e-4}
 """Kinds whose basis spans their force only approximately → the unexplained share allowed:
 a payload's basis is its gravity torque (its inertia m (x² + y²) θ̈ is left out: 1 % of
 its force at these states); a tilt's is its gravity torque linearized in the angle
-(second order: 7e-7 at 0.02 rad). The others are exact (seen: ≤ 2e-29)."""
+(second order: 7e-7 at 0.02 rad); a load friction's takes the pin force at the bare
+model's θ̈ and couples (its own share of both is second order in the arm: ≤ 2e-5 seen
+at the case's 4e-4 m). The others are exact (seen: ≤ 2e-29)."""
 
 
 def _random_state(n: int = 60) -> State:

@@ -29,6 +29,12 @@ the equation above unchanged:
   stay within the friction capacity Σ level_j |J_j|. MuJoCo's ``frictionloss`` with a
   stiff ``solreffriction`` and impedance 0.9999 is this law up to a creep of order
   1e-8 rad/s in the stuck phase, so no regularization is needed to match it.
+- ``load_friction``: dry friction per pin whose level is arm · |F_J|, F_J the force the
+  pin transmits (:mod:`platform_sim.reactions`, Newton–Euler of the three bodies). F_J
+  depends on θ̈, so while sliding the level and θ̈ are solved together
+  (:func:`reactions.sliding`); at rest the pin holds while the other forces stay within
+  arm · |F_J| with the holding couple in F_J (:func:`reactions.stuck_capacity`). The
+  phases are those of ``coulomb``.
 - ``actuator_gain``, ``actuator_offset``, ``actuator_tau``: the applied force is
   gain · u + offset, where u = F without lag, and u follows F through 1/(tau s + 1)
   from u(0) = 0 with lag (u is then a third state, y = (θ, θ̇, u)). This is MuJoCo's
@@ -47,7 +53,7 @@ from typing import Callable, Literal, NamedTuple, Sequence, Union
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from . import kinematics
+from . import kinematics, reactions
 from .kinematics import JOINTS
 from .params import PAPER, Params
 from .reference import THETA_STOP  # noqa: F401  (kept here for callers that import it from analytic)
@@ -143,6 +149,7 @@ class Model:
         viscous: ((joint, coef), ...): viscous friction added at a joint [N m s/rad, or
             N s/m at shaft_slide].
         coulomb: ((joint, level), ...): dry friction at a joint [N m, or N at shaft_slide].
+        load_friction: ((pin, arm), ...): dry friction of level arm · |F_J| at a pin [m].
         actuator_gain: applied force per commanded force [-].
         actuator_offset: force added to the applied force [N].
         actuator_tau: time constant of the first-order actuator lag [s]; 0 is none.
@@ -158,16 +165,18 @@ class Model:
     extra_torque: tuple[Callable, ...] = field(default=(), compare=False)
     viscous: tuple[tuple[str, float], ...] = ()
     coulomb: tuple[tuple[str, float], ...] = ()
+    load_friction: tuple[tuple[str, float], ...] = ()
     actuator_gain: float = 1.0
     actuator_offset: float = 0.0
     actuator_tau: float = 0.0
     end_stops: tuple[EndStop, ...] = ()
 
     def __post_init__(self) -> None:
-        for label, pairs in (("viscous", self.viscous), ("coulomb", self.coulomb)):
+        for label, pairs, joints in (("viscous", self.viscous, JOINTS), ("coulomb", self.coulomb, JOINTS),
+                                     ("load_friction", self.load_friction, reactions.PINS)):
             for joint, value in pairs:
-                if joint not in JOINTS:
-                    raise ValueError(f"{label}: unknown joint {joint!r} (one of {', '.join(JOINTS)})")
+                if joint not in joints:
+                    raise ValueError(f"{label}: unknown joint {joint!r} (one of {', '.join(joints)})")
                 if not (math.isfinite(value) and value >= 0):
                     raise ValueError(f"{label} at {joint} must be a finite number >= 0, got {value!r}")
         if not (math.isfinite(self.actuator_tau) and self.actuator_tau >= 0):
@@ -191,7 +200,12 @@ class Model:
     @property
     def is_smooth(self) -> bool:
         """No dry friction and no stops: one ``solve_ivp`` call integrates it exactly."""
-        return not self.coulomb and not self.end_stops
+        return not self.dry and not self.end_stops
+
+    @property
+    def dry(self) -> bool:
+        """It has dry friction (stick/slip phases)."""
+        return bool(self.coulomb or self.load_friction)
 
 
 class Terms(NamedTuple):
@@ -285,7 +299,7 @@ def rhs(t: float, y: Sequence[float], model: Model, force: ForceLike = 0.0) -> n
     Returns:
         (θ̇, θ̈[, u̇]), shape (2,) or (3,).
     """
-    if not (model.has_lag or model.coulomb or model.end_stops or model.actuator_gain != 1.0
+    if not (model.has_lag or model.dry or model.end_stops or model.actuator_gain != 1.0
             or model.actuator_offset != 0.0):
         theta, dtheta = float(y[0]), float(y[1])
         T = terms(theta, model)
@@ -370,7 +384,11 @@ class _Dynamics:
     def stick_force(self, t: float, y) -> tuple[float, float]:
         """(Q_other, capacity) at rest: what the friction has to hold, and what it can."""
         M, Q, cap, _ = self.parts(t, y)
-        return Q + self.stops(y[0], 0.0, Q / M, M), cap
+        Q += self.stops(y[0], 0.0, Q / M, M)
+        if self.model.load_friction:
+            kin = kinematics.evaluate(float(y[0]), self.model.effective_params)
+            cap += reactions.stuck_capacity(self.model, float(y[0]), kin, Q)
+        return Q, cap
 
     def rest_mode(self, t: float, y) -> int:
         """The friction mode at θ̇ = 0: ±1 to slide off in that direction, 0 to stick."""
@@ -378,7 +396,7 @@ class _Dynamics:
         return 0 if abs(Q) <= cap * (1 + STICK_TOL) else (1 if Q > 0 else -1)
 
     def mode_at(self, t: float, y) -> int | None:
-        if not self.model.coulomb:
+        if not self.model.dry:
             return None
         return (1 if y[1] > 0 else -1) if y[1] != 0 else self.rest_mode(t, y)
 
@@ -386,7 +404,11 @@ class _Dynamics:
         M, Q, cap, du = self.parts(t, y)
         if mode == 0:
             return 0.0, du
-        Q -= cap * (mode or 0)
+        if self.model.load_friction:
+            kin = kinematics.evaluate(float(y[0]), self.model.effective_params)
+            Q = M * reactions.sliding(self.model, float(y[0]), float(y[1]), kin, M, Q, cap, mode)[0]
+        else:
+            Q -= cap * (mode or 0)
         return (Q + self.stops(y[0], y[1], Q / M, M)) / M, du
 
     def rhs(self, t, y, mode=...) -> np.ndarray:

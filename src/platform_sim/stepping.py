@@ -41,6 +41,8 @@ from typing import Callable, NamedTuple, Sequence
 import mujoco
 import numpy as np
 
+from . import reactions
+
 FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 NEGLIGIBLE = 1e-3
 """An excess static − kinetic below this fraction of static is left out (the model runs
@@ -51,6 +53,10 @@ BAND = 3.0
 than taken from the last step."""
 PREFIX = "stribeck_friction@"
 """Name prefix of the custom numeric elements that mark a Stribeck effect."""
+LOAD_PREFIX = "load_friction@"
+"""Name prefix of the custom numeric elements that mark a ``load_friction`` (its arm)."""
+LOAD_START_SWEEPS = 4
+"""Sweeps of the load-friction level at a trajectory's first step (it starts from 0)."""
 
 
 def numeric_name(where: str, spec: mujoco.MjSpec) -> str:
@@ -71,20 +77,35 @@ class _Joint(NamedTuple):
     """(dof, coefficient) pairs: the rate across the joint is Σ coefficient · qvel[dof]."""
     excess: tuple[tuple[float, float], ...]
     """(static − kinetic, speed) of each Stribeck effect there."""
+    where: str = ""
+    arm: float = 0.0
+    """Σ arm of the ``load_friction`` effects there [m]: the level rises by arm · |F_J|."""
+
+
+def _effects(model: mujoco.MjModel) -> dict[str, tuple[list, float]]:
+    """joint → (the Stribeck excesses, Σ load_friction arm) its custom numerics mark."""
+    by_joint: dict[str, tuple[list, float]] = {}
+    for i in range(model.nnumeric):
+        num = model.numeric(i)
+        for prefix in (PREFIX, LOAD_PREFIX):
+            if num.name.startswith(prefix):
+                where = num.name[len(prefix):].rsplit("_", 1)[0]
+                items, arm = by_joint.get(where, ([], 0.0))
+                if prefix == PREFIX:
+                    static, kinetic, speed = (float(x) for x in num.data)
+                    if static - kinetic > NEGLIGIBLE * static:
+                        items.append((static - kinetic, speed))
+                else:
+                    arm += float(num.data[0])
+                by_joint[where] = (items, arm)
+    return {w: v for w, v in by_joint.items() if v[0] or v[1] > 0}
 
 
 def _plan(model: mujoco.MjModel) -> list[_Joint]:
-    """The Stribeck joints of a compiled model (empty: ``mujoco.rollout`` will do)."""
-    by_joint: dict[str, list[tuple[float, float]]] = {}
-    for i in range(model.nnumeric):
-        num = model.numeric(i)
-        if num.name.startswith(PREFIX):
-            static, kinetic, speed = (float(x) for x in num.data)
-            where = num.name[len(PREFIX):].rsplit("_", 1)[0]
-            if static - kinetic > NEGLIGIBLE * static:
-                by_joint.setdefault(where, []).append((static - kinetic, speed))
+    """The Stribeck and load-friction joints of a compiled model (empty: ``mujoco.rollout``
+    will do)."""
     out = []
-    for where, items in by_joint.items():
+    for where, (items, arm) in _effects(model).items():
         if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, where) >= 0:
             ten = model.tendon(where)
             adr, num = int(model.tendon_adr[ten.id]), int(model.tendon_num[ten.id])
@@ -94,7 +115,7 @@ def _plan(model: mujoco.MjModel) -> list[_Joint]:
         else:
             dof = int(model.joint(where).dofadr[0])
             rate, array, index = ((dof, 1.0),), model.dof_frictionloss, dof
-        out.append(_Joint(array, index, float(array[index]), rate, tuple(items)))
+        out.append(_Joint(array, index, float(array[index]), rate, tuple(items), where, arm))
     return out
 
 
@@ -103,14 +124,30 @@ def _rate(rate, qvel) -> float:
 
 
 def _excess(j: _Joint, v: float) -> float:
-    """The level above the compiled one at rate v."""
+    """The Stribeck level above the compiled one at rate v."""
     return sum(drop * math.exp(-((v / speed) ** 2)) for drop, speed in j.excess)
 
 
 def needs_stepping(model: mujoco.MjModel) -> bool:
     """The model carries a Stribeck effect whose static level exceeds its kinetic one
-    (by more than ``NEGLIGIBLE``)."""
+    (by more than ``NEGLIGIBLE``), or a ``load_friction``."""
     return bool(_plan(model))
+
+
+def _load_levels(m: mujoco.MjModel, data: mujoco.MjData, plan: Sequence[_Joint], loads: list[float],
+                 v_now: Sequence[float], sweeps: int) -> None:
+    """Sets ``loads`` (one per joint of ``plan``) to arm · |F_J| [N m, N] at the current
+    state: ``mj_forward`` with the levels they give, the pin forces from
+    :func:`platform_sim.reactions.mujoco_pin_force`, ``sweeps`` times (the level enters
+    the force it is computed from, weakly: arm |dF_J/dlevel| ≲ 0.1)."""
+    for _ in range(sweeps):
+        for j, v, ld in zip(plan, v_now, loads):
+            j.array[j.index] = j.base + _excess(j, v) + ld
+        mujoco.mj_forward(m, data)
+        mujoco.mj_rnePostConstraint(m, data)
+        for k, j in enumerate(plan):
+            if j.arm > 0:
+                loads[k] = j.arm * reactions.mujoco_pin_force(m, data, j.where)
 
 
 Hook = Callable[[mujoco.MjModel, mujoco.MjData], None]
@@ -147,27 +184,31 @@ def rollout(models: mujoco.MjModel | Sequence[mujoco.MjModel], data: mujoco.MjDa
         qvel, dctrl, state_b, sensor_b = data.qvel, data.ctrl, states[b], sensors[b]
         dt = m.opt.timestep
         rates = [j.rate for j in plan]
-        band = [BAND * max(sp for _, sp in j.excess) for j in plan]
+        band = [BAND * max((sp for _, sp in j.excess), default=0.0) for j in plan]
         v_prev = [_rate(r, qvel) for r in rates]
+        loads = [0.0] * len(plan)
+        loaded = any(j.arm > 0 for j in plan)
         try:
             for i in range(nstep):
                 dctrl[:] = ctrl[b, i]
                 if before_step is not None:
                     before_step(m, data)
                 v_now = [_rate(r, qvel) for r in rates]
+                if loaded:
+                    _load_levels(m, data, plan, loads, v_now, LOAD_START_SWEEPS if i == 0 else 1)
                 if any(abs(v) < w for v, w in zip(v_now, band)):
                     # Near rest the rate's history says nothing of a break-away: the
                     # acceleration at the current level does.
-                    for j, v in zip(plan, v_now):
-                        j.array[j.index] = j.base + _excess(j, v)
+                    for j, v, ld in zip(plan, v_now, loads):
+                        j.array[j.index] = j.base + _excess(j, v) + ld
                     mujoco.mj_forward(m, data)
                     acc = [_rate(r, data.qacc) for r in rates]
                 else:
                     acc = [(v - v0) / dt for v, v0 in zip(v_now, v_prev)]
-                for j, v, a in zip(plan, v_now, acc):
+                for j, v, a, ld in zip(plan, v_now, acc, loads):
                     # The level at the rate of mid-step (held over the step, the level
                     # of its start makes the error first order in dt).
-                    j.array[j.index] = j.base + _excess(j, v + 0.5 * dt * a)
+                    j.array[j.index] = j.base + _excess(j, v + 0.5 * dt * a) + ld
                 v_prev = v_now
                 mujoco.mj_step(m, data)
                 mujoco.mj_getState(m, data, state_b[i], FULL)

@@ -1,4 +1,4 @@
-"""The effect catalogue of docs/conventions.md §7 and §7b, as a registry.
+"""The effect catalogue of docs/conventions.md §7, §7b and §7c, as a registry.
 
 An effect is a small frozen object: its kind (name, allowed joints, parameters with units
 and bounds, and everything the rest of the package needs of it) and its values. It changes
@@ -22,11 +22,12 @@ what a new kind lacks).
 - :mod:`.end_stop`: ``end_stop``.
 - :mod:`.stribeck`: ``stribeck_friction``.
 - :mod:`.spring`: ``joint_stiffness``.
+- :mod:`.load_friction`: ``load_friction``.
 """
 
 from __future__ import annotations
 
-from . import actuator, base, end_stop, friction, payload, sensor, spring, stribeck
+from . import actuator, base, end_stop, friction, load_friction, payload, sensor, spring, stribeck
 from .end_stop import END_STOP_SOLIMP, END_STOP_TIMECONST  # noqa: F401
 from .friction import FRICTION_IMPEDANCE  # noqa: F401
 from .joints import JOINTS  # noqa: F401
@@ -50,6 +51,7 @@ CATALOGUE = (
     friction.COULOMB, friction.VISCOUS, payload.PAYLOAD, actuator.GAIN, actuator.OFFSET, actuator.LAG, sensor.BIAS,
     base.TILT, end_stop.STOP,  # §7
     stribeck.STRIBECK, spring.SPRING, sensor.SCALE, sensor.DELAY,  # §7b
+    load_friction.LOAD,  # §7c
 )
 """Every kind, in the order of docs/conventions.md (the order of the registry, of
 ``platform-sim effects`` and of diagnose's catalogue)."""
