@@ -56,7 +56,7 @@ class Measurement:
         force: commanded motor force [N], shape (n,); it holds from its sample to the next.
         S: measured shaft length [m], shape (n,), or None.
         metadata: the file's ``# key: value`` lines (``name``, ``gravity`` [m/s²],
-            ``notes``, ...), as strings.
+            ``notes``, ``payload``, ...), as strings.
         path: the file it was read from, or None.
     """
 
@@ -93,6 +93,17 @@ class Measurement:
         return None if value is None else float(value)
 
     @property
+    def payloads(self) -> list:
+        """The known loads of the ``payload`` metadata (:func:`parse_payloads`), as
+        ``payload`` effects; [] if absent.
+
+        Raises:
+            InputError: a ``payload`` metadata that does not parse.
+        """
+        value = self.metadata.get("payload")
+        return [] if value is None else parse_payloads(value)
+
+    @property
     def n(self) -> int:
         return int(self.t.size)
 
@@ -110,6 +121,40 @@ class Measurement:
     def constant_force(self) -> float | None:
         """The force [N] if it is the same at every sample, else None."""
         return float(self.force[0]) if np.all(self.force == self.force[0]) else None
+
+
+def parse_payloads(text: str) -> list:
+    """The known loads of a ``# payload:`` metadata (docs/conventions.md §6):
+    ``mass=M,x=X,y=Y`` [kg, m in the platform's frame], several separated by ``;``.
+
+    Returns:
+        ``payload`` effects (:mod:`platform_sim.effects`), in the order given.
+
+    Raises:
+        InputError: one line saying what is wrong (an empty load, a missing, unknown or
+            non-numeric parameter, a value out of the effect's bounds).
+    """
+    from . import effects  # not at import: reading a CSV needs no MuJoCo unless it states a load
+
+    parts = [part.strip() for part in text.split(";")]
+    if not any(parts):
+        raise InputError("metadata 'payload': empty (expected mass=M,x=X,y=Y[; ...])")
+    out = []
+    for k, part in enumerate(parts, start=1):
+        if not part:
+            raise InputError(f"metadata 'payload': load {k} is empty (expected mass=M,x=X,y=Y)")
+        try:
+            out.append(effects.parse_effect(f"payload:{part}"))
+        except InputError as exc:
+            why = str(exc).split(": ", 1)[-1].removeprefix("effect payload: ")
+            raise InputError(f"metadata 'payload': load {k} {part!r}: {why}") from None
+    return out
+
+
+def format_payloads(loads) -> str:
+    """The ``# payload:`` metadata of ``payload`` effects (read back by
+    :func:`parse_payloads` to the same values)."""
+    return "; ".join(",".join(f"{k}={float(v)!r}" for k, v in e.values.items()) for e in loads)
 
 
 # ---------------------------------------------------------------------------------------
@@ -177,7 +222,7 @@ def read_csv(path: str | os.PathLike, max_samples: int | None = None) -> Measure
             of fields, a non-number, NaN or inf, time not starting at 0 or not strictly
             increasing, fewer than ``MIN_SAMPLES`` samples (or more than max_samples),
             |θ| > 2π in ``theta`` (degrees?) or > 360 in ``theta_deg``, a ``gravity``
-            that is not a number, or a file larger than ``MAX_FILE_BYTES``.
+            that is not a number, a ``payload`` that does not parse, or a file larger than ``MAX_FILE_BYTES``.
     """
     path = Path(path)
     where = _Where(path)
@@ -217,6 +262,11 @@ def _parse(lines: Iterable[str], path: Path, where: _Where, max_samples: int | N
                     metadata["notes"] += "\n" + value
                 else:
                     metadata[key] = value
+                if key == "payload":
+                    try:
+                        parse_payloads(value)
+                    except InputError as exc:
+                        raise where.error(lineno, str(exc)) from None
                 if key == "gravity":
                     try:
                         g = float(value)
@@ -335,7 +385,8 @@ def check(m: Measurement, label: str = "measurement") -> None:
     Raises:
         InputError: fewer than ``MIN_SAMPLES`` samples, a NaN or inf, time not starting
             at 0 or not strictly increasing, |θ| > 2π, a ``gravity`` metadata that is not
-            a finite number >= 0 [m/s²], or metadata that would not read back.
+            a finite number >= 0 [m/s²], a ``payload`` that does not parse, or metadata
+            that would not read back.
     """
     if m.n < MIN_SAMPLES:
         raise InputError(f"{label}: only {m.n} sample{'' if m.n == 1 else 's'}, need at least {MIN_SAMPLES}")
@@ -357,6 +408,11 @@ def check(m: Measurement, label: str = "measurement") -> None:
             ok = False
         if not ok:
             raise InputError(f"{label}: metadata gravity must be a finite number >= 0 [m/s^2], got {g!r}")
+    if "payload" in m.metadata:
+        try:
+            parse_payloads(m.metadata["payload"])
+        except InputError as exc:
+            raise InputError(f"{label}: {exc}") from None
     for key, value in m.metadata.items():
         if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", key):
             raise InputError(f"{label}: metadata key {key!r} is not a word")

@@ -14,7 +14,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from . import analytic, effects as fx, experiments, kinematics, simulation
-from .data import Measurement
+from .data import Measurement, format_payloads
 from .errors import InputError
 from .experiments import Experiment
 from .params import PAPER, Params
@@ -77,8 +77,12 @@ def check_hold(force, dt: float) -> None:
 def make_measurement(model: str, theta0: float, force: float | Callable = 0.0, *, t_end: float | None = None,
                      gravity: bool = True, friction: bool = True, effects: Sequence[fx.Effect] = (),
                      sensor: Sensor = Sensor(), name: str = "measurement", notes: str | None = None,
-                     base: Params = PAPER) -> Measurement:
+                     base: Params = PAPER, payloads: Sequence[fx.Effect] = ()) -> Measurement:
     """Simulates an experiment and reads it with the sensor: the Measurement ``simulate`` writes.
+
+    ``payloads`` are known loads (``payload`` effects): applied to the model like
+    ``effects``, and stated in the measurement's ``payload`` metadata (docs/conventions.md
+    §6), where ``effects`` stay unstated.
 
     ``force`` is a constant [N] or a profile of :mod:`force_profiles` (any function of t
     that is constant over each MuJoCo step); the force column is the command at the
@@ -88,6 +92,7 @@ def make_measurement(model: str, theta0: float, force: float | Callable = 0.0, *
     Raises:
         InputError: bad arguments (see :func:`check_arguments`).
     """
+    effects = [*payloads, *effects]
     check_arguments(model, theta0, force, t_end, effects)
     exp = Experiment(name, theta0, force, gravity=gravity, friction=friction, t_end=t_end)
     p = exp.params(base)
@@ -96,6 +101,8 @@ def make_measurement(model: str, theta0: float, force: float | Callable = 0.0, *
     t_s = sensor.times(t_last)
     theta = sensor.read(np.atleast_2d(run.sol(t_s))[0], effects)
     meta = {"name": name, "gravity": repr(float(p.g))}
+    if payloads:
+        meta["payload"] = format_payloads(payloads)
     if notes is not None:
         meta["notes"] = notes
     f_s = np.broadcast_to(force(t_s) if callable(force) else float(force), t_s.shape).astype(float)

@@ -72,7 +72,8 @@ def _run_of(name: str, effects: list):
         if not path.is_file():
             raise InputError(f"--experiment {name!r}: {'not a regular file' if path.exists() else 'no such file'}")
         m = read_csv(path)
-        return np.asarray(m.t, dtype=float), np.asarray(m.theta, dtype=float), effects
+        # The run's known loads (its payload metadata) are part of its model.
+        return np.asarray(m.t, dtype=float), np.asarray(m.theta, dtype=float), [*m.payloads, *effects]
     raise InputError(f"unknown experiment {name!r} (one of {', '.join(standard)}; or a measurement .csv file)")
 
 

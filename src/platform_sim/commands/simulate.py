@@ -2,6 +2,7 @@
 
     platform-sim simulate --model {mujoco,analytic,analytic-1body} --theta0-deg X
         [--force N | --force-profile SPEC] [--t-end S] [--no-gravity] [--no-friction] [--effect SPEC]...
+        [--payload mass=M,x=X,y=Y]...
         [--rate HZ] [--noise-deg SIGMA] [--quantum-deg Q] [--seed N]
         [--name NAME] [--hide-effects] --out FILE.csv
 
@@ -12,7 +13,10 @@ and ``notes`` (the full command line, and the effects). ``--hide-effects`` keeps
 command line and effects out of the file, for blind test data. ``--force-profile`` replaces
 the constant force by a step, square wave, chirp, PRBS or a CSV of (t, force)
 (:mod:`force_profiles`), updated at the sample times and held between them; it and a
-nonzero ``--force`` exclude each other (the profiles take an ``offset``).
+nonzero ``--force`` exclude each other (the profiles take an ``offset``). ``--payload``
+is a known load: applied to the model like ``--effect payload:...`` and stated in the
+file's ``payload`` metadata (docs/conventions.md §6), which every command applies to the
+run; an ``--effect payload:...`` stays unstated (hidden with ``--hide-effects``).
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ import math
 import shlex
 
 from .. import effects as fx, force_profiles
-from ..data import MIN_SAMPLES, write_csv
+from ..data import MIN_SAMPLES, parse_payloads, write_csv
 from ..errors import InputError
 from ..outputs import check_out_file
 from ..sensor import Sensor
@@ -48,6 +52,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--no-friction", action="store_true", help="switch the viscous friction of Table 1 off")
     parser.add_argument("--effect", action="append", default=[], metavar="SPEC",
                         help="an effect, name[@where]:param=value,... (repeatable; docs/conventions.md §7)")
+    parser.add_argument("--payload", action="append", default=[], metavar="mass=M,x=X,y=Y",
+                        help="a known load on the platform [kg, m in its frame] (repeatable): applied to the model "
+                             "and written to the file's payload metadata, which every command applies to the run")
     parser.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="sample rate [Hz] (default 1000)")
     parser.add_argument("--noise-deg", type=float, default=0.0, metavar="SIGMA",
                         help="standard deviation of the Gaussian angle noise [deg] (default 0)")
@@ -71,6 +78,8 @@ def command_line(args: argparse.Namespace) -> str:
     argv += ["--no-gravity"] * args.no_gravity + ["--no-friction"] * args.no_friction
     for spec in args.effect:
         argv += ["--effect", spec]
+    for spec in args.payload:
+        argv += ["--payload", spec]
     argv += ["--rate", repr(args.rate), "--noise-deg", repr(args.noise_deg), "--quantum-deg", repr(args.quantum_deg),
              "--seed", str(args.seed)]
     if args.name is not None:
@@ -79,9 +88,17 @@ def command_line(args: argparse.Namespace) -> str:
     return shlex.join(argv)
 
 
+def _payload(spec: str) -> list:
+    try:
+        return parse_payloads(spec)
+    except InputError as exc:
+        raise InputError(f"--payload {spec!r}: {str(exc).split(': ', 1)[-1]}") from None
+
+
 def run(args: argparse.Namespace) -> int:
     out = check_out_file(args.out, "--out")
     effects = [fx.parse_effect(spec) for spec in args.effect]
+    payloads = [load for spec in args.payload for load in _payload(spec)]
     if args.seed < 0:
         raise InputError(f"--seed must be >= 0, got {args.seed}")
     sensor = Sensor.from_degrees(args.rate, args.noise_deg, args.quantum_deg, args.seed)
@@ -97,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
     m = make_measurement(
         args.model, math.radians(args.theta0_deg), force, t_end=args.t_end,
         gravity=not args.no_gravity, friction=not args.no_friction, effects=effects, sensor=sensor,
-        name=args.name or out.stem, notes=notes,
+        name=args.name or out.stem, notes=notes, payloads=payloads,
     )
     if m.n < MIN_SAMPLES:
         raise InputError(f"the run gives only {m.n} samples at {args.rate:g} Hz (need {MIN_SAMPLES}): raise --rate or --t-end")

@@ -46,6 +46,7 @@ from .runs import MAX_SAMPLES, Series, prepare
 from .screening import screen_grid
 from .selection import MARGIN, Workflow
 from .timestep import FIT_DT_MAX
+from . import updated_model
 
 __all__ = [
     "Candidate", "Check", "Diagnosis", "EXPLAINED_RATIO", "FIT_DT_MAX", "Fit", "Job", "MARGIN", "MAX_SAMPLES", "NoiseEstimate",
@@ -132,5 +133,7 @@ def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Ca
         d.checks = verdict_checks(wf, d, deadline=deadline)
     discover(d, deadline=deadline)
     d.budget_ran_out = budget.ran_out
+    # Last, once the model is decided: platform_updated.xml and its replay on every run.
+    d.replay = updated_model.check(d)
     d.elapsed_s = time.perf_counter() - t0
     return d

@@ -14,7 +14,7 @@ from scipy.optimize import least_squares
 
 from .. import effects as fx
 from .. import kinematics, simulation
-from .candidates import dynamic
+from .candidates import dynamic, effect_key
 from .discovery_library import Term, Vars, cogging_terms
 from .rollouts import SampleGrid, build_spec, controls, measured, sampled, start_state
 from .runs import Series
@@ -91,18 +91,21 @@ def simulate_term(series: Sequence[Series], effects: Sequence[fx.Effect], theta0
     """
     rest = [] if affine_only else [(t, c) for t, c in selected if t.affine is None]
     by_params: dict = {}
+    def key(s):  # one model per run's parameters and known loads
+        return s.params, tuple(effect_key(e) for e in s.known)
+
     for s in series:
-        if s.params not in by_params:
-            spec = build_spec(s.params, dynamic(effects), dt)
+        if key(s) not in by_params:
+            spec = build_spec(s.params, [*s.known, *dynamic(effects)], dt)
             add_to_spec(spec, selected)
-            by_params[s.params] = spec.compile()
-    models = [by_params[s.params] for s in series]
+            by_params[key(s)] = spec.compile()
+    models = [by_params[key(s)] for s in series]
     grids = [SampleGrid(s, dt) for s in series]
     w0 = [0.0] * len(series) if dtheta0 is None else [float(w) for w in dtheta0]
     states0 = np.stack([start_state(m, th, w, s.params) for m, th, w, s in zip(models, theta0, w0, series)])
     hook = None
     if rest:
-        hook = _TermForce(rest, {id(m): kinematics.rest_length(p) for p, m in by_params.items()})
+        hook = _TermForce(rest, {id(m): kinematics.rest_length(p) for (p, _), m in by_params.items()})
     with simulation.collect_warnings():
         runs, _ = simulation.rollout_runs(models, states0, controls(grids, models[0].nu),
                                           mujoco.MjData(models[0]), before_step=hook)

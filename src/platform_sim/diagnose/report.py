@@ -32,7 +32,6 @@ from .design import MAX_DESIGNED
 from .residuals import EXPLAINED_RATIO
 from .result import Diagnosis
 from .selection import SHORT_HORIZON
-from .updated_model import REPLAY_TOL, model_xml, replay_error
 
 OUR_FILES = ("diagnosis.json", "report.md", "platform_updated.xml", "candidates.png", "experiment_*.png",
              "mechanism_*.png") + discovery_report.FILE_PATTERNS
@@ -153,7 +152,7 @@ def _render(d: Diagnosis, folder: Path) -> Pictures:
         names = []
         for k, s in enumerate(d.series):
             name = f"mechanism_{_safe(s.name)}.png"
-            render.snapshot_pair(float(d.final.theta0[k]), float(d.after[k][-1]), folder / name, dyn,
+            render.snapshot_pair(float(d.final.theta0[k]), float(d.after[k][-1]), folder / name, [*s.known, *dyn],
                                  params=s.params, width=320, height=240,
                                  titles=(f"{s.name} start", f"{s.name} end"), times=(0.0, float(s.t[-1])))
             names.append(name)
@@ -349,9 +348,10 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
         out += [f"(No picture of the mechanism: {why_not}.)", ""]
 
     out += ["## Updated model", "",
-            f"`platform_updated.xml`: the MJCF model with the effects found (timestep {d.fine_dt:g} s). Reloaded from "
-            f"the file and run on every measured run with the fitted θ(0), it reproduces the fitted runs to "
-            f"{replay_err:.2g} rad (tolerance {REPLAY_TOL:g} rad)."]
+            f"`platform_updated.xml`: the MJCF model with the effects found (timestep {d.fine_dt:g} s). Compiled from "
+            f"its text and run on every measured run with the fitted θ(0) (and the run's known loads and gravity, "
+            f"listed in its custom text `platform_sim_runs` where any differ), it reproduces the fitted runs to "
+            f"{replay_err:.2g} rad (tolerance {d.replay.tolerance_rad:g} rad)."]
     sensors = [e for e in d.effects if e.kind.is_sensor]
     if sensors:
         out.append("Sensor effects change the measurement, not the mechanism: "
@@ -397,22 +397,29 @@ def write(d: Diagnosis, out_dir: str | Path, *, render: bool = True) -> dict:
     """Writes diagnosis.json, report.md, the figures and platform_updated.xml into out_dir
     (staged: all or nothing), then removes an earlier diagnosis's files it did not write.
 
+    Nothing is simulated here: the updated MJCF and its replay are ``d.replay``, made by
+    ``diagnose`` (:func:`.updated_model.check`).
+
     Raises:
-        CheckFailed: the updated MJCF, reloaded, does not reproduce the fitted run.
+        CheckFailed: the updated MJCF does not reproduce the fitted run (``d.replay``);
+            then nothing is written.
+        ValueError: ``d`` has no replay (it was not made by ``diagnose``).
 
     Returns:
         The diagnosis.json content.
     """
+    rep = d.replay
+    if rep is None:
+        raise ValueError("report.write needs the diagnosis's replay check (diagnose() makes it)")
+    if not rep.passed:
+        raise CheckFailed(f"platform_updated.xml does not reproduce the fitted run: off by {rep.max_abs_rad:.3g} rad "
+                          f"(tolerance {rep.tolerance_rad:g} rad)")
+    err = rep.max_abs_rad
     j = d.to_json()
     figs = figures(d)
     out_dir = Path(out_dir)
     with staged_dir(out_dir) as stage:
-        (stage / "platform_updated.xml").write_text(model_xml(d))
-        err = replay_error(stage / "platform_updated.xml", d)
-        j["updated_model_replay_max_abs_rad"] = err
-        if not err <= REPLAY_TOL:
-            raise CheckFailed(f"platform_updated.xml does not reproduce the fitted run: off by {err:.3g} rad "
-                              f"(tolerance {REPLAY_TOL:g} rad)")
+        (stage / "platform_updated.xml").write_text(rep.xml)
         for name, fg in figs.items():
             fg.figure.savefig(stage / name, dpi=110)
         picture = _render(d, stage) if render else Pictures([], "not asked for (--no-render)")

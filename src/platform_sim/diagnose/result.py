@@ -54,6 +54,9 @@ class Diagnosis:
             not tested).
         discovery: the :class:`~platform_sim.diagnose.discovery.Discovery` behind
             ``discovered`` (its arrays, for the figures and the updated model), or None.
+        replay: platform_updated.xml and its replay on the runs
+            (:class:`~platform_sim.diagnose.updated_model.Replay`), set by ``diagnose``
+            once everything else is decided; None before.
     """
 
     series: list[Series]
@@ -81,6 +84,7 @@ class Diagnosis:
     theta_dot0: list[float] = field(default_factory=list)
     checks: list[Check] = field(default_factory=list)
     discovery: object | None = None
+    replay: object | None = None
 
     @property
     def sigma(self) -> float:
@@ -252,6 +256,7 @@ class Diagnosis:
                 "rmse_before_deg": math.degrees(_rms((self.before[k] - s.theta)[s.keep])),
                 "rmse_after_deg": math.degrees(_rms((self.after[k] - s.theta)[s.keep])),
                 "outliers": [int(i) for i in self.outliers[k]] if k < len(self.outliers) else [],
+                "payload": [dict(e.values) for e in s.known], "gravity": s.params.g,
             })
         return out
 
@@ -334,6 +339,8 @@ class Diagnosis:
             "budget": {"time_budget_s": self.budget_s, "ran_out": self.budget_ran_out},
             "elapsed_s": self.elapsed_s,
             "updated_model": "platform_updated.xml",
+            **({} if self.replay is None else {"updated_model_replay": self.replay.to_json(),
+                                               "updated_model_replay_max_abs_rad": self.replay.max_abs_rad}),
         }
 
 

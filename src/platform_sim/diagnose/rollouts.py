@@ -182,7 +182,8 @@ class Simulator:
             if dot0 is None:
                 dot0 = 0.0 if s.theta_dot0_guess is None else s.theta_dot0_guess
             p = s.params
-            model = self.model(effs, p, dt)
+            # The run's known loads (Series.known) under the effects common to all runs.
+            model = self.model((*s.known, *effs), p, dt)
             key = (tuple(effect_key(e) for e in dynamic(effs)), dt, k, float(th0), float(dot0))
             hit = self._runs.get(key)
             if hit is not None:

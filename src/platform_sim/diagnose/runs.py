@@ -38,6 +38,9 @@ class Series:
         theta: measured θ [rad], shape (n,).
         force: commanded force at each sample [N], shape (n,); held until the next.
         params: the mechanism's parameters for this run (gravity from the metadata).
+        known: the run's known loads (its ``payload`` metadata, docs/conventions.md §6):
+            ``payload`` effects that are part of this run's model, under the effects
+            fitted to all runs.
         source: where it came from (file path), for messages.
         outliers: indices of the wild samples set aside (:mod:`.outliers`), increasing.
         start: what the first samples say about θ̇(0) (:mod:`.start`).
@@ -51,6 +54,7 @@ class Series:
     source: str = ""
     outliers: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     start: StartSpeed = AT_REST
+    known: tuple = ()
 
     @property
     def n(self) -> int:
@@ -77,7 +81,7 @@ class Series:
         """The samples with t ≤ t_max [s] (at least ``data.MIN_SAMPLES``)."""
         n = max(int(np.searchsorted(self.t, t_max, side="right")), min(data.MIN_SAMPLES, self.n))
         return Series(self.name, self.t[:n], self.theta[:n], self.force[:n], self.params, self.source,
-                      self.outliers[self.outliers < n], self.start)
+                      self.outliers[self.outliers < n], self.start, self.known)
 
 
 def _as_measurement(m, k: int) -> data.Measurement:
@@ -96,7 +100,8 @@ def prepare(measurements: Sequence, base: Params = PAPER) -> list[Series]:
     Args:
         measurements: :class:`platform_sim.data.Measurement` s (or objects with ``t``,
             ``theta``, ``force`` and ``metadata``).
-        base: the mechanism's parameters; a run's ``gravity`` metadata replaces g.
+        base: the mechanism's parameters; a run's ``gravity`` metadata replaces g, its
+            ``payload`` metadata gives its known loads (``Series.known``).
 
     Raises:
         InputError: no measurement, more than ``MAX_SAMPLES`` samples, a measurement
@@ -134,5 +139,5 @@ def prepare(measurements: Sequence, base: Params = PAPER) -> list[Series]:
                              f"mechanism ({exc})") from None
         wild = find_outliers(m.t, m.theta)
         start = start_speed(m.t, m.theta, m.force, wild, run_sigma(m.t, m.theta, wild))
-        out.append(Series(name, m.t, m.theta, m.force, p, src, wild, start))
+        out.append(Series(name, m.t, m.theta, m.force, p, src, wild, start, tuple(m.payloads)))
     return out

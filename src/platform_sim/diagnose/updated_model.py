@@ -1,11 +1,12 @@
 """The updated model: ``platform_updated.xml``, the MJCF with the effects found, written
-at full precision with public API only, and its replay on the measured runs."""
+at full precision with public API only, and its replay on the measured runs (a check of
+its own, :func:`check`, made by ``diagnose`` before anything is written)."""
 
 from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
-from pathlib import Path
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -44,6 +45,12 @@ def updated_spec(d: Diagnosis) -> mujoco.MjSpec:
     spec = build_spec(d.base_params, dynamic(named))
     text = "; ".join(str(e) for e in named) or "none"
     spec.add_text(name="platform_sim_effects", data=text)
+    own = [f"{s.name}: " + ", ".join([*(str(e) for e in s.known),
+                                      *([f"gravity {s.params.g!r} m/s^2"] if s.params.g != d.base_params.g else [])])
+           for s in d.series if s.known or s.params.g != d.base_params.g]
+    if own:
+        # A run's known loads and its own gravity are part of that run's model only.
+        spec.add_text(name="platform_sim_runs", data="added per run (replay): " + "; ".join(own))
     if disc is not None:
         add_to_spec(spec, disc.selected, discovered_text(disc))
     return spec
@@ -155,11 +162,25 @@ def model_xml(d: Diagnosis) -> str:
     return head + sep + f"\n  <!-- {note} -->" + tail
 
 
-def replay(xml_path: str | Path, d: Diagnosis) -> list[np.ndarray]:
-    """Runs the updated MJCF, loaded from its file, on every measured run with the fitted
-    θ0 (and θ̇0) and the measured force (zero-order hold), and applies the sensor effects.
-    With a discovered term, the MJCF is its base model with the term's affine part: the
-    target is ``Discovery.xml_after``.
+def run_model(xml: str, s, base) -> mujoco.MjModel:
+    """The updated MJCF text as run ``s`` (a :class:`~.runs.Series`) needs it: with its
+    known loads (``Series.known``) and its own gravity where it differs from ``base``'s
+    (the parameters the file was written with; the file's gravity direction is kept)."""
+    spec = mujoco.MjSpec.from_string(xml)
+    if s.params.g != base.g:
+        grav = np.asarray(spec.option.gravity, dtype=float)
+        spec.option.gravity = grav * (s.params.g / base.g) if base.g > 0 else [0.0, 0.0, -s.params.g]
+    for e in s.known:
+        e.modify_spec(spec, s.params)
+    return spec.compile()
+
+
+def replay(xml: str, d: Diagnosis) -> list[np.ndarray]:
+    """Runs the updated MJCF, compiled from its text as written, on every measured run
+    (with the run's known loads and gravity: :func:`run_model`) with the fitted θ0 (and
+    θ̇0) and the measured force (zero-order hold), and applies the sensor effects. With a
+    discovered term, the MJCF is its base model with the term's affine part: the target is
+    ``Discovery.xml_after``.
 
     Independent of the fits' simulator: plain :func:`simulation.rollout_runs`, every
     actuator's control but the motor's 0 (``rollout_batch`` sets only the motor's).
@@ -167,11 +188,11 @@ def replay(xml_path: str | Path, d: Diagnosis) -> list[np.ndarray]:
     Returns:
         Per run, the measured θ at the sample times [rad].
     """
-    model = mujoco.MjModel.from_xml_path(str(xml_path))
     disc = d.discovery
     named, theta0 = (d.effects, d.final.theta0) if disc is None else (disc.base_effects, disc.theta0)
     out = []
     for k, s in enumerate(d.series):
+        model = run_model(xml, s, d.base_params)
         g = SampleGrid(s, model.opt.timestep)
         dot0 = d.final.theta_dot0 if disc is None else disc.dtheta0
         state = start_state(model, theta0[k], float(dot0[k]) if dot0 else 0.0, s.params)
@@ -184,10 +205,39 @@ def replay(xml_path: str | Path, d: Diagnosis) -> list[np.ndarray]:
     return out
 
 
-def replay_error(xml_path: str | Path, d: Diagnosis) -> float:
-    """Largest |replayed − fitted| measured θ over all runs [rad] (inf if it diverges)."""
+@dataclass(frozen=True)
+class Replay:
+    """The updated MJCF and how well it reproduces the fit.
+
+    Attributes:
+        xml: platform_updated.xml's text.
+        max_abs_rad: largest |replayed − fitted| measured θ over all runs [rad] (inf: it
+            diverged).
+    """
+
+    xml: str
+    max_abs_rad: float
+    tolerance_rad: float = REPLAY_TOL
+
+    @property
+    def passed(self) -> bool:
+        return self.max_abs_rad <= self.tolerance_rad
+
+    def to_json(self) -> dict:
+        return {"max_abs_rad": self.max_abs_rad, "tolerance_rad": self.tolerance_rad, "passed": self.passed}
+
+
+def check(d: Diagnosis) -> Replay:
+    """platform_updated.xml for ``d`` and its replay on every run (:func:`replay_error`)."""
+    xml = model_xml(d)
+    return Replay(xml, replay_error(xml, d))
+
+
+def replay_error(xml: str, d: Diagnosis) -> float:
+    """Largest |replayed − fitted| measured θ over all runs [rad] (inf if it diverges), of
+    the updated MJCF's text ``xml`` (:func:`model_xml`)."""
     try:
-        rep = replay(xml_path, d)
+        rep = replay(xml, d)
     except simulation.SimulationError:
         return math.inf
     target = d.after if d.discovery is None else d.discovery.xml_after
