@@ -50,6 +50,33 @@ def test_bad_data_is_one_line_exit_2_and_leaves_nothing(cli, tmp_path, make, mes
     assert leftovers(tmp_path, {"in.csv"}) == []
 
 
+def _spread(path, n=20, span=95000.0):
+    rows = "".join(f"{t!r},{-0.2269 + 3e-4 * RNG.normal()!r},0.0\n" for t in np.linspace(0.0, span, n).tolist())
+    path.write_text("t,theta,force\n" + rows)
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda d: _spread(d / "in.csv"), "the runs span 95000 s, more than the 60 s of simulated time"),
+    (lambda d: [csv(d / f"r{k:04d}.csv", noisy(10)) for k in range(1000)], "1000 runs, more than the 50"),
+    (lambda d: (d / "in.csv").write_text(f"# name: {'x' * 5000}\n" + csv(d / "tmp.csv", noisy()).read_text()),
+     "is 5000 characters long (at most 100 printable characters"),
+    (lambda d: (d / "in.csv").write_text("# payload: mass=0.05,x=0\n" + csv(d / "tmp.csv", noisy()).read_text()),
+     "in.csv:1: metadata 'payload': load 1 'mass=0.05,x=0': missing parameter(s) y"),
+], ids=["20 samples over 95000 s", "1000 runs", "a 5000-character name", "a payload without y"])
+def test_work_is_bounded_before_it_starts(cli, tmp_path, make, message):
+    """Issue 18, findings 4, 5 and 19: what would run for hours (1e9 steps a rollout; a
+    thousand θ0 in every fit) or fail late (a name too long for a file name) is refused at
+    once: one line, exit 2, nothing written."""
+    data_dir = tmp_path / "data"
+    data_dir.mkdir()
+    make(data_dir)
+    (data_dir / "tmp.csv").unlink(missing_ok=True)
+    code, _, err = cli("diagnose", data_dir, "--out", tmp_path / "out", "--no-render", "--quiet")
+    assert code == 2 and err.count("\n") == 1 and "Traceback" not in err
+    assert message in err
+    assert leftovers(tmp_path, {"data"}) == []
+
+
 @pytest.mark.parametrize("setup, out, message", [
     (lambda p: (p / "file").write_text("x"), "file", "is a file, not a folder"),
     (lambda p: (p / "file").write_text("x"), "file/sub", "file' is not a folder"),

@@ -57,7 +57,8 @@ class Pictures(NamedTuple):
 
 
 def _safe(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name) or "run"
+    # runs.MAX_NAME bounds the name; the cap keeps a file name within any file system's.
+    return (re.sub(r"[^A-Za-z0-9_.-]+", "_", name) or "run")[:120]
 
 
 def experiment_figure(d: Diagnosis, k: int) -> Figure:

@@ -23,6 +23,15 @@ MAX_SAMPLES = 50_000
 fit rolls every run out some hundred times per candidate), and at this size it already
 takes minutes on two cores. Longer logs are refused with this number in the message: cut
 them to the interesting part, or resample them."""
+MAX_RUNS = 50
+"""Most runs one diagnosis takes: each adds its own θ0 (and θ̇0) to every fit, the
+baseline's included, so the work of a fit grows with their square."""
+MAX_SIMULATED_S = 60.0
+"""Most simulated time (all runs together) [s]: every fit steps through it at a 1 ms or
+finer timestep some hundred times, whatever the number of samples (20 samples spread
+over 95,000 s would be 1e8 steps a rollout)."""
+MAX_NAME = 100
+"""Longest run name (characters): names become file names in the report."""
 THETA_REACH = math.pi / 2
 """|θ| beyond which a sample is no pose of the mechanism [rad]: the platform would lie
 past vertical on its column (the loop's closed form is periodic in θ and would accept it)."""
@@ -104,7 +113,9 @@ def prepare(measurements: Sequence, base: Params = PAPER) -> list[Series]:
             ``payload`` metadata gives its known loads (``Series.known``).
 
     Raises:
-        InputError: no measurement, more than ``MAX_SAMPLES`` samples, a measurement
+        InputError: no measurement, more than ``MAX_SAMPLES`` samples, ``MAX_RUNS``
+            runs or ``MAX_SIMULATED_S`` of simulated time, a name longer than
+            ``MAX_NAME`` or not printable, a measurement
             :func:`platform_sim.data.check` refuses, or a sample beyond the mechanism's
             reach (``THETA_REACH``).
     """
@@ -115,12 +126,24 @@ def prepare(measurements: Sequence, base: Params = PAPER) -> list[Series]:
     if total > MAX_SAMPLES:
         raise InputError(f"diagnose: {total} samples, more than the {MAX_SAMPLES} one diagnosis takes "
                          "(cut the runs to the part that matters, or resample them)")
+    if len(ms) > MAX_RUNS:
+        raise InputError(f"diagnose: {len(ms)} runs, more than the {MAX_RUNS} one diagnosis takes "
+                         "(diagnose a chosen few, or split the data set)")
+    span = sum(float(m.t[-1] - m.t[0]) for m in ms if m.n)
+    if not span <= MAX_SIMULATED_S:
+        raise InputError(f"diagnose: the runs span {span:.6g} s, more than the {MAX_SIMULATED_S:g} s of simulated time "
+                         "one diagnosis takes (cut the runs to the part that matters)")
     out: list[Series] = []
     seen: dict[str, int] = {}
     for k, m in enumerate(ms):
         src = str(m.path) if m.path is not None else f"#{k}"
         data.check(m, src)
         name = m.name
+        if len(name) > MAX_NAME or not name.isprintable():
+            shown = repr(name[:40]) + ("..." if len(name) > 40 else "")
+            what = f"{len(name)} characters long" if len(name) > MAX_NAME else "not printable"
+            raise InputError(f"{src}: the run's name {shown} is {what} (at most {MAX_NAME} printable characters: "
+                             "it names the report's files)")
         if name in seen:
             seen[name] += 1
             name = f"{name}_{seen[name]}"
