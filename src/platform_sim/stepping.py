@@ -187,6 +187,7 @@ def rollout(models: mujoco.MjModel | Sequence[mujoco.MjModel], data: mujoco.MjDa
         band = [BAND * max((sp for _, sp in j.excess), default=0.0) for j in plan]
         v_prev = [_rate(r, qvel) for r in rates]
         loads = [0.0] * len(plan)
+        held = loads
         loaded = any(j.arm > 0 for j in plan)
         try:
             for i in range(nstep):
@@ -195,7 +196,11 @@ def rollout(models: mujoco.MjModel | Sequence[mujoco.MjModel], data: mujoco.MjDa
                     before_step(m, data)
                 v_now = [_rate(r, qvel) for r in rates]
                 if loaded:
+                    before = list(loads)
                     _load_levels(m, data, plan, loads, v_now, LOAD_START_SWEEPS if i == 0 else 1)
+                    # The level at mid-step, extrapolated from the last two steps' (held
+                    # over the step, the level of its start makes the error first order).
+                    held = loads if i == 0 else [ld + 0.5 * (ld - b0) for ld, b0 in zip(loads, before)]
                 if any(abs(v) < w for v, w in zip(v_now, band)):
                     # Near rest the rate's history says nothing of a break-away: the
                     # acceleration at the current level does.
@@ -205,7 +210,7 @@ def rollout(models: mujoco.MjModel | Sequence[mujoco.MjModel], data: mujoco.MjDa
                     acc = [_rate(r, data.qacc) for r in rates]
                 else:
                     acc = [(v - v0) / dt for v, v0 in zip(v_now, v_prev)]
-                for j, v, a, ld in zip(plan, v_now, acc, loads):
+                for j, v, a, ld in zip(plan, v_now, acc, held):
                     # The level at the rate of mid-step (held over the step, the level
                     # of its start makes the error first order in dt).
                     j.array[j.index] = j.base + _excess(j, v + 0.5 * dt * a) + ld
