@@ -225,10 +225,10 @@ def test_stribeck_is_not_fitted_where_its_coulomb_case_does_not_help(demo_out):
     """The demo's round 2 (nothing helps): Stribeck friction at each joint whose Coulomb
     friction (static = kinetic) gains less than the margin is listed as decided by it,
     and neither the verdict nor the round's line counts it as a fit not made."""
-    from platform_sim.diagnose.selection import MARGIN, NESTED_REASON
+    from platform_sim.diagnose.selection import MARGIN, NESTED
 
     j = json.loads((demo_out / "diagnosis.json").read_text())
-    nested = [nf for nf in j["not_fitted"] if nf["reason"].startswith(NESTED_REASON)]
+    nested = [nf for nf in j["not_fitted"] if nf["cause"] == NESTED]
     assert {nf["candidate"].split("@")[0] for nf in nested} == {"stribeck_friction"} and len(nested) >= 1
     assert all(nf["round"] == 2 for nf in nested)  # round 1: Coulomb friction helps at every joint
     for nf in nested:

@@ -28,7 +28,7 @@ from platform_sim.diagnose import checks as ck
 from platform_sim.diagnose.candidates import Candidate, candidate_bounds
 from platform_sim.diagnose.fit import Fit
 from platform_sim.diagnose.noise import NoiseEstimate
-from platform_sim.diagnose.selection import Found, Ranked, Round, Workflow
+from platform_sim.diagnose.selection import BUDGET, Found, Ranked, Round, Workflow
 from platform_sim.sensor import Sensor
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -238,7 +238,7 @@ def test_explained_needs_every_check_and_the_verdict_says_which_failed():
 
 
 @pytest.mark.parametrize("field, value, said", [
-    ("not_fitted", [{"candidate": "coulomb_friction@motor_pivot", "reason": "time budget"}],
+    ("not_fitted", [{"candidate": "coulomb_friction@motor_pivot", "reason": "time budget", "cause": BUDGET}],
      "the time budget left candidates unfitted where an effect was picked: coulomb_friction@motor_pivot"),
     ("budget_ran_out", "round 2", "the time budget ran out before the selection ended (round 2)"),
 ])
@@ -263,7 +263,8 @@ def test_the_verdict_says_why_the_best_candidate_was_not_added(delta_bic, settle
 
 def test_a_whole_catalogue_left_unfitted_is_counted_not_listed_in_the_verdict():
     names = [str(c) for c in dg.catalogue()]
-    d = _diagnosis(not_fitted=[{"candidate": n, "reason": "time budget"} for n in names], max_effects=4)
+    d = _diagnosis(not_fitted=[{"candidate": n, "reason": "time budget", "cause": BUDGET} for n in names],
+                   max_effects=4)
     v = d.verdict()
     assert not d.explained
     assert f"{len(names)} candidate fits were not made" in v and f"and {len(names) - 4} more" in v

@@ -27,6 +27,7 @@ Nothing here compiles a MuJoCo model at import time.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Callable, Sequence
 
@@ -130,10 +131,11 @@ def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Ca
                       theta_dot0=list(final.theta_dot0) or [0.0] * len(series))
         deadline = None if budget.seconds is None else budget.deadline
         wf.out_of_time("the verdict's consistency refits skipped")
-        d.checks = verdict_checks(wf, d, deadline=deadline)
-    discover(d, deadline=deadline)
-    d.budget_ran_out = budget.ran_out
+        # Each later stage reads the diagnosis and returns its own output; none changes
+        # what an earlier one decided. Discovery asks the verdict's checks.
+        d = dataclasses.replace(d, checks=verdict_checks(wf, d, deadline=deadline))
+    disc = discover(d, deadline=deadline)
+    d = dataclasses.replace(d, discovered=disc.entries if disc is not None else [], discovery=disc,
+                            budget_ran_out=budget.ran_out)
     # Last, once the model is decided: platform_updated.xml and its replay on every run.
-    d.replay = updated_model.check(d)
-    d.elapsed_s = time.perf_counter() - t0
-    return d
+    return dataclasses.replace(d, replay=updated_model.check(d), elapsed_s=time.perf_counter() - t0)

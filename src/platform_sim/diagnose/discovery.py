@@ -440,8 +440,9 @@ def _finish(d: "Diagnosis", disc: Discovery, k0: int) -> None:
 
 
 def discover(d: "Diagnosis", deadline: float | None = None) -> Discovery | None:
-    """Runs discovery on a diagnosis when it needs it (:func:`needs_discovery`); fills
-    ``d.discovered`` (§8) and ``d.discovery``.
+    """Runs discovery on a diagnosis when it needs it (:func:`needs_discovery`), leaving
+    ``d`` as it is: its result goes into the diagnosis as ``discovery`` (and its
+    ``entries`` as ``discovered``, §8), which ``diagnose`` assembles.
 
     The term is found on top of the effects found and, when there are any, also on top of
     the baseline; the one whose model with the term scores the lower BIC on θ (simulated
@@ -480,6 +481,4 @@ def discover(d: "Diagnosis", deadline: float | None = None) -> Discovery | None:
     _finish(d, disc, k0)
     for entry in disc.entries:
         entry["delta_bic_vs_effects_found"] = disc.bic_with - disc.bic_named
-    d.discovered = disc.entries
-    d.discovery = disc
     return disc

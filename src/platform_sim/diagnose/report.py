@@ -187,7 +187,7 @@ def _checks_section(d: Diagnosis) -> list[str]:
             "registry's plausible range (`platform-sim effects`); `off_bounds`: no value at a fit bound; "
             "`consistent`: refitted leaving each run out, the parameters agree within their intervals or the "
             "left-out run is predicted at the noise.", ""]
-    extra = [f for f in d.failures() if not any(f.startswith(c.label() + ":") for c in d.all_checks())]
+    extra = [f.text for f in d.failures() if f.check is None]
     if extra:
         out += [f"Also not explained because {', and '.join(extra)}.", ""]
     return out

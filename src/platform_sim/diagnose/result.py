@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -16,7 +16,23 @@ from .fit import Fit
 from .noise import NoiseEstimate
 from .residuals import EXPLAINED_RATIO, disagreement
 from .runs import Series
-from .selection import BUDGET_REASON, NESTED_REASON, Found, Ranked, Round
+from .selection import BUDGET, NESTED, Found, Ranked, Round
+
+
+class Failure(NamedTuple):
+    """One reason the data are not explained.
+
+    Attributes:
+        cause: ``budget_cut`` (the budget cut the selection short), ``pick_unfinished``
+            (an effect was picked while the budget left candidates of its round
+            unfitted) or ``check`` (a verdict test failed).
+        text: the phrase the verdict writes.
+        check: the failed :class:`~.checks.Check` (``check`` only).
+    """
+
+    cause: str
+    text: str
+    check: Check | None = None
 
 
 @dataclass
@@ -42,7 +58,9 @@ class Diagnosis:
         base_params: the mechanism parameters the model starts from.
         max_effects: the most effects the selection could add (0: no candidate tried).
         not_fitted: candidates that were only screened, never fitted, each
-            ``{"candidate": str, "reason": str}`` (a verdict resting on them says so).
+            ``{"candidate": str, "reason": str, "cause": str, "round": int}`` (a verdict
+            resting on them says so; ``cause`` is one of selection's NESTED, BUDGET,
+            NO_START, FAILED).
         budget_s: the time budget [s] (None: unbounded).
         budget_ran_out: what the budget cut short (None: it did not run out).
         discovered: terms found from the data when no named effect accounts for the
@@ -121,18 +139,18 @@ class Diagnosis:
             return self.max_effects > 0
         return self.rounds[-1].accepted is not None and len(self.final.cands) < self.max_effects
 
-    def failures(self) -> list[str]:
-        """Why the data are not explained, one short phrase each (empty: explained): the
-        budget cutting the selection short, an effect picked while the budget left
-        candidates of its round unfitted, then every failed verdict test (``discovered`` terms play no part:
+    def failures(self) -> list[Failure]:
+        """Why the data are not explained (empty: explained): the budget cutting the
+        selection short, an effect picked while the budget left candidates of its round
+        unfitted, then every failed verdict test (``discovered`` terms play no part:
         explained is about named effects)."""
         out = []
         if self.selection_cut():
-            out.append(f"the time budget ran out before the selection ended ({self.budget_ran_out})")
+            out.append(Failure("budget_cut", f"the time budget ran out before the selection ended ({self.budget_ran_out})"))
         if self.pick_unfinished():
-            names = _some([x["candidate"] for x in self.not_fitted if x.get("reason", "").startswith(BUDGET_REASON)])
-            out.append(f"the time budget left candidates unfitted where an effect was picked: {names}")
-        out += [f"{c.label()}: {c.detail}" for c in self.all_checks() if not c.passed]
+            names = _some([x["candidate"] for x in self.not_fitted if x.get("cause") == BUDGET])
+            out.append(Failure("pick_unfinished", f"the time budget left candidates unfitted where an effect was picked: {names}"))
+        out += [Failure("check", f"{c.label()}: {c.detail}", c) for c in self.all_checks() if not c.passed]
         return out
 
     @property
@@ -149,15 +167,15 @@ class Diagnosis:
         def picked(nf):
             k = nf.get("round")
             return not (isinstance(k, int) and 1 <= k <= len(self.rounds)) or self.rounds[k - 1].accepted is not None
-        return any(nf.get("reason", "").startswith(BUDGET_REASON) and picked(nf) for nf in self.not_fitted)
+        return any(nf.get("cause") == BUDGET and picked(nf) for nf in self.not_fitted)
 
     def budget_clause(self) -> str:
         """The verdict's last sentence on what was not fitted and why ('' if all were, or
-        their special cases were: ``selection.NESTED_REASON``)."""
+        their special cases were: cause ``selection.NESTED``)."""
         budget = f" ({self.budget_s:g} s)" if self.budget_s is not None else ""
         out = f" The time budget{budget} ran out: {self.budget_ran_out}." if self.budget_ran_out else ""
         # Those whose special case was fitted and did not help are decided by that fit.
-        unfit = [nf for nf in self.not_fitted if not nf.get("reason", "").startswith(NESTED_REASON)]
+        unfit = [nf for nf in self.not_fitted if nf.get("cause") != NESTED]
         if unfit:
             n = len(unfit)
             out += (f" {n} candidate fit{' was' if n == 1 else 's were'} not made (see not_fitted for why): "
@@ -240,8 +258,8 @@ class Diagnosis:
             more = (f" ({len(fails) - 2} more {'test' if len(fails) == 3 else 'tests'} failed: see checks)"
                     if len(fails) > 2 else "")
             return (f"{what} the RMSE is {na:.4f} deg, {na / sg:.2f} x the noise ({sg:.4f} deg), but the data are "
-                    f"not explained: {'; '.join(fails[:2])}{more}.")
-        extra = [f for f in fails if not f.startswith("at_noise")]
+                    f"not explained: {'; '.join(f.text for f in fails[:2])}{more}.")
+        extra = [f.text for f in fails if f.check is None or f.check.name != "at_noise"]
         more = f" ({len(extra) - 1} more: see checks)" if len(extra) > 1 else ""
         return head + (f" Also: {extra[0]}{more}." if extra else "")
 

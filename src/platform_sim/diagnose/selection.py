@@ -54,6 +54,10 @@ NESTED_REASON = "nested"
 """How a ``not_fitted`` reason begins when the special case decided it."""
 BUDGET_REASON = "time budget"
 """How a ``not_fitted`` reason begins when the time budget left the fit undone."""
+NESTED, BUDGET, NO_START, FAILED = "nested", "budget", "no_start", "failed"
+"""A ``not_fitted`` entry's ``cause`` (what the verdict reads; ``reason`` is for people):
+its special case decided it, the time budget left it undone, no admissible start, its
+fit failed."""
 SHORT_HORIZON = 0.2
 """[s] Every candidate is first fitted on each run's first 0.2 s, then on the whole run:
 long runs that stick and slip depend so sharply on friction that a fit started from a
@@ -371,8 +375,8 @@ class Workflow:
             return None
         log.debug("screening: %.2f s", time.perf_counter() - t0)
         screened = {sc.cand for sc in screens}
-        not_fitted = [{"candidate": str(c), "reason": "no admissible value to start its fit from", "round": number}
-                      for c in pool if c not in screened]
+        not_fitted = [{"candidate": str(c), "reason": "no admissible value to start its fit from", "round": number,
+                       "cause": NO_START} for c in pool if c not in screened]
         ranking = []
         done: dict[Candidate, Ranked] = {}
         screens = _nested_first(screens)
@@ -380,13 +384,14 @@ class Workflow:
             f = None
             nested = self._nested_does_not_help(sc, done)
             if nested is not None:
-                not_fitted.append({"candidate": str(sc.cand), "reason": nested, "round": number})
+                not_fitted.append({"candidate": str(sc.cand), "reason": nested, "round": number, "cause": NESTED})
             elif self.out_of_time(f"round {number}: {len(screens) - i} of {len(screens)} candidates not fitted"):
-                not_fitted.append({"candidate": str(sc.cand), "reason": BUDGET_REASON, "round": number})
+                not_fitted.append({"candidate": str(sc.cand), "reason": BUDGET_REASON, "round": number,
+                                   "cause": BUDGET})
             else:
                 f = self._fit_candidate(coarse, sc, STAGE_A_ITERS)
                 if isinstance(f, str):
-                    not_fitted.append({"candidate": str(sc.cand), "reason": f, "round": number})
+                    not_fitted.append({"candidate": str(sc.cand), "reason": f, "round": number, "cause": FAILED})
                     f = None
             ranking.append(Ranked(sc.cand, sc.delta_bic if f is None else f.bic - coarse.bic, f, sc))
             done[sc.cand] = ranking[-1]
@@ -396,7 +401,7 @@ class Workflow:
             if not todo:
                 break
             if self.out_of_time(f"round {number}: {len(todo)} contenders not settled on their accurate timestep"):
-                not_fitted += [{"candidate": str(r.cand), "round": number,
+                not_fitted += [{"candidate": str(r.cand), "round": number, "cause": BUDGET,
                                 "reason": f"{BUDGET_REASON} (fitted on the {r.fit.dt:g} s step only, not settled)"}
                                for r in todo]
                 break
@@ -414,7 +419,7 @@ class Workflow:
         rd.seconds = time.perf_counter() - t0
         shown = ", ".join(f"{r.cand} {r.delta_bic:+.1f}" for r in fitted[:3])
         # (candidates decided by their special case are not counted: see _nested_does_not_help)
-        n_unfit = len(ranking) - len(fitted) - sum(nf["reason"].startswith(NESTED_REASON) for nf in not_fitted)
+        n_unfit = len(ranking) - len(fitted) - sum(nf["cause"] == NESTED for nf in not_fitted)
         unfit = f", {n_unfit} of {len(ranking)} not fitted" if n_unfit > 0 else ""
         self.progress(f"round {number} ({rd.seconds:.1f} s): {shown}{unfit}"
                       + (f" -> add {accepted.cand}" if accepted else " -> nothing helps"))
@@ -467,7 +472,8 @@ class Workflow:
                 pool = self.pool(current)
                 if pool:
                     self.budget.cut(f"round {number} not started: its {len(pool)} candidates not fitted")
-                    not_fitted += [{"candidate": str(c), "reason": BUDGET_REASON, "round": number} for c in pool]
+                    not_fitted += [{"candidate": str(c), "reason": BUDGET_REASON, "round": number, "cause": BUDGET}
+                                   for c in pool]
                     self.progress(f"time budget ({self.budget.seconds:g} s) spent: round {number} not started")
                 break
             rd = self.round(current, number)

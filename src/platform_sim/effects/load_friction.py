@@ -68,7 +68,7 @@ def _signature(s, where):
 
 LOAD = EffectKind(
     name="load_friction",
-    doc="dry friction at a pin of level arm · |F_J|, F_J the force the pin transmits",
+    doc="dry friction at a pin of level arm times the force the pin transmits",
     section="7c",
     # arm = μ · pin radius: 0.2 · 2 mm = 4e-4 m, the scale. The column pivot carries about
     # 0.9 N (1.4 N with the paper's 50 g load), so that arm is ~4e-4 N m there, as
