@@ -246,3 +246,27 @@ def test_a_coarse_encoder_is_diagnosed():
     assert d.noise.sigma == pytest.approx(math.radians(math.hypot(ic.ENCODER[0], ic.ENCODER[1] / math.sqrt(12))),
                                           rel=0.1)
     assert "quantized" in d.noise.method
+
+
+def test_runs_with_different_gravity_are_each_diagnosed_with_their_own(cli, tmp_path):
+    """Issue 18, finding 18: a run's ``# gravity:`` is part of that run's model in the
+    fits and in the replay of platform_updated.xml (which once took the first run's and
+    failed with exit 1 after the whole fit): a fall at 9.81 and one at 1.62 m/s², made by
+    the analytic model, leave the baseline at the noise, and the file replays both."""
+    from platform_sim import data
+    from platform_sim.sensor import Sensor
+    from platform_sim.synthesis import make_measurement
+
+    folder = tmp_path / "data"
+    folder.mkdir()
+    for k, g in enumerate((9.81, 1.62)):
+        m = make_measurement("analytic", math.radians(-13.0), t_end=0.4, base=PAPER.replace(g=g),
+                             sensor=Sensor.from_degrees(1000.0, ic.NOISE_DEG, 0.0, k), name=f"g{k}")
+        data.write_csv(folder / f"g{k}.csv", m)
+    code, _, err = cli("diagnose", folder, "--out", tmp_path / "out", "--max-effects", "0", "--no-render", "--quiet")
+    assert code == 0, err
+    j = json.loads((tmp_path / "out" / "diagnosis.json").read_text())
+    assert [r["gravity"] for r in j["runs"]] == [9.81, 1.62]
+    assert j["updated_model_replay"]["passed"] and j["updated_model_replay_max_abs_rad"] <= REPLAY_TOL
+    assert all(r["rmse_before_deg"] <= 1.2 * ic.NOISE_DEG for r in j["runs"]), j["runs"]
+    assert "platform_sim_runs" in (tmp_path / "out" / "platform_updated.xml").read_text()
