@@ -134,7 +134,7 @@ def test_slide_units_are_forces():
     ("stiction@column_pivot:level=1e-4",
      "bad effect 'stiction@column_pivot:level=1e-4': unknown effect 'stiction' (known: coulomb_friction, "
      "viscous_friction, payload, actuator_gain, actuator_offset, actuator_lag, sensor_bias, base_tilt, end_stop, "
-     "stribeck_friction, joint_stiffness, sensor_scale, sensor_delay)"),
+     "stribeck_friction, joint_stiffness, sensor_scale, sensor_delay, load_friction)"),
     ("coulomb_friction@column_pivot:lvl=1e-4",
      "bad effect 'coulomb_friction@column_pivot:lvl=1e-4': unknown parameter 'lvl' (known: level)"),
     ("payload:mass=0.01",

@@ -129,7 +129,9 @@ def test_sensor_bias_shifts_theta0(cli, tmp_path):
     (["--theta0-deg", "0", "--effect", "stiction:level=1"],
      "error: bad effect 'stiction:level=1': unknown effect 'stiction' (known: coulomb_friction, viscous_friction, "
      "payload, actuator_gain, actuator_offset, actuator_lag, sensor_bias, base_tilt, end_stop, stribeck_friction, "
-     "joint_stiffness, sensor_scale, sensor_delay)"),
+     "joint_stiffness, sensor_scale, sensor_delay, load_friction)"),
+    (["--theta0-deg", "-13", "--payload", "mass=0.05,x=0"],
+     "error: --payload 'mass=0.05,x=0': load 1 'mass=0.05,x=0': missing parameter(s) y"),
     (["--theta0-deg", "0", "--effect", "coulomb_friction@elbow:level=1e-4"],
      "error: bad effect 'coulomb_friction@elbow:level=1e-4': effect coulomb_friction: unknown joint 'elbow' "
      "(one of column_pivot, motor_pivot, shaft_slide, shaft_pin)"),
@@ -218,3 +220,19 @@ def test_demo_data_set_hides_its_effect_and_loads():
         text = m.path.read_text()
         assert not any(h in text for h in hidden) and "column_pivot" not in text
         assert m.gravity == 9.81 and m.rate == pytest.approx(1000, rel=1e-9) and m.n >= 100
+
+
+def test_a_known_load_is_applied_and_stated_a_hidden_one_is_not(cli, tmp_path):
+    """--payload is the effect payload (the same run) and is written to the file's
+    # payload: metadata; --effect payload: with --hide-effects leaves no trace."""
+    from platform_sim import data
+
+    load = "mass=0.05,x=0.0,y=0.01"
+    for name, extra in (("known", ["--payload", load]), ("hidden", ["--effect", f"payload:{load}", "--hide-effects"])):
+        code, _, err = cli("simulate", "--model", "analytic", "--theta0-deg", "-13", "--t-end", "0.05", *extra,
+                           "--out", tmp_path / f"{name}.csv")
+        assert code == 0, err
+    known, hidden = (data.read_csv(tmp_path / f"{n}.csv") for n in ("known", "hidden"))
+    assert known.metadata["payload"] == load and "payload" not in hidden.metadata
+    assert [dict(e.values) for e in known.payloads] == [{"mass": 0.05, "x": 0.0, "y": 0.01}]
+    assert (known.theta == hidden.theta).all() and "payload" not in (tmp_path / "hidden.csv").read_text()
