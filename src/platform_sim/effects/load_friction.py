@@ -72,8 +72,10 @@ LOAD = EffectKind(
     section="7c",
     # arm = μ · pin radius: 0.2 · 2 mm = 4e-4 m, the scale. The column pivot carries about
     # 0.9 N (1.4 N with the paper's 50 g load), so that arm is ~4e-4 N m there, as
-    # coulomb_friction's scale. Plausible 1e-5 to 2e-3 m (§7c).
-    params=(ParamInfo("arm", "m", 0.0, 5e-3, 4e-4, doc="friction arm (mu times pin radius)", plausible=(1e-5, 2e-3)),),
+    # coulomb_friction's scale. Plausible up to 2e-3 m (§7c: 1e-5 to 2e-3 m; the registry's
+    # plausible ranges hold the neutral value; below 1e-5 m the friction is at most
+    # 1.4e-5 N m at this rig's pins, and diagnose asks a magnitude to be determined).
+    params=(ParamInfo("arm", "m", 0.0, 5e-3, 4e-4, doc="friction arm (mu times pin radius)", plausible=(0.0, 2e-3)),),
     joints=reactions.PINS,
     spec_fn=_spec,
     analytic_fn=_analytic,
