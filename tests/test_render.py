@@ -430,3 +430,18 @@ def test_cli_bad_measurement_csv(cli, tmp_path):
     code, _, err = cli("render", "--experiment", csv, "--out", tmp_path / "x.gif")
     assert code == 2 and err.count("\n") == 1 and "bad.csv" in err, err
     assert not (tmp_path / "x.gif").exists()
+
+
+def test_a_measurement_csv_is_shown_with_its_known_load(tmp_path):
+    """render --experiment FILE.csv: the run's # payload: metadata is part of the model it
+    shows (conventions §6), before any --effect."""
+    from platform_sim import effects as fx
+    from platform_sim.commands import render as render_cmd
+
+    t = np.arange(0, 0.05 + 1e-9, 1e-3)
+    csv = tmp_path / "run.csv"
+    rows = "\n".join(f"{a!r},{b!r},0.0" for a, b in zip(t.tolist(), (np.radians(-13.0) + 2.0 * t**2).tolist()))
+    csv.write_text(f"# name: run\n# payload: mass=0.05,x=0,y=0.01\nt,theta,force\n{rows}\n")
+    extra = fx.parse_effect("coulomb_friction@column_pivot:level=1e-4")
+    _, _, shown = render_cmd._run_of(str(csv), [extra])
+    assert [str(e) for e in shown] == ["payload:mass=0.05,x=0,y=0.01", str(extra)]
