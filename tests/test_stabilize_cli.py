@@ -130,6 +130,8 @@ BAD = [
     (["--disturbance", PITCH, "--controller", "lqr", "--theta-ref-deg", "40"], "working range"),
     (["--disturbance", PITCH, "--controller", "lqr", "--effect", "sensor_bias:offset=0.01"], "measurement"),
     (["--disturbance", PITCH, "--controller", "lqr", "--effect", "nonsense:x=1"], "unknown effect"),
+    (["--disturbance", PITCH, "--controller", "lqr", "--effect", "load_friction@column_pivot:arm=4e-4"],
+     "which the closed-loop bench does not run"),
     (["--controller", "lqr"], "--disturbance"),
     (["--disturbance", PITCH, "--controller", "lqr", "--gyro-rate", "300"], "divided by a whole number"),
     (["--disturbance", PITCH, "--controller", "hold", "--base-imu"], "hold has no feedforward"),

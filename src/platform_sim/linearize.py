@@ -146,7 +146,7 @@ def _check_supported(theta: float, model: analytic.Model) -> None:
     """Rejects the model features that have no linearization about θ* (one line each)."""
     if model.extra_torque:
         raise InputError("linearize does not support a model with extra_torque terms (a joint spring or Stribeck friction)")
-    if any(level > 0 for _, level in model.coulomb):
+    if any(level > 0 for _, level in (*model.coulomb, *model.load_friction)):
         raise InputError("linearize does not support dry (coulomb) friction: it has no derivative at rest")
     if model.has_lag:
         raise InputError("linearize does not support an actuator lag (it adds a third state)")

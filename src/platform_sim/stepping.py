@@ -1,4 +1,5 @@
-"""The one workaround for what MuJoCo 4.0.1 lacks: dry friction that depends on the rate.
+"""The one workaround for what MuJoCo 4.0.1 lacks: dry friction that depends on the rate or
+on the load.
 
 ``stribeck_friction`` (docs/conventions.md §7b) has the level
 kinetic + (static − kinetic) · exp(−(v/speed)²) at the rate v across its joint. MuJoCo's
@@ -23,6 +24,15 @@ The compiled model carries what the loop needs (and ``platform_updated.xml`` car
 too): the joint's ``frictionloss`` holds ``kinetic`` (plus any other dry friction there),
 and a custom numeric ``stribeck_friction@<joint>_<n>`` holds (static, kinetic, speed);
 the loop adds (static − kinetic) · exp(−(v/speed)²) to the compiled level.
+
+The same loop carries ``load_friction`` (docs/conventions.md §7c), dry friction whose level
+is arm · |F_J| at a pin, F_J the force the pin transmits, which MuJoCo has no element for
+either: a custom numeric ``load_friction@<joint>_<n>`` holds the arm, and before each step
+the loop runs ``mj_forward`` and ``mj_rnePostConstraint`` at the current level, takes F_J
+from MuJoCo's constraint forces (:func:`platform_sim.reactions.mujoco_pin_force`) and sets
+the level to arm · |F_J| at mid-step (extrapolated from the last two steps'; held at the
+step's start's it was 2.8e-4° off the 0.1 ms run at diagnose's 1 ms step, now ≤ 1.6e-5°
+as for ``coulomb_friction``).
 
 The same loop steps a model with a force that depends on the state each step (a
 :data:`Hook`, which ``mujoco.rollout`` cannot call): diagnose's discovered terms
@@ -200,7 +210,7 @@ def rollout(models: mujoco.MjModel | Sequence[mujoco.MjModel], data: mujoco.MjDa
                     _load_levels(m, data, plan, loads, v_now, LOAD_START_SWEEPS if i == 0 else 1)
                     # The level at mid-step, extrapolated from the last two steps' (held
                     # over the step, the level of its start makes the error first order).
-                    held = loads if i == 0 else [ld + 0.5 * (ld - b0) for ld, b0 in zip(loads, before)]
+                    held = loads if i == 0 else [max(ld + 0.5 * (ld - b0), 0.0) for ld, b0 in zip(loads, before)]
                 if any(abs(v) < w for v, w in zip(v_now, band)):
                     # Near rest the rate's history says nothing of a break-away: the
                     # acceleration at the current level does.

@@ -146,7 +146,7 @@ def missing_force(s: Series, effects: Sequence[fx.Effect], sigma: float, outlier
     th, dth, ddth = smooth(t, theta, sigma / abs(a))
     inner = (t >= max(t[0], 0.0) + EDGE_S) & (t <= t[-1] - EDGE_S)
     model = fx.on_analytic(analytic.Model(params=s.params), [*s.known, *effects])
-    if model.coulomb:  # dry friction (Stribeck's too) sticks: its rest is no sample of the law
+    if model.dry:  # dry friction (Stribeck's and load friction too) sticks: its rest is no sample of the law
         inner &= np.abs(dth) > STICK_SPEED
     t, th, dth, ddth = t[inner], th[inner], dth[inner], ddth[inner]
     force = _held(s)

@@ -91,6 +91,7 @@ def simulate_term(series: Sequence[Series], effects: Sequence[fx.Effect], theta0
     """
     rest = [] if affine_only else [(t, c) for t, c in selected if t.affine is None]
     by_params: dict = {}
+
     def key(s):  # one model per run's parameters and known loads
         return s.params, tuple(effect_key(e) for e in s.known)
 

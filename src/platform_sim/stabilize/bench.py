@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .. import analytic, effects as effects_mod, simulation
+from .. import analytic, effects as effects_mod, mjcf, simulation, stepping
 from ..errors import InputError
 from ..linearize import check_theta
 from ..outputs import staged_dir
@@ -101,6 +101,10 @@ def _plant_effects(specs) -> list:
         if eff.kind.measure_fn is not None:
             raise InputError(f"effect {eff.kind.name} acts on a measurement of theta; the bench's plant takes "
                              "mechanism effects only")
+        if stepping.needs_stepping(mjcf.build_model(PAPER, effects=[eff])):
+            # The loop steps the plant with mujoco.rollout, which would leave the law out.
+            raise InputError(f"effect {eff}: its law is stepped in Python (platform_sim.stepping), which the "
+                             "closed-loop bench does not run")
         out.append(eff)
     return out
 

@@ -57,7 +57,7 @@ class BaseTerms(NamedTuple):
 
 
 def _supported(model: analytic.Model) -> None:
-    if (model.coulomb or model.end_stops or model.has_lag or model.extra_torque
+    if (model.dry or model.end_stops or model.has_lag or model.extra_torque
             or model.eq44_sign != 1):
         raise ValueError(
             "the moving-base analytic model supports friction, payloads, gain, offset and tilt only "
