@@ -144,6 +144,27 @@ def check(name: str, out: dict, margin: float = dg.MARGIN) -> list[str]:
     return bad
 
 
+def quotes(name: str, out: dict) -> dict:
+    """The figures of case ``name`` that docs/diagnose.md quotes, in the schema of
+    validation/quotes (value, text, check); the work is added by :func:`main`."""
+    named = out["named"][0].split(":")[0] if out["named"] else ""
+    gap = out["delta_bic_other"] - out["delta_bic_true"] if out["delta_bic_other"] is not None else math.inf
+    key = next(iter(fx.parse_effect(CASES[name]).values))
+    return {
+        f"{name}.named": {"value": named, "text": named, "check": "eq"},
+        f"{name}.explained": {"value": out["explained"], "text": "explained" if out["explained"] else "not explained",
+                              "check": "eq"},
+        f"{name}.value": {"value": out.get("value"), "text": f"{out.get('value', math.nan):.4g}", "check": "rel:1e-3"},
+        f"{name}.off_in_stderr": {"value": out.get("off_in_stderr"), "text": f"{STDERR_TOL:g}",
+                                  "check": f"le:{STDERR_TOL:g}"},
+        f"{name}.true": {"value": fx.parse_effect(CASES[name]).values[key], "text": f"{fx.parse_effect(CASES[name]).values[key]:g}",
+                         "check": "eq"},
+        f"{name}.dbic_gap": {"value": gap, "text": f"{gap:.0f}", "check": "rel:0.02"},
+        f"{name}.other_rmse_over_noise": {"value": out["rmse_other_over_noise"],
+                                          "text": f"{out['rmse_other_over_noise']:.1f}", "check": "rel:0.02"},
+    }
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--save", action="store_true", help=f"write {SAVED.relative_to(ROOT)}")
@@ -161,14 +182,7 @@ def main(argv=None) -> int:
               f"against {out['delta_bic_other']:+.1f} for the other (RMSE {out['rmse_other_over_noise']:.2f} x noise); "
               f"{work['mujoco_steps']} MuJoCo steps, "
               f"{work['cpu_s']:.0f} s CPU" + ("" if not bad else f"  FAILED: {'; '.join(bad)}"), flush=True)
-        figures[f"{name}.named"] = {"value": out["named"][0] if out["named"] else "", "text": out["named"][0].split(":")[0]
-                                    if out["named"] else "", "check": "eq"}
-        figures[f"{name}.explained"] = {"value": out["explained"], "text": str(out["explained"]).lower(), "check": "eq"}
-        gap = out["delta_bic_other"] - out["delta_bic_true"] if out["delta_bic_other"] is not None else math.inf
-        figures[f"{name}.dbic_gap"] = {"value": gap, "text": f"{gap:.0f}", "check": f"ge:{dg.MARGIN:g}"}
-        figures[f"{name}.other_rmse_over_noise"] = {"value": out["rmse_other_over_noise"],
-                                                    "text": f"{out['rmse_other_over_noise']:.1f}",
-                                                    "check": f"ge:{dg.EXPLAINED_RATIO:g}"}
+        figures.update(quotes(name, out))
         figures[f"{name}.mujoco_steps"] = {"value": work["mujoco_steps"], "text": f"{work['mujoco_steps'] / 1e6:.2g}M",
                                            "check": "timing"}
         figures[f"{name}.cpu_s"] = {"value": work["cpu_s"], "text": f"{work['cpu_s']:.0f} s", "check": "timing"}
