@@ -69,3 +69,51 @@ def test_the_report_writes_and_does_not_simulate(tmp_path, monkeypatch):
     assert [r["payload"] for r in written["runs"]] == [[], [dict(LF.LOAD.values)], [], []]
     xml = (tmp_path / "out" / "platform_updated.xml").read_text()
     assert "fall_load_50g: payload:mass=0.05" in xml and "load_friction@column_pivot_0" in xml
+
+
+# ---------------------------------------------------------------------------------------
+# the figures docs/diagnose.md quotes (validation/quotes/load_friction.json)
+
+_BLOCK = r"<!-- q:load_friction\.([\w.]+) -->(.*?)<!-- /q -->"
+
+
+def _saved() -> dict:
+    return json.loads(LF.SAVED.read_text())["figures"]
+
+
+def _holds(rule: str, got, value) -> bool:
+    """A regenerated figure against its quote (the rules of TEAM.md's quotes convention)."""
+    kind, _, arg = rule.partition(":")
+    if kind == "eq":
+        return got == value
+    if kind == "rel":
+        return abs(got - value) <= float(arg) * abs(value)
+    if kind == "abs":
+        return abs(got - value) <= float(arg)
+    if kind == "le":
+        return got <= float(arg)
+    if kind == "ge":
+        return got >= float(arg)
+    raise ValueError(rule)
+
+
+def test_the_docs_quote_the_saved_figures():
+    import re
+
+    doc = (ROOT / "docs" / "diagnose.md").read_text(encoding="utf-8")
+    blocks = re.findall(_BLOCK, doc, flags=re.S)
+    figures = _saved()
+    assert {k for k, _ in blocks} == set(figures)
+    for key, text in blocks:
+        assert text == figures[key]["text"], key
+
+
+@pytest.mark.parametrize("name", list(LF.CASES))
+def test_the_saved_figures_are_regenerated(name):
+    """The default suite's runs give the saved figures (its first round's scores are the
+    whole catalogue's), each within its check; the timings are not regenerated."""
+    true, d, _ = diagnosed(name, False)
+    got = LF.quotes(name, LF.outcome(true, d))
+    for key, fig in _saved().items():
+        if key.startswith(f"{name}.") and fig["check"] != "timing":
+            assert _holds(fig["check"], got[key]["value"], fig["value"]), (key, got[key], fig)
