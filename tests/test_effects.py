@@ -102,7 +102,8 @@ def test_effects_compose():
 def test_candidates_are_every_effect_at_every_joint():
     cands = effects.candidates()
     section_7 = [c for c in cands if effects.REGISTRY[c[0]].section == "7"]
-    assert len(cands) == len(set(cands)) == 25 and len(section_7) == 15
+    assert len(cands) == len(set(cands)) == 28 and len(section_7) == 15
+    assert [w for n, w in cands if n == "load_friction"] == ["column_pivot", "motor_pivot", "shaft_pin"]
     assert [w for n, w in cands if n == "coulomb_friction"] == list(effects.JOINTS)
     assert [w for n, w in cands if n == "end_stop"] == ["column_pivot"]
 
