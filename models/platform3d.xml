@@ -19,10 +19,12 @@
 <mujoco model="platform3d">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
 
-  <!-- RK4 at 0.5 ms: the loops then stay closed to below 1e-9 m and MuJoCo agrees with the
-       analytic model to about 1e-5 deg (docs/spatial.md); each CSV row (1 ms) is two steps.
-       Newton at tolerance 1e-12 solves the nine loop-closure rows below the integrator's error. -->
-  <option timestep="5e-4" integrator="RK4" gravity="0 0 -9.81" solver="Newton" iterations="100" tolerance="1e-12">
+  <!-- RK4 at 0.25 ms: the loops then stay closed to below 1e-9 m over every standard run
+       (the gap grows as the timestep squared: 0.5 ms opens them to 3e-9 m) and MuJoCo agrees
+       with the analytic model to about 1e-6 deg (docs/spatial.md); a CSV row (1 ms) is four
+       steps. Newton at tolerance 1e-12 solves the nine loop-closure rows below the
+       integrator's error. -->
+  <option timestep="2.5e-4" integrator="RK4" gravity="0 0 -9.81" solver="Newton" iterations="100" tolerance="1e-12">
     <flag contact="disable" energy="enable" />
   </option>
 
@@ -149,9 +151,9 @@
     <!-- The pins B_i: shaft tip on the platform, spherical (a connect, undamped: MuJoCo
          cannot damp a connect). solref's time constant is 2 x timestep, the stiffest MuJoCo
          allows without disabling refsafe; solimp's impedance 0.9999 makes it almost hard. -->
-    <connect name="pin_0" site1="shaft_tip_0" site2="platform_pin_0" solref="0.001 1" solimp="0.9999 0.9999 0.001 0.5 2"/>
-    <connect name="pin_1" site1="shaft_tip_1" site2="platform_pin_1" solref="0.001 1" solimp="0.9999 0.9999 0.001 0.5 2"/>
-    <connect name="pin_2" site1="shaft_tip_2" site2="platform_pin_2" solref="0.001 1" solimp="0.9999 0.9999 0.001 0.5 2"/>
+    <connect name="pin_0" site1="shaft_tip_0" site2="platform_pin_0" solref="0.0005 1" solimp="0.9999 0.9999 0.001 0.5 2"/>
+    <connect name="pin_1" site1="shaft_tip_1" site2="platform_pin_1" solref="0.0005 1" solimp="0.9999 0.9999 0.001 0.5 2"/>
+    <connect name="pin_2" site1="shaft_tip_2" site2="platform_pin_2" solref="0.0005 1" solimp="0.9999 0.9999 0.001 0.5 2"/>
   </equality>
 
   <actuator>
