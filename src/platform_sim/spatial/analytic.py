@@ -26,21 +26,15 @@ alone. With paṅ = 0 the leg's terms are those of the planar three-body model.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Callable, NamedTuple, Sequence, Union
+from typing import NamedTuple
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from . import kinematics as kin
 from . import rotations as rot
+from .forces import Forces, controls
 from .params import SPATIAL, SpatialParams
-
-ForceLike = Union[float, Sequence[float], np.ndarray, Callable[[float], Sequence[float]]]
-"""Motor forces [N]: one number for every leg, three numbers, or a function of t [s]
-returning three."""
-
 
 @dataclass(frozen=True)
 class Model:
@@ -147,23 +141,17 @@ def terms(R: np.ndarray, omega_body: np.ndarray, model: Model = Model()) -> Term
     return Terms(M, f, Jb[:, 2, :].T)
 
 
-def forces_at(force: ForceLike, t: float) -> np.ndarray:
-    """The three motor forces [N] of a force argument at time t [s]."""
-    value = force(t) if callable(force) else force
-    return np.broadcast_to(np.asarray(value, dtype=float), (3,)).astype(float)
-
-
 def angular_acceleration(R, omega_body, F, model: Model = Model()) -> np.ndarray:
     """ω̇ (body frame) [rad/s²] under the motor forces F [N], shape (3,)."""
     T = terms(R, omega_body, model)
     return np.linalg.solve(T.M, T.f + T.per_force @ np.asarray(F, dtype=float))
 
 
-def rhs(t: float, y: np.ndarray, model: Model = Model(), force: ForceLike = 0.0) -> np.ndarray:
-    """dy/dt for y = (q, ω), ready for ``solve_ivp``."""
+def rhs(t: float, y: np.ndarray, model: Model = Model(), force: Forces = 0.0) -> np.ndarray:
+    """dy/dt for y = (q, ω), ready for ``solve_ivp``; ``force`` as :mod:`.forces` accepts."""
     q, w = y[:4], y[4:]
     R = rot.quat_to_matrix(q)
-    dw = angular_acceleration(R, w, forces_at(force, t), model)
+    dw = angular_acceleration(R, w, controls(force, t), model)
     return np.concatenate([rot.quat_rate(q, w), dw])
 
 

@@ -11,12 +11,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Callable, Mapping, NamedTuple, Sequence
+from typing import Mapping, NamedTuple
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from . import analytic, mjcf, simulation, stops
+from .forces import controls
 from . import kinematics as kin
 from . import rotations as rot
 from .params import SPATIAL, SpatialParams
@@ -36,7 +37,7 @@ class Experiment:
         hold: add the equal holding force F* (at home, for this experiment's parameters)
             to every leg.
         offset: forces added per leg [N], shape (3,).
-        profile: a force profile added on top (see :data:`simulation.Forces`), or None.
+        profile: forces added on top, any form :mod:`.forces` accepts, or None.
         gravity, friction: gravity and the viscous friction of Table 1 on.
         t_end: end time [s] (the run may stop earlier, :mod:`.stops`).
     """
@@ -61,13 +62,13 @@ class Experiment:
         return rot.from_euler(self.roll, self.pitch, self.yaw)
 
     def forces(self, base: SpatialParams = SPATIAL):
-        """The motor forces as :data:`simulation.Forces`: constant (3,) [N], or a
-        function of t when a profile is given."""
+        """The motor forces: constant, shape (3,) [N], or a function of t when a
+        profile is given."""
         const = np.asarray(self.offset, dtype=float) + (holding_force(self.params(base)) if self.hold else 0.0)
         if self.profile is None:
             return const
         extra = self.profile
-        return lambda t: const + simulation.controls(extra, np.atleast_1d(t))
+        return lambda t: const + controls(extra, t)
 
     def shifted(self, k: int = 1) -> "Experiment":
         """The same experiment with the leg index shifted by k (leg i's offset moves to leg i + k)."""
@@ -171,10 +172,8 @@ def integrate(model: analytic.Model, R0, force, t_end: float, t_eval=None, *, st
     sp = model.params
     y0 = np.concatenate([rot.matrix_to_quat(np.asarray(R0, dtype=float)), np.zeros(3)])
     evs = stops.events(sp, lambda q: kin.inverse(rot.quat_to_matrix(q), sp).S) if stop else None
-    fn = force if callable(force) else (lambda t, f=np.asarray(force, dtype=float): f)
-    res = solve_ivp(lambda t, y: analytic.rhs(t, y, model, fn(t) if callable(force) else fn(t)),
-                    (0.0, t_end), y0, method="DOP853", rtol=rtol, atol=atol, events=evs, dense_output=True,
-                    t_eval=t_eval)
+    res = solve_ivp(analytic.rhs, (0.0, t_end), y0, method="DOP853", args=(model, force), rtol=rtol, atol=atol,
+                    events=evs, dense_output=True, t_eval=t_eval)
     if res.status < 0:
         raise RuntimeError(f"analytic integration failed: {res.message}")
     reason = None

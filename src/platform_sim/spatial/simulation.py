@@ -8,7 +8,7 @@ joint name, through :func:`platform_sim.simulation.sensor_slices`.
 from __future__ import annotations
 
 import math
-from typing import Callable, NamedTuple, Sequence, Union
+from typing import NamedTuple, Sequence
 
 import mujoco
 import numpy as np
@@ -20,30 +20,9 @@ from ..simulation import ASSEMBLY_TOL, DIVERGENCE_GAP, FULL, SimulationError
 from . import kinematics as kin
 from . import rotations as rot
 from . import stops
+from .forces import Forces, controls
 from .mjcf import set_legs
 from .params import SPATIAL, SpatialParams
-
-LegForce = Union[float, Callable[[np.ndarray], np.ndarray]]
-Forces = Union[float, Sequence[LegForce], np.ndarray, Callable[[np.ndarray], np.ndarray]]
-"""Motor forces [N]: one number for every leg; three numbers or three per-leg profiles (each
-a number or a function of the times t [s], shape (n,), returning shape (n,)); a function of
-t returning shape (n, 3); or an array of shape (n, 3) on the step grid."""
-
-
-def controls(force: Forces, t: np.ndarray) -> np.ndarray:
-    """The three motor forces at the times t [s], shape (n,) → (n, 3) [N]."""
-    t = np.asarray(t, dtype=float)
-    if callable(force):
-        u = np.asarray(force(t), dtype=float)
-    elif isinstance(force, (list, tuple)) and any(callable(f) for f in force):
-        if len(force) != kin.N_LEGS:
-            raise ValueError(f"need one force per leg ({kin.N_LEGS}), got {len(force)}")
-        u = np.stack([np.broadcast_to(np.asarray(f(t) if callable(f) else f, dtype=float), t.shape)
-                      for f in force], -1)
-    else:
-        u = np.asarray(force, dtype=float)
-    return np.broadcast_to(u, t.shape + (kin.N_LEGS,)).astype(float)
-
 
 class Run(NamedTuple):
     """One MuJoCo trajectory, sampled at every step t_i = i·dt.
@@ -148,7 +127,7 @@ def simulate(model: mujoco.MjModel, R0, force: Forces = 0.0, *, sp: SpatialParam
     Args:
         model: compiled model (:func:`platform_sim.spatial.mjcf.build_model`).
         R0: initial orientation, shape (3, 3).
-        force: the motor forces (see :data:`Forces`).
+        force: the motor forces (see :mod:`.forces`).
         sp: the parameters the model was built from (for the assembly and the stops).
         t_end: end time [s]; the run has the samples t = 0, dt, ..., t_end.
         stop: end early at the stop conditions of :mod:`.stops` (at the last sample

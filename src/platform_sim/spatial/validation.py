@@ -119,10 +119,13 @@ def energy_check(sp: SpatialParams, traces: dict) -> dict:
     p = exp.params(sp)
     mj = experiments.run_mujoco(exp, sp)
     model = analytic.Model(p)
-    an = experiments.run_analytic(exp, mj.t, sp)
+    # Every millisecond (the energy costs a mass matrix per sample).
+    k = np.arange(0, len(mj.t), max(1, int(round(1e-3 / (mj.t[1] - mj.t[0])))))
+    an = experiments.run_analytic(exp, mj.t[k], sp)
+    U = analytic.potential(an.R, model)
     e_an = np.array([analytic.energy(R, w, model) for R, w in zip(an.R, an.omega)])
-    ke_an = np.array([analytic.energy(R, w, model) - float(analytic.potential(R, model)) for R, w in zip(an.R, an.omega)])
-    e_mj = mj.extra["energy"][: len(an.t)]
+    ke_an = e_an - U
+    e_mj = mj.extra["energy"][k][: len(an.t)]
     drift_an = float(np.max(np.abs(e_an - e_an[0])) / np.max(ke_an))
     drift_mj = float(np.max(np.abs(e_mj - e_mj[0])) / np.max(ke_an))
     traces["energy"] = {"t": an.t, "analytic": e_an - e_an[0], "mujoco": e_mj - e_mj[0]}
