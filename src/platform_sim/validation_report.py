@@ -134,6 +134,13 @@ def report_markdown(report: validation.Report, pictures: dict[str, str] | None =
     return "\n".join(out)
 
 
+def verdict(report: validation.Report, out: str | os.PathLike, pictures: dict, why_not: str | None) -> str:
+    """The line ``validate`` ends with: the verdict and what it wrote."""
+    return (f"{'PASS' if report.passed else 'FAIL'}: wrote {Path(out) / 'metrics.json'}, report.md, "
+            f"{len(FIGURES)} figures"
+            + (f" and {len(pictures)} mechanism pictures" if pictures else f" (no mechanism pictures: {why_not})"))
+
+
 def write(report: validation.Report, out: str | os.PathLike) -> tuple[dict[str, str], str | None]:
     """Writes metrics.json, report.md, the figures and the mechanism pictures into ``out``.
 

@@ -118,14 +118,10 @@ def write(report: Report, out: str | os.PathLike) -> list[str]:
     return names
 
 
-def command(out: str | os.PathLike) -> int:
-    """``validate --model spatial``: runs, writes, prints the summary; exit code 0 or 1."""
-    from .validation import run
-
-    report = run()
+def write_validation(report: Report, out: str | os.PathLike) -> tuple[bool, list[str]]:
+    """Writes the report into ``out``; returns (passed, the lines ``validate`` prints)."""
     names = write(report, out)
-    print("\n".join(summary_table(report)))
     verdict = "PASS" if report.passed else "FAIL"
-    print(f"\n{verdict}: wrote {Path(out) / 'metrics.json'}, report.md, {len(names)} run CSVs and "
-          f"{len(report.comparisons) + 2} figures")
-    return 0 if report.passed else 1
+    return report.passed, summary_table(report) + [
+        "", f"{verdict}: wrote {Path(out) / 'metrics.json'}, report.md, {len(names)} run CSVs and "
+        f"{len(report.comparisons) + 2} figures"]
