@@ -76,3 +76,21 @@ def demo_out(tmp_path_factory):
     assert code == 0
     (out.parent / "printed.txt").write_text(printed.getvalue())
     return out
+
+
+@pytest.fixture(scope="session")
+def spatial_validate(tmp_path_factory):
+    """``platform-sim validate --model spatial``: (output folder, metrics.json, what it
+    printed), from one run shared by the session."""
+    import contextlib
+    import io
+    import json
+
+    from platform_sim.cli import main
+
+    out = tmp_path_factory.mktemp("validate_spatial") / "out"
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        code = main(["validate", "--model", "spatial", "--out", str(out)])
+    assert code == 0, printed.getvalue()
+    return out, json.loads((out / "metrics.json").read_text()), printed.getvalue()
