@@ -48,6 +48,10 @@
 
   <worldbody>
     <body name="base" childclass="platform">
+      <!-- The base is fixed, so its mass enters no equation; Pinocchio's MJCF parser needs
+           an inertial on every body. Its centre of mass at O keeps MuJoCo's potential
+           energy as without it. -->
+      <inertial pos="0 0 0" mass="1" diaginertia="0.001 0.001 0.001"/>
       <geom name="base_plate" type="box" pos="0.04 0 -0.003" size="0.065 0.02 0.003" material="base"/>
       <!-- Column O -> A, of height a. -->
       <geom name="column" type="capsule" fromto="0 0 0 0 0 0.05748" size="0.003" material="column"/>
