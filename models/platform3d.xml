@@ -64,10 +64,10 @@
         <joint name="column_ball" type="ball" damping="7.186609624325915e-07"/>
         <!-- Mass m_p, principal inertia (J_p22, J_p22, 2 J_p22) in the platform's axes. -->
         <inertial pos="0 0 0" mass="0.09233" diaginertia="5.387012e-05 5.387012e-05 0.00010774024"/>
-        <geom name="platform_plate" type="cylinder" fromto="0 0 0.002 0 0 0.006" size="0.045" material="platform"/>
-        <geom name="platform_lug_0" type="capsule" fromto="0 0 0 0 0.03599 0" size="0.0025" material="platform"/>
-        <geom name="platform_lug_1" type="capsule" fromto="0 0 0 -0.031168254282201945 -0.017995000000000004 0" size="0.0025" material="platform"/>
-        <geom name="platform_lug_2" type="capsule" fromto="0 0 0 0.03116825428220194 -0.017995000000000018 0" size="0.0025" material="platform"/>
+        <geom name="platform_plate" type="cylinder" fromto="0 0 0.002 0 0 0.006" size="0.026" material="platform"/>
+        <geom name="platform_lug_0" type="capsule" fromto="0 0 0 0 0.03599 0" size="0.003" material="platform"/>
+        <geom name="platform_lug_1" type="capsule" fromto="0 0 0 -0.031168254282201945 -0.017995000000000004 0" size="0.003" material="platform"/>
+        <geom name="platform_lug_2" type="capsule" fromto="0 0 0 0.03116825428220194 -0.017995000000000018 0" size="0.003" material="platform"/>
         <geom name="ball_marker" type="sphere" size="0.003" material="joint_marker"/>
         <!-- The pins B_i = A + R b r_i. -->
         <site name="platform_pin_0" pos="0 0.03599 0" size="0.0015"/>
@@ -94,7 +94,7 @@
         <!-- Mass m_sh; J_sh22 across the shaft, m_sh r^2/2 about it. -->
         <inertial pos="0 0 -0.05884065346340063" mass="0.0191" diaginertia="1.294578e-05 1.294578e-05 3.0942e-08"/>
         <geom name="shaft_rod_0" type="capsule" fromto="0 0 0 0 0 -0.0623" size="0.0018" material="shaft"/>
-        <geom name="pin_marker_0" type="sphere" size="0.0025" material="joint_marker"/>
+        <geom name="pin_marker_0" type="sphere" size="0.0036" material="joint_marker"/>
         <site name="shaft_tip_0" pos="0 0 0" size="0.0015"/>
       </body>
     </body>
@@ -117,7 +117,7 @@
         <!-- Mass m_sh; J_sh22 across the shaft, m_sh r^2/2 about it. -->
         <inertial pos="0 0 -0.05884065346340063" mass="0.0191" diaginertia="1.294578e-05 1.294578e-05 3.0942e-08"/>
         <geom name="shaft_rod_1" type="capsule" fromto="0 0 0 0 0 -0.0623" size="0.0018" material="shaft"/>
-        <geom name="pin_marker_1" type="sphere" size="0.0025" material="joint_marker"/>
+        <geom name="pin_marker_1" type="sphere" size="0.0036" material="joint_marker"/>
         <site name="shaft_tip_1" pos="0 0 0" size="0.0015"/>
       </body>
     </body>
@@ -140,7 +140,7 @@
         <!-- Mass m_sh; J_sh22 across the shaft, m_sh r^2/2 about it. -->
         <inertial pos="0 0 -0.05884065346340063" mass="0.0191" diaginertia="1.294578e-05 1.294578e-05 3.0942e-08"/>
         <geom name="shaft_rod_2" type="capsule" fromto="0 0 0 0 0 -0.0623" size="0.0018" material="shaft"/>
-        <geom name="pin_marker_2" type="sphere" size="0.0025" material="joint_marker"/>
+        <geom name="pin_marker_2" type="sphere" size="0.0036" material="joint_marker"/>
         <site name="shaft_tip_2" pos="0 0 0" size="0.0015"/>
       </body>
     </body>

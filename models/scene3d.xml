@@ -23,8 +23,9 @@
     <!-- Fill from the other side, no shadow, so the far legs are not black. -->
     <light name="fill" pos="-0.3 0.2 0.35" dir="0.6 -0.3 -0.5" diffuse="0.25 0.25 0.25" castshadow="false"/>
     <geom name="floor" type="plane" pos="0 0 -0.006" size="0.4 0.4 0.01" material="floor" contype="0" conaffinity="0"/>
-    <!-- Three-quarter view: 0.36 m from (0, 0, 0.035) m, at azimuth -50 deg and 28 deg above the
-         horizon, looking at the column; all three legs in view. World z is up in the image. -->
-    <camera name="three_quarter" pos="0.2043 -0.2435 0.204" xyaxes="0.766044 0.642788 0 -0.301771 0.359636 0.882948" fovy="30"/>
+    <!-- Three-quarter view: 0.36 m from (0, 0, 0.03) m, at azimuth -25 deg and 35 deg above the
+         horizon, looking at the column, so that the far leg shows over the platform. World z
+         is up in the image. -->
+    <camera name="three_quarter" pos="0.2673 -0.1246 0.2365" xyaxes="0.422618 0.906308 0 -0.519837 0.242404 0.819152" fovy="30"/>
   </worldbody>
 </mujoco>

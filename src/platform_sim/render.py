@@ -413,9 +413,17 @@ def annotate(img: np.ndarray, model: mujoco.MjModel, data: mujoco.MjData, captio
         du, dv = offsets[name]
         draw.text((u + du * size, v + dv * size), name, font=font, fill=(0, 0, 0),
                   stroke_width=max(1, size // 8), stroke_fill=(255, 255, 255))
+    caption_and_legend(draw, model, width, size, caption, legend)
+    return np.asarray(pil, dtype=np.uint8).copy()
+
+
+def caption_and_legend(draw, model: mujoco.MjModel, width: int, size: int, caption: str = "",
+                       legend: bool = True) -> None:
+    """Draws a caption (top left) and the legend of role colours (top right) with a
+    ``PIL.ImageDraw`` of an image ``width`` px wide, letters ``size`` px high."""
     pad = max(3, size // 3)
     if caption:
-        draw.text((pad, pad), caption, font=font, fill=(0, 0, 0),
+        draw.text((pad, pad), caption, font=_font(size), fill=(0, 0, 0),
                   stroke_width=max(1, size // 8), stroke_fill=(255, 255, 255))
     if legend:
         small = _font(max(8, round(size * 0.8)))
@@ -430,7 +438,6 @@ def annotate(img: np.ndarray, model: mujoco.MjModel, data: mujoco.MjData, captio
             draw.rectangle([x0, y + 1, x0 + line - 4, y + line - 3], fill=colour, outline=(0, 0, 0))
             draw.text((x0 + line, y), label, font=small, fill=(0, 0, 0))
             y += line
-    return np.asarray(pil, dtype=np.uint8).copy()
 
 
 def _caption(theta: float, t: float | None = None) -> str:

@@ -27,16 +27,19 @@ from ..errors import InputError
 from ..outputs import check_out_file
 from ..sensor import Sensor
 from ..synthesis import MODELS, make_measurement
+from ..spatial.runs import MODELS as SPATIAL_MODELS
+from . import simulate_spatial
 
 # tests/test_diagnose.py and validation/benchmarks/bench_diagnose.py still import
 # make_measurement from here; new code imports it from platform_sim.synthesis.
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--model", choices=MODELS, default="mujoco",
-                        help="mujoco (default), the analytic three-body or one-body model")
-    parser.add_argument("--theta0-deg", type=float, required=True, metavar="X",
-                        help="initial platform angle [deg]; the platform starts at rest")
+    parser.add_argument("--model", choices=(*MODELS, *SPATIAL_MODELS), default="mujoco",
+                        help="mujoco (default), the analytic three-body or one-body model; spatial or "
+                             "spatial-analytic: the three-legged platform (docs/conventions.md §10)")
+    parser.add_argument("--theta0-deg", type=float, default=None, metavar="X",
+                        help="initial platform angle [deg] (required with the planar models); the platform starts at rest")
     parser.add_argument("--force", type=float, default=0.0, metavar="N", help="constant motor force [N] (default 0)")
     parser.add_argument("--force-profile", default=None, metavar="SPEC",
                         help="a time-varying force instead: step:level=L,at=T | square:amp=A,freq_hz=F | "
@@ -57,6 +60,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--name", default=None, help="experiment name in the metadata (default: the file's stem)")
     parser.add_argument("--hide-effects", action="store_true",
                         help="leave the command line and effects out of the file's notes (blind data)")
+    simulate_spatial.add_arguments(parser)
     parser.add_argument("--out", required=True, metavar="FILE.csv", help="the measurement file to write")
 
 
@@ -80,6 +84,13 @@ def command_line(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.model in SPATIAL_MODELS:
+        return simulate_spatial.run(args)
+    if args.theta0_deg is None:
+        raise InputError("platform-sim simulate: the following arguments are required: --theta0-deg")
+    if args.leg_force or any((args.roll_deg, args.pitch_deg, args.yaw_deg)):
+        raise InputError("--leg-force, --roll-deg, --pitch-deg and --yaw-deg are options of the spatial models "
+                         "(--model spatial or spatial-analytic)")
     out = check_out_file(args.out, "--out")
     effects = [fx.parse_effect(spec) for spec in args.effect]
     if args.seed < 0:
