@@ -338,7 +338,7 @@ BAD = [
     (["--experiment", "fall", "--fps", "0"], "x.gif", "--fps must be in (0, 100]"),
     (["--theta-deg", "1", "--effect", "nonsense:mass=1"], "x.png", "unknown effect 'nonsense'"),
     (["--theta-deg", "1", "--experiment", "fall"], "x.png", "not allowed with argument"),
-    ([], "x.png", "one of the arguments --theta-deg --experiment is required"),
+    ([], "x.png", "one of the arguments --theta-deg --orientation-deg --experiment is required"),
 ]
 
 

@@ -1,4 +1,5 @@
-"""``platform-sim linearize``: the state-space model about an equilibrium θ*.
+"""``platform-sim linearize``: the state-space model about an equilibrium θ*
+(``--model spatial``: of the spatial platform about home).
 
 Prints A, B, the holding force F*, the natural frequency, the damping ratio and the
 open-loop stability of θ* (see :mod:`platform_sim.linearize`), as text or, with
@@ -21,8 +22,11 @@ from .argtypes import finite_number, name_value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--theta-deg", type=finite_number(" of degrees"), required=True, metavar="X",
-                        help=f"equilibrium platform angle theta* [deg], |X| <= {math.degrees(THETA_RANGE):g}")
+    parser.add_argument("--theta-deg", type=finite_number(" of degrees"), default=None, metavar="X",
+                        help=f"equilibrium platform angle theta* [deg], |X| <= {math.degrees(THETA_RANGE):g} "
+                             "(required with the planar model)")
+    parser.add_argument("--model", choices=("planar", "spatial"), default="planar",
+                        help="planar (default) or the spatial platform about home (docs/conventions.md §10)")
     parser.add_argument("--no-friction", action="store_true", help="the four viscous coefficients set to zero")
     parser.add_argument("--no-gravity", action="store_true", help="g = 0 (then F* = 0)")
     parser.add_argument("--one-body", action="store_true", help="the one-body model (motor body and shaft massless)")
@@ -128,6 +132,12 @@ def _linearize(args, model: analytic.Model) -> StateSpace:
 
 
 def run(args) -> int:
+    if args.model == "spatial":
+        from . import linearize_spatial
+
+        return linearize_spatial.run(args)
+    if args.theta_deg is None:
+        raise InputError("platform-sim linearize: the following arguments are required: --theta-deg")
     model = _model(args)
     ss = _linearize(args, model)
     if args.json:

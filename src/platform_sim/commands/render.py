@@ -2,6 +2,8 @@
 
     platform-sim render --theta-deg X --out FILE.png
     platform-sim render --experiment NAME|FILE.csv --out FILE.gif|FILE.mp4
+    platform-sim render --model spatial --orientation-deg ROLL,PITCH,YAW --out FILE.png
+    platform-sim render --model spatial --experiment NAME|FILE.csv --out FILE.gif|FILE.mp4
 
 Offscreen (``MUJOCO_GL=egl`` unless set otherwise); see :mod:`platform_sim.render`.
 """
@@ -28,9 +30,14 @@ def add_arguments(parser) -> None:
     what = parser.add_mutually_exclusive_group(required=True)
     what.add_argument("--theta-deg", type=float, metavar="X",
                       help=f"write a PNG of the mechanism assembled at θ = X° (|X| <= {math.degrees(THETA_STOP):g})")
+    what.add_argument("--orientation-deg", metavar="ROLL,PITCH,YAW",
+                      help="with --model spatial: write a PNG of the spatial platform at this orientation [deg]")
     what.add_argument("--experiment", metavar="NAME|CSV",
                       help="write an animation of a standard experiment (run on the MuJoCo model: "
                            f"{', '.join(_standard())}) or of a measurement CSV (its θ(t) replayed)")
+    parser.add_argument("--model", choices=("planar", "spatial"), default="planar",
+                        help="planar (default) or the spatial platform (docs/conventions.md §10; its standard "
+                             "experiments or run CSVs with --experiment)")
     parser.add_argument("--out", required=True, metavar="FILE",
                         help="output: .png with --theta-deg; .gif (or .mp4 with imageio-ffmpeg) with --experiment")
     parser.add_argument("--width", type=int, default=render.DEFAULT_WIDTH, help="image width [px] (default: %(default)s)")
@@ -86,6 +93,10 @@ def _progress(done: int, total: int) -> None:
 
 def run(args) -> int:
     render.check_size(args.width, args.height)
+    if args.model == "spatial" or args.orientation_deg is not None:
+        from . import render_spatial
+
+        return render_spatial.run(args, _check_out, _progress, MAX_FRAMES)
     effects = [effects_mod.parse_effect(s) for s in args.effect]
     labels = not args.no_labels
     if args.theta_deg is not None:

@@ -3,8 +3,9 @@
 State δx = (φ, ω): φ the rotation vector of R R*ᵀ (world axes) [rad], ω the body angular
 velocity [rad/s]; input δF = F − F* [N], F* the forces that hold R* at rest. About home
 (R* = I) the model is δẋ = A δx + B δF with A = [[0, I], [K, C]] and B = [[0], [M⁻¹ J_Sᵀ]];
-K and C are central differences of the analytic angular acceleration (step 1e-6 rad,
-rad/s and N: round-off leaves about 1e-9 of the largest entry, truncation far less).
+K and C are fourth-order central differences of the analytic angular acceleration (step
+1e-4 rad and rad/s: truncation of order h⁴, round-off about 1e-12 of the largest entry);
+B is exact, M⁻¹ J_Sᵀ, since ω̇ is affine in F.
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ import numpy as np
 from . import analytic
 from . import rotations as rot
 
-STEP = 1e-6
-"""Central-difference step in φ [rad], ω [rad/s] and F [N]."""
+STEP = 1e-4
+"""Central-difference step in φ [rad] and ω [rad/s]."""
 
 
 class StateSpace(NamedTuple):
@@ -52,16 +53,20 @@ def linearize(R_star=None, model: analytic.Model = analytic.Model()) -> StateSpa
     def acc(phi, w, F):
         return analytic.angular_acceleration(rot.exp_map(phi) @ R_star, w, F, model)
 
-    A = np.zeros((6, 6))
-    B = np.zeros((6, 3))
-    A[:3, 3:] = R_star
-    zero = np.zeros(3)
-    for k in range(3):
+    def d(f, k):
         e = np.zeros(3)
         e[k] = STEP
-        A[3:, k] = (acc(e, zero, F_star) - acc(-e, zero, F_star)) / (2 * STEP)
-        A[3:, 3 + k] = (acc(zero, e, F_star) - acc(zero, -e, F_star)) / (2 * STEP)
-        B[3:, k] = (acc(zero, zero, F_star + e) - acc(zero, zero, F_star - e)) / (2 * STEP)
+        return (8 * (f(e) - f(-e)) - (f(2 * e) - f(-2 * e))) / (12 * STEP)
+
+    zero = np.zeros(3)
+    A = np.zeros((6, 6))
+    A[:3, 3:] = R_star  # φ̇ = R ω_body at the equilibrium (φ is in world axes)
+    for k in range(3):
+        A[3:, k] = d(lambda e: acc(e, zero, F_star), k)
+        A[3:, 3 + k] = d(lambda e: acc(zero, e, F_star), k)
+    T = analytic.terms(R_star, zero, model)
+    B = np.zeros((6, 3))
+    B[3:] = np.linalg.solve(T.M, T.per_force)
     w, v = np.linalg.eig(A)
     order = np.argsort(w.real)
     w, v = w[order], v[:, order]
