@@ -13,9 +13,14 @@ TOL = 1e-10
 """Relative agreement required of Pinocchio's accelerations (measured: ~1e-13 and below)."""
 
 
+@pytest.fixture(scope="module")
+def results():
+    return {m: crosscheck.compare(m, n=crosscheck.N_STATES) for m in ("planar", "spatial")}
+
+
 @pytest.mark.parametrize("mechanism", ["planar", "spatial"])
-def test_pinocchio_agrees_with_mujoco_and_the_analytic_model(mechanism):
-    r = crosscheck.compare(mechanism, n=crosscheck.N_STATES)
+def test_pinocchio_agrees_with_mujoco_and_the_analytic_model(results, mechanism):
+    r = results[mechanism]
     assert r.n == 2000 and r.max_gap <= 1e-14
     assert r.max_rel <= TOL and r.analytic_max_rel <= TOL
     # MuJoCo's own qacc is soft (impedance 0.9999): well off the exact constrained one.
@@ -33,3 +38,18 @@ def test_mapping_covers_every_joint():
     mp = crosscheck.joint_mapping(model, pmodel)
     assert sorted(mp.qpos_to_q) == list(range(pmodel.nq)) and sorted(mp.qvel_to_v) == list(range(pmodel.nv))
     assert len(constraints) == 3
+
+
+def test_quoted_figures_regenerate(results):
+    """validation/quotes/crosscheck.json (``python -m platform_sim.crosscheck --save``)."""
+    import json
+    from pathlib import Path
+
+    from quote_checks import passes
+
+    quoted = json.loads((Path(__file__).resolve().parents[1] / crosscheck.QUOTES).read_text())["figures"]
+    regenerated = crosscheck.figures(list(results.values()))
+    assert set(quoted) == set(regenerated)
+    for key, fig in quoted.items():
+        assert passes(fig["check"], fig["value"], regenerated[key]["value"]), (key, fig)
+

@@ -237,14 +237,44 @@ def _gap_sensors(model) -> list[str]:
     return [model.sensor(i).name for i in range(model.nsensor) if model.sensor(i).name.startswith("loop_gap")]
 
 
-def main() -> None:
-    """``python -m platform_sim.crosscheck``: prints both mechanisms' figures."""
-    for name in ("planar", "spatial"):
-        r = compare(name)
-        print(f"{name}: {r.n} closed states; Pinocchio against MuJoCo (loops made hard): max {r.max_rel:.1e}, "
+QUOTES = "validation/quotes/crosscheck.json"
+"""Where ``--save`` writes the figures (the team's quotes convention), from the repository root."""
+
+
+def figures(results: list[Result]) -> dict:
+    """The quoted figures: round-off-level agreements as bounds, the softness as a value."""
+    out = {}
+    for r in results:
+        out[f"{r.mechanism}.max_rel"] = {"value": r.max_rel, "text": "≤ 1e-11", "check": "le:1e-11"}
+        out[f"{r.mechanism}.analytic_max_rel"] = {"value": r.analytic_max_rel, "text": "≤ 1e-13", "check": "le:1e-13"}
+        out[f"{r.mechanism}.soft_max_rel"] = {"value": r.soft_max_rel, "text": f"{r.soft_max_rel:.1e}".replace("e-0", "e-"),
+                                               "check": "rel:0.05"}
+        out[f"{r.mechanism}.states"] = {"value": r.n, "text": str(r.n), "check": "eq"}
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m platform_sim.crosscheck [--save]``: prints both mechanisms' figures."""
+    import argparse
+    import json
+    from pathlib import Path
+
+    ap = argparse.ArgumentParser(description="Pinocchio against MuJoCo and the analytic models")
+    ap.add_argument("--save", action="store_true", help=f"also write {QUOTES}")
+    args = ap.parse_args(argv)
+    results = [compare(name) for name in ("planar", "spatial")]
+    for r in results:
+        print(f"{r.mechanism}: {r.n} closed states; Pinocchio against MuJoCo (loops made hard): max {r.max_rel:.1e}, "
               f"median {r.median_rel:.1e} relative; against the analytic model: {r.analytic_max_rel:.1e}; "
               f"MuJoCo's soft qacc against its hard one: {r.soft_max_rel:.1e}")
+    if args.save:
+        path = Path(__file__).resolve().parents[2] / QUOTES
+        doc = {"source": "python -m platform_sim.crosscheck --save", "figures": figures(results)}
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(doc, indent=2, ensure_ascii=False) + "\n")
+        print(f"wrote {path}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
