@@ -29,7 +29,8 @@ import setuptools
 ROOT = Path(__file__).resolve().parents[1]
 BUILD_INPUTS = ("pyproject.toml", "setup.py", "README.md", "src", "models")
 """What the build reads: the metadata, the readme it embeds, the packages, the models."""
-MODEL_FILES = ("__init__.py", "platform.xml", "scene.xml", "README.md", "platform.png")
+MODEL_FILES = ("__init__.py", "platform.xml", "scene.xml", "README.md", "platform.png", "platform3d.xml",
+               "scene3d.xml", "platform3d.png")
 
 
 def _run(cmd: list, cwd: Path, timeout: float = 600) -> subprocess.CompletedProcess:
@@ -98,16 +99,20 @@ def test_installed_package_loads_its_own_models(venv, tmp_path):
     probe = (
         "import json, mujoco, platform_sim\n"
         "from platform_sim import mjcf\n"
+        "from platform_sim.spatial import mjcf as mjcf3d\n"
         "m = mjcf.build_model(scene=True)\n"
         "raw = mujoco.MjModel.from_xml_path(str(mjcf.SCENE_XML))\n"
+        "m3 = mjcf3d.build_model(scene=True)\n"
         "print(json.dumps({'package': platform_sim.__file__, 'models': str(mjcf.MODELS_DIR),\n"
-        "                  'nkey': [m.nkey, raw.nkey], 'camera': m.camera('side').id}))\n"
+        "                  'nkey': [m.nkey, raw.nkey], 'camera': m.camera('side').id,\n"
+        "                  'spatial': [str(mjcf3d.MECHANISM_XML), m3.nkey, m3.camera('three_quarter').id]}))\n"
     )
     out = json.loads(_run([venv, "-c", probe], cwd=tmp_path).stdout)
     site = Path(out["package"]).parent
     assert ROOT not in Path(out["package"]).parents
     assert Path(out["models"]) == site / "models"
     assert out["nkey"][0] == out["nkey"][1] >= 2
+    assert Path(out["spatial"][0]) == site / "models" / "platform3d.xml" and out["spatial"][1] == 5
 
 
 @pytest.fixture
@@ -125,6 +130,14 @@ def _script(venv: Path) -> Path:
 def test_installed_cli_validates(venv, elsewhere):
     _run([_script(venv), "validate", "--out", "val"], cwd=elsewhere)
     assert json.loads((elsewhere / "val" / "metrics.json").read_text())["pass"] is True
+
+
+@pytest.mark.slow  # the spatial validation again, installed: about 15 s on a busy 2-core machine
+def test_installed_cli_validates_the_spatial_platform(venv, elsewhere):
+    _run([_script(venv), "validate", "--model", "spatial", "--out", "val3d"], cwd=elsewhere)
+    metrics = json.loads((elsewhere / "val3d" / "metrics.json").read_text())
+    assert metrics["model"] == "spatial" and metrics["pass"] is True
+    assert (elsewhere / "val3d" / "push_leg0.csv").is_file()
 
 
 @pytest.mark.slow  # about 30 s of diagnose on a busy 2-core machine
