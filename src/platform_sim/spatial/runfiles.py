@@ -24,7 +24,10 @@ MAGIC = "# platform-sim spatial run v1"
 
 def csv_text(name: str, trace: Trace, notes: list[str], period: float = 1e-3) -> str:
     """The run as CSV text, one row per ``period`` [s] (a whole number of its steps)."""
-    rows = trace.rows(period)
+    return _text(name, trace.rows(period), notes)
+
+
+def _text(name: str, rows: np.ndarray, notes: list[str]) -> str:
     lines = [MAGIC, f"# name: {name}", *[f"# {n}" for n in notes], ",".join(COLUMNS)]
     lines += [",".join(f % (v + 0.0) for f, v in zip(FORMATS, row)) for row in rows]  # + 0.0: no "-0"
     return "\n".join(lines) + "\n"
@@ -32,10 +35,10 @@ def csv_text(name: str, trace: Trace, notes: list[str], period: float = 1e-3) ->
 
 def write_csv(path: str | os.PathLike, name: str, trace: Trace, notes: list[str], period: float = 1e-3) -> int:
     """Writes :func:`csv_text` atomically; returns the number of rows."""
-    text = csv_text(name, trace, notes, period)
+    rows = trace.rows(period)
     with atomic_file(Path(path), "w") as fh:
-        fh.write(text)
-    return text.count("\n") - 2 - len(notes) - 1
+        fh.write(_text(name, rows, notes))
+    return len(rows)
 
 
 class RunFile(NamedTuple):
@@ -95,5 +98,3 @@ def euler_deg_close(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     d = (np.asarray(a, dtype=float) - np.asarray(b, dtype=float) + 180.0) % 360.0 - 180.0
     return np.abs(d)
 
-
-__all__ = ["csv_text", "write_csv", "read_csv", "RunFile", "MAGIC"]

@@ -100,7 +100,6 @@ def simulate(model_kind: str, roll: float, pitch: float, yaw: float, forces, *, 
             raise InputError(f"{name} must be a finite angle within ±90°, got {math.degrees(angle)!r}")
     exp = Experiment("simulate", roll, pitch, yaw, hold=False, profile=forces, gravity=gravity, friction=friction,
                      t_end=t_end)
-    p = exp.params(sp)
     if model_kind == "spatial":
         model = experiments.build_mujoco(exp, sp)
         period = check_rate(rate, model_kind, model.opt.timestep)
@@ -112,13 +111,7 @@ def simulate(model_kind: str, roll: float, pitch: float, yaw: float, forces, *, 
     else:
         period = check_rate(rate, model_kind, 0.0)
         grid = period * np.arange(int(math.floor(t_end / period + 1e-9)) + 1)
-        res, reason = experiments.integrate(experiments.analytic.Model(p), exp.R0, exp.forces(sp), t_end)
-        grid = grid[grid <= res.t[-1] + 1e-12]
-        y = res.sol(grid)
-        quat = y[:4].T / np.linalg.norm(y[:4].T, axis=1, keepdims=True)
-        from . import kinematics, rotations
-
-        trace = Trace(grid, quat, y[4:].T, kinematics.inverse(rotations.quat_to_matrix(quat), p).S, reason)
+        trace = experiments.run_analytic(exp, grid, sp, stop=True)
     if len(trace.t) < 2:
         raise InputError(f"the run stops at once ({stops.describe(trace.stop, float(trace.t[-1]))}): "
                          "start inside the workspace")

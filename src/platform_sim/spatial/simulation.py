@@ -85,11 +85,6 @@ def initial_state(model: mujoco.MjModel, R, sp: SpatialParams = SPATIAL) -> np.n
     return state
 
 
-def _columns(model, names: Sequence[str]) -> list[slice]:
-    sl = planar_sim.sensor_slices(model)
-    return [sl[n] for n in names]
-
-
 def runs_from(model: mujoco.MjModel, states: np.ndarray, sensors: np.ndarray, ctrl: np.ndarray) -> list[Run]:
     """Rollout output (nbatch, nstep, ·) as :class:`Run` s: sensor row i is the state at
     t = i·dt (rollout records the sensors at the start of each step)."""

@@ -8,7 +8,7 @@ A run lasts ``T_END`` and stops early, at the last sample before any of: the til
 from __future__ import annotations
 
 import math
-from typing import Callable, Sequence
+from typing import Callable
 
 import numpy as np
 
@@ -78,6 +78,3 @@ def describe(reason: str | None, t: float) -> str:
             "stroke": "a stroke left [40, 80] mm", "conditioning": "1/cond(J_S) fell to 0.02"}
     return f"ran to t = {t:.4g} s" if reason is None else f"{text[reason]} after t = {t:.4g} s"
 
-
-__all__: Sequence[str] = ("T_END", "TILT_STOP", "YAW_STOP", "STROKE_RANGE", "INV_COND_STOP", "margins",
-                          "first_stop", "events", "describe")

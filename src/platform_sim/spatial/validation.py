@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from ..simulation import ASSEMBLY_TOL
 from . import analytic, experiments, mjcf, reference, stops
 from . import kinematics as kin
 from . import rotations as rot
@@ -298,5 +297,3 @@ def run(sp: SpatialParams = SPATIAL) -> Report:
     report.elapsed_s = time.perf_counter() - start
     return report
 
-
-__all__ = ["run", "Report", "Comparison", "ASSEMBLY_TOL"]
