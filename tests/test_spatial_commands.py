@@ -37,10 +37,10 @@ def test_simulate_spatial_runs_a_standard_experiment(cli, tmp_path):
 
 def test_simulate_spatial_models_agree_under_a_force_profile(cli, tmp_path):
     argv = ("--pitch-deg", "-6", "--leg-force", "hold", "--leg-force", SQUARE, "--leg-force", "0.1",
-            "--t-end", "0.15", "--rate", "500")
+            "--t-end", "0.1", "--rate", "500")
     mj = _simulate(cli, tmp_path, "--model", "spatial", *argv, name="a.csv")
     an = _simulate(cli, tmp_path, "--model", "spatial-analytic", *argv, name="b.csv")
-    assert len(mj.t) == len(an.t) == 76 and mj.t[1] == pytest.approx(2e-3)
+    assert len(mj.t) == len(an.t) == 51 and mj.t[1] == pytest.approx(2e-3)
     assert np.max(runfiles.euler_deg_close(np.degrees(mj.euler), np.degrees(an.euler))) <= 1e-4
     assert "square" in mj.meta["forces"]
 

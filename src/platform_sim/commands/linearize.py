@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from .. import analytic
+from .. import analytic, mechanism
 from ..errors import InputError
 from ..linearize import THETA_RANGE, StateSpace, linearize
 from ..params import PAPER
@@ -25,7 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--theta-deg", type=finite_number(" of degrees"), default=None, metavar="X",
                         help=f"equilibrium platform angle theta* [deg], |X| <= {math.degrees(THETA_RANGE):g} "
                              "(required with the planar model)")
-    parser.add_argument("--model", choices=("planar", "spatial"), default="planar",
+    parser.add_argument("--model", choices=mechanism.NAMES, default="planar",
                         help="planar (default) or the spatial platform about home (docs/conventions.md §10)")
     parser.add_argument("--no-friction", action="store_true", help="the four viscous coefficients set to zero")
     parser.add_argument("--no-gravity", action="store_true", help="g = 0 (then F* = 0)")

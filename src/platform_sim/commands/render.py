@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import effects as effects_mod
-from .. import experiments, render
+from .. import experiments, mechanism, render
 from ..reference import THETA_STOP
 from ..errors import InputError
 from ..outputs import check_out_file
@@ -35,7 +35,7 @@ def add_arguments(parser) -> None:
     what.add_argument("--experiment", metavar="NAME|CSV",
                       help="write an animation of a standard experiment (run on the MuJoCo model: "
                            f"{', '.join(_standard())}) or of a measurement CSV (its θ(t) replayed)")
-    parser.add_argument("--model", choices=("planar", "spatial"), default="planar",
+    parser.add_argument("--model", choices=mechanism.NAMES, default="planar",
                         help="planar (default) or the spatial platform (docs/conventions.md §10; its standard "
                              "experiments or run CSVs with --experiment)")
     parser.add_argument("--out", required=True, metavar="FILE",
