@@ -221,7 +221,7 @@ def reference_checks(sp: SpatialParams) -> tuple[list[dict], dict]:
     rows = [_ref_row("cond(J_S) at home", reference.COND_HOME, float(np.linalg.cond(kin.actuator_jacobian(np.eye(3), sp))))]
     for beta, ref in reference.WORST_INV_COND.items():
         worst, _ = kin.worst_inverse_condition(sp.replace(beta=math.radians(beta)))
-        rows.append(_ref_row(f"worst 1/cond(J_S), tilt <= 13 deg, |yaw| <= 10 deg, beta = {beta:g} deg", ref, worst))
+        rows.append(_ref_row(f"worst 1/cond(J_S), tilt <= 13 deg, yaw within +-10 deg, beta = {beta:g} deg", ref, worst))
     rows.append(_ref_row("pure yaw where 1/cond(J_S) first falls to 0.02 (0.5 deg grid) [deg]",
                          reference.YAW_SINGULARITY_DEG, yaw_stop_grid(sp)))
     g = analytic.gravity_moment(np.eye(3), model)
