@@ -19,13 +19,18 @@
 <mujoco model="platform3d">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
 
-  <!-- RK4 at 0.25 ms: the loops then stay closed to below 1e-9 m over every standard run
-       (the gap grows as the timestep squared: 0.5 ms opens them to 3e-9 m) and MuJoCo agrees
-       with the analytic model to about 1e-6 deg (docs/spatial.md); a CSV row (1 ms) is four
-       steps. Newton at tolerance 1e-12 solves the nine loop-closure rows below the
-       integrator's error. -->
-  <option timestep="2.5e-4" integrator="RK4" gravity="0 0 -9.81" solver="Newton" iterations="100" tolerance="1e-12">
-    <flag contact="disable" energy="enable" />
+  <!-- RK4 at 1 ms, one step per CSV row. The loops' error is MuJoCo's soft closure: with the
+       connects below and the regularization that platform_sim.spatial.mjcf.build_model
+       scales down (MuJoCo caps solimp's impedance at 0.9999), they stay closed to about
+       1e-10 m over every standard run and MuJoCo agrees with the analytic model to about
+       1e-7 deg (docs/spatial.md, "The loop closures and the timestep"). Newton runs exactly
+       two iterations (tolerance 0): the nearly hard loops make its Hessian ill-conditioned,
+       and the second iteration refines the first to round-off (one leaves about 1e-8 deg
+       of noise that breaks the 120-degree symmetry). Island discovery is off: the whole
+       mechanism is one island. No energy flag: the energy sensors compute it themselves,
+       once per step. -->
+  <option timestep="1e-3" integrator="RK4" gravity="0 0 -9.81" solver="Newton" iterations="2" tolerance="0">
+    <flag contact="disable" island="disable" />
   </option>
 
   <default>
@@ -149,11 +154,12 @@
 
   <equality>
     <!-- The pins B_i: shaft tip on the platform, spherical (a connect, undamped: MuJoCo
-         cannot damp a connect). solref's time constant is 2 x timestep, the stiffest MuJoCo
-         allows without disabling refsafe; solimp's impedance 0.9999 makes it almost hard. -->
-    <connect name="pin_0" site1="shaft_tip_0" site2="platform_pin_0" solref="0.0005 1" solimp="0.9999 0.9999 0.001 0.5 2"/>
-    <connect name="pin_1" site1="shaft_tip_1" site2="platform_pin_1" solref="0.0005 1" solimp="0.9999 0.9999 0.001 0.5 2"/>
-    <connect name="pin_2" site1="shaft_tip_2" site2="platform_pin_2" solref="0.0005 1" solimp="0.9999 0.9999 0.001 0.5 2"/>
+         cannot damp a connect). solref's time constant is 20 timesteps (20 ms): it only
+         pulls a drift back, the loops are held by the impedance 0.9999 of solimp, whose
+         leak build_model scales down. A stiffer solref opens the loops wider under RK4. -->
+    <connect name="pin_0" site1="shaft_tip_0" site2="platform_pin_0" solref="0.02 1" solimp="0.9999 0.9999 0.001 0.5 2"/>
+    <connect name="pin_1" site1="shaft_tip_1" site2="platform_pin_1" solref="0.02 1" solimp="0.9999 0.9999 0.001 0.5 2"/>
+    <connect name="pin_2" site1="shaft_tip_2" site2="platform_pin_2" solref="0.02 1" solimp="0.9999 0.9999 0.001 0.5 2"/>
   </equality>
 
   <actuator>

@@ -128,4 +128,17 @@ def test_base_inertial_leaves_mujoco_unchanged():
 def test_timestep_sets_the_connects_solref():
     model = mjcf.build_model(SPATIAL, timestep=1e-4)
     assert model.opt.timestep == 1e-4
-    np.testing.assert_allclose(model.eq_solref[:, 0], 2e-4)
+    np.testing.assert_allclose(model.eq_solref[:, 0], mjcf.SOLREF_STEPS * 1e-4)
+
+
+def test_build_model_scales_the_loops_regularization():
+    """The loops' regularization R (and so the leak of 1 − d = 1e-4 past MuJoCo's
+    impedance cap) is LOOP_REGULARIZATION times that of the plain compile, everything
+    else of the constraint rows unchanged."""
+    out = []
+    for model in (mjcf.load_spec(SPATIAL).compile(), mjcf.build_model(SPATIAL)):
+        d = simulation.assemble(model, rot.from_euler(0.1, 0.05, 0.02))
+        out.append((d.efc_R.copy(), d.efc_KBIP.copy(), d.nefc))
+    assert out[0][2] == out[1][2] == 9
+    np.testing.assert_allclose(out[1][0], mjcf.LOOP_REGULARIZATION * out[0][0], rtol=1e-12)
+    np.testing.assert_array_equal(out[1][1], out[0][1])

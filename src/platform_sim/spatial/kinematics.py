@@ -94,7 +94,7 @@ def pin_vectors(R, sp: SpatialParams = SPATIAL, geo: Legs | None = None) -> tupl
     """(p_i = B_i − D_i, ρ_i = B_i − A), each shape (..., 3, 3) [m], at the orientation R."""
     geo = legs(sp) if geo is None else geo
     R = np.asarray(R, dtype=float)
-    rho = np.einsum("...jk,ik->...ij", R, geo.pin)
+    rho = geo.pin @ np.swapaxes(R, -1, -2)  # R b r_i per leg i (a matmul: einsum costs twice as much)
     return geo.A + rho - geo.D, rho
 
 

@@ -23,8 +23,13 @@ MECHANISM_XML = MODELS_DIR / "platform3d.xml"
 SCENE_XML = MODELS_DIR / "scene3d.xml"
 LEG_JOINTS = ("pan", "tilt", "slide")
 """Each leg's joints, named ``<joint>_<i>`` (universal joint pan and tilt, then the slide)."""
-SOLREF_STEPS = 2.0
-"""The connects' solref time constant in timesteps: the stiffest MuJoCo allows with refsafe."""
+SOLREF_STEPS = 20.0
+"""The connects' solref time constant in timesteps. It only pulls a drift of the loops back
+(the regularization below holds them): RK4 opens the loops by about (timestep / time
+constant)² × timestep² × the motion's accelerations, so a stiffer one opens them wider."""
+LOOP_REGULARIZATION = 1e-4
+"""Scale on the connects' constraint regularization (:func:`compile_model`): their
+impedance becomes 1 − 1e-8 instead of MuJoCo's cap 0.9999."""
 
 
 def motor_frame(sp: SpatialParams, i: int, alpha0: float) -> np.ndarray:
@@ -123,7 +128,7 @@ def load_spec(sp: SpatialParams = SPATIAL, *, scene: bool = False, timestep: flo
     Args:
         sp: the parameters (pass ``sp.without_friction()`` etc. for variants).
         scene: load ``scene3d.xml`` (floor, lights, camera) instead of the bare mechanism.
-        timestep: the timestep [s] (None: the MJCF's, 0.5 ms); the connects' solref
+        timestep: the timestep [s] (None: the MJCF's, 1 ms); the connects' solref
             follows it (:func:`set_timestep`).
 
     Returns:
@@ -136,6 +141,23 @@ def load_spec(sp: SpatialParams = SPATIAL, *, scene: bool = False, timestep: flo
     return spec
 
 
+def compile_model(spec: mujoco.MjSpec) -> mujoco.MjModel:
+    """Compiles a spatial spec, with the loops' regularization scaled by LOOP_REGULARIZATION.
+
+    MuJoCo caps solimp's impedance d at 0.9999 (mjMAXIMP). Its soft loop closure then
+    follows the reference acceleration only to d: about 1e-4 of each pin's unconstrained
+    acceleration leaks into the loop, which opens by that over the solref stiffness, 1e-10
+    to 1e-9 m already at a 0.5 ms time constant (and at the 20 ms one here, 1e-7 m). The
+    public API has no larger d; what sets the leak is the regularization R = (1 − d)/d ·
+    diagApprox, and a connect's diagApprox is the sum of its two bodies'
+    ``body_invweight0``, which nothing else uses in this model (contacts are off). Scaling
+    those scales R, the leak, by the same factor. This is the one place that does it.
+    """
+    model = spec.compile()
+    model.body_invweight0[:] *= LOOP_REGULARIZATION
+    return model
+
+
 def build_model(sp: SpatialParams = SPATIAL, *, scene: bool = False, timestep: float | None = None) -> mujoco.MjModel:
-    """Compiles :func:`load_spec` into an ``MjModel``."""
-    return load_spec(sp, scene=scene, timestep=timestep).compile()
+    """Compiles :func:`load_spec` into an ``MjModel`` (:func:`compile_model`)."""
+    return compile_model(load_spec(sp, scene=scene, timestep=timestep))

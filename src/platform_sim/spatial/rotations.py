@@ -8,6 +8,8 @@ quaternions (..., 4), vectors (..., 3).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 Z = np.array([0.0, 0.0, 1.0])
@@ -92,13 +94,13 @@ def tilted(tilt_angle, azimuth, yaw) -> np.ndarray:
 def quat_to_matrix(q) -> np.ndarray:
     """The rotation of the quaternion q = (w, x, y, z) (normalized here)."""
     q = np.asarray(q, dtype=float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = (q[..., k] for k in range(4))
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
+    q = q / np.sqrt(np.sum(q * q, axis=-1, keepdims=True))
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    R = np.empty(q.shape[:-1] + (3, 3))
+    R[..., 0, 0], R[..., 0, 1], R[..., 0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
+    R[..., 1, 0], R[..., 1, 1], R[..., 1, 2] = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+    R[..., 2, 0], R[..., 2, 1], R[..., 2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+    return R
 
 
 def matrix_to_quat(R) -> np.ndarray:
@@ -106,23 +108,23 @@ def matrix_to_quat(R) -> np.ndarray:
     R = np.asarray(R, dtype=float)
     flat = R.reshape(-1, 3, 3)
     out = np.empty((flat.shape[0], 4))
-    for k, m in enumerate(flat):
-        tr = np.trace(m)
-        i = int(np.argmax([tr, m[0, 0], m[1, 1], m[2, 2]]))
+    for k, m in enumerate(flat.tolist()):  # Python floats: numpy scalars cost more here
+        (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = m
+        tr = m00 + m11 + m22
+        i = max(range(4), key=(tr, m00, m11, m22).__getitem__)
         if i == 0:
-            s = 2 * np.sqrt(1 + tr)
-            q = [s / 4, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+            s = 2 * math.sqrt(1 + tr)
+            q = [s / 4, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s]
         elif i == 1:
-            s = 2 * np.sqrt(1 + m[0, 0] - m[1, 1] - m[2, 2])
-            q = [(m[2, 1] - m[1, 2]) / s, s / 4, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
+            s = 2 * math.sqrt(1 + m00 - m11 - m22)
+            q = [(m21 - m12) / s, s / 4, (m01 + m10) / s, (m02 + m20) / s]
         elif i == 2:
-            s = 2 * np.sqrt(1 + m[1, 1] - m[0, 0] - m[2, 2])
-            q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, s / 4, (m[1, 2] + m[2, 1]) / s]
+            s = 2 * math.sqrt(1 + m11 - m00 - m22)
+            q = [(m02 - m20) / s, (m01 + m10) / s, s / 4, (m12 + m21) / s]
         else:
-            s = 2 * np.sqrt(1 + m[2, 2] - m[0, 0] - m[1, 1])
-            q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4]
-        q = np.asarray(q)
-        out[k] = q if q[0] >= 0 else -q
+            s = 2 * math.sqrt(1 + m22 - m00 - m11)
+            q = [(m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, s / 4]
+        out[k] = q if q[0] >= 0 else [-v for v in q]
     return out.reshape(R.shape[:-2] + (4,))
 
 

@@ -74,7 +74,7 @@ def check_rate(rate: float, model_kind: str, timestep: float) -> float:
         steps = period / timestep
         if round(steps) < 1 or abs(steps - round(steps)) > 1e-9 * steps:
             raise InputError(f"--rate {rate:g} Hz: the sample period must be a whole number of MuJoCo steps "
-                             f"({timestep * 1e3:g} ms), e.g. 1000, 500 or 4000 Hz")
+                             f"({timestep * 1e3:g} ms), e.g. 1000, 500 or 250 Hz")
     return period
 
 

@@ -29,11 +29,17 @@ INV_COND_STOP = 0.02
 REASONS = ("tilt", "yaw", "stroke", "conditioning")
 
 
-def margins(R: np.ndarray, S: np.ndarray, sp: SpatialParams) -> np.ndarray:
+def margins(R: np.ndarray, S: np.ndarray, sp: SpatialParams, *, bound: bool = False) -> np.ndarray:
     """How far each condition is from stopping, positive while the run goes on.
 
     Args:
         R: orientations, shape (n, 3, 3).  S: strokes [m], shape (n, 3).
+        bound: where a lower bound of 1/cond(J_S) already clears its stop, give the
+            conditioning's margin from that bound instead of the exact value (an SVD per
+            sample, otherwise the runner's largest cost). The bound is |det J_S| / ‖J_S‖_F³
+            ≤ σ_min/σ_max (σ_min = det/(σ_max σ_mid) ≥ det/σ_max³, σ_max ≤ ‖J_S‖_F); where
+            it does not clear the stop the exact value is used, so the signs, and so where
+            and why a run stops, are the same.
 
     Returns:
         Shape (n, 4), in the order of :data:`REASONS` (angles in rad, strokes in m).
@@ -41,13 +47,21 @@ def margins(R: np.ndarray, S: np.ndarray, sp: SpatialParams) -> np.ndarray:
     _, _, yaw = rot.to_euler(R)
     lo, hi = STROKE_RANGE
     stroke = np.minimum(S.min(axis=-1) - lo, hi - S.max(axis=-1))
-    return np.stack([TILT_STOP - rot.tilt(R), YAW_STOP - np.abs(yaw), stroke,
-                     kin.inverse_condition(R, sp) - INV_COND_STOP], -1)
+    if bound:
+        J = kin.actuator_jacobian(R, sp)
+        det = np.abs(np.sum(J[..., 0, :] * rot.cross(J[..., 1, :], J[..., 2, :]), -1))
+        inv_cond = det / np.sum(J * J, axis=(-2, -1)) ** 1.5
+        low = inv_cond <= INV_COND_STOP
+        if np.any(low):
+            inv_cond[low] = kin.inverse_condition(R[low], sp)
+    else:
+        inv_cond = kin.inverse_condition(R, sp)
+    return np.stack([TILT_STOP - rot.tilt(R), YAW_STOP - np.abs(yaw), stroke, inv_cond - INV_COND_STOP], -1)
 
 
 def first_stop(R: np.ndarray, S: np.ndarray, sp: SpatialParams) -> tuple[int | None, str | None]:
     """(index of the first sample where a condition is reached, its reason), or (None, None)."""
-    m = margins(R, S, sp)
+    m = margins(R, S, sp, bound=True)
     bad = np.any(m <= 0, axis=-1)
     if not np.any(bad):
         return None, None
