@@ -61,23 +61,29 @@ def handlers():
 # signals
 
 
-def _signal_when(proc: subprocess.Popen, folder: Path, pattern: str, signum: int, timeout: float = 120) -> None:
-    """Sends ``signum`` to ``proc`` as soon as a file matching ``pattern`` exists in ``folder``."""
-    deadline = time.monotonic() + timeout
-    while not list(folder.glob(pattern)):
-        assert proc.poll() is None, f"ended before {pattern} appeared: {proc.stderr.read()}"
-        assert time.monotonic() < deadline, f"no {pattern} within {timeout} s"
-        time.sleep(0.005)
-    proc.send_signal(signum)
+def _python_c(code: str, **kwargs) -> subprocess.CompletedProcess:
+    """``python -c code`` with this checkout's package and headless figures."""
+    env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")]))
+    return subprocess.run([sys.executable, "-c", code], env=env, text=True, stdout=subprocess.DEVNULL,
+                          stderr=subprocess.PIPE, timeout=300, **kwargs)
 
 
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
 def test_signal_while_validate_stages_leaves_nothing(tmp_path, signum):
-    proc = _popen("validate", "--out", tmp_path / "v", stdout=subprocess.DEVNULL)
-    _signal_when(proc, tmp_path, ".v.stage.*", signum)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 2
-    assert _one_error_line(err) == f"error: interrupted by {signal.Signals(signum).name}"
+    """The signal comes from inside validate's first figure write, into its staging folder
+    (the moment is fixed in the command, not raced for from outside: a signal sent after
+    the command had ended once gave exit 0 on a loaded machine)."""
+    code = ("import os, signal, sys, time, matplotlib.figure; from pathlib import Path; from platform_sim import cli\n"
+            "save = matplotlib.figure.Figure.savefig\n"
+            "def save_then_signal(fig, path, *args, **kwargs):\n"
+            "    save(fig, path, *args, **kwargs)\n"
+            "    assert Path(path).parent.name.startswith('.v.stage.') and Path(path).exists(), path\n"
+            f"    os.kill(os.getpid(), {int(signum)}); time.sleep(60)\n"
+            "matplotlib.figure.Figure.savefig = save_then_signal\n"
+            f"sys.exit(cli.main(['validate', '--out', {str(tmp_path / 'v')!r}]))")
+    proc = _python_c(code)
+    assert proc.returncode == 2, proc.stderr
+    assert _one_error_line(proc.stderr) == f"error: interrupted by {signal.Signals(signum).name}"
     assert _listing(tmp_path) == []
 
 
@@ -92,9 +98,7 @@ def test_sigterm_while_render_writes_the_gif_leaves_nothing(tmp_path):
             "    save(im, fp, filename); fp.flush(); os.kill(os.getpid(), signal.SIGTERM); time.sleep(60)\n"
             "GifImagePlugin.Image.register_save_all('GIF', save_then_signal)\n"
             f"sys.exit(cli.main(['render', '--experiment', 'fall', '--fps', '10', '--out', {str(tmp_path / 'x.gif')!r}]))")
-    env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")]))
-    proc = subprocess.run([sys.executable, "-c", code], env=env, text=True, stdout=subprocess.DEVNULL,
-                          stderr=subprocess.PIPE, timeout=120)
+    proc = _python_c(code)
     assert proc.returncode == 2
     # The progress lines come before; the end is one line.
     assert proc.stderr.splitlines()[-1] == "error: interrupted by SIGTERM" and "Traceback" not in proc.stderr
