@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
@@ -11,6 +12,9 @@ from pathlib import Path
 import pytest
 
 from platform_sim import PAPER, mjcf
+
+# validation/quotes.py and quote_sources.py: the quoted figures and the commands they come from.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "validation"))
 
 
 @pytest.fixture(scope="session")
@@ -76,3 +80,13 @@ def demo_out(tmp_path_factory):
     assert code == 0
     (out.parent / "printed.txt").write_text(printed.getvalue())
     return out
+
+
+@pytest.fixture(scope="session")
+def effects_check(tmp_path_factory):
+    """``platform-sim effects --check``: (its --json output, its text), from one
+    cross-validation shared by the session (``effect_crossval.agreement`` is cached, so
+    tests/test_effects.py shares the runs too)."""
+    import quote_sources
+
+    return quote_sources.run_effects_check(tmp_path_factory.mktemp("effects_check"))

@@ -1,4 +1,5 @@
-"""Reading README.md and docs/*.md for the tests that check them (not a test module)."""
+"""Reading README.md and docs/*.md for the tests that check what they say of the code (not a
+test module). The figures they quote are validation/quotes.py's, checked by tests/test_quotes.py."""
 
 from __future__ import annotations
 
@@ -45,23 +46,3 @@ def between(text: str, begin: str, end: str) -> str:
     """The text strictly between the lines ``begin`` and ``end``."""
     start = text.index(begin) + len(begin)
     return text[start:text.index(end, start)].strip("\n")
-
-
-_NUM = r"[−-]?\d+(?:\.\d+)?(?:e[−-]?\d+)?"
-
-
-def numbers(text: str) -> list[str]:
-    """The numbers in ``text`` as printed (with the typographic minus turned into '-')."""
-    return [n.replace("−", "-") for n in re.findall(_NUM, text)]
-
-
-def significant(printed: str) -> int:
-    """Significant digits of a printed number ('3.3e-7' → 2, '13.8' → 3, '0.0420' → 3)."""
-    mantissa = printed.lstrip("-").split("e")[0].replace(".", "").lstrip("0")
-    return max(len(mantissa), 1)
-
-
-def quotes(value: float, printed: str) -> bool:
-    """``printed`` is ``value`` rounded to the digits it shows."""
-    digits = significant(printed)
-    return float(printed) == float(f"{value:.{digits}g}")

@@ -1,18 +1,15 @@
-"""README's "Speed" section quotes bench_baseline.py's output as the script prints it.
-
-No timing is asserted here: the test checks that the quoted block has the script's lines
-in order (from the script's own templates), that its figures agree with each other, and
-that the quoted measurement meets the goals the script states.
+"""README's "Speed" quote of bench_baseline.py (validation/quotes/bench_baseline.json, written
+by the script's ``--save``): its saved fields agree with each other and meet the goals the
+script states. No timing is asserted here: the figures are those of the saved run.
 """
 
 from __future__ import annotations
 
 import importlib.util
-import re
-import string
 from pathlib import Path
 
 import pytest
+import quotes
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -26,50 +23,28 @@ def bench():
     return module
 
 
-def _pattern(template: str) -> str:
-    """A regex matching what ``template.format(...)`` prints, one named group per field."""
-    parts = []
-    for literal, name, _spec, _conv in string.Formatter().parse(template):
-        parts.append(re.escape(literal))
-        if name is not None:
-            parts.append(f"(?P<{name}>.+?)")
-    return "".join(parts)
-
-
-def _number(text: str) -> float:
-    return float(text.replace(",", ""))
-
-
 @pytest.fixture(scope="module")
-def quoted(bench) -> dict[str, str]:
-    """The fields of README's quoted block, parsed with the script's templates."""
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    section = readme.split("\n## Speed", 1)[1].split("\n## ", 1)[0]
-    block = re.search(r"bench_baseline\.py`.*?```text\n(.*?)```", section, flags=re.S).group(1)
-    lines = block.splitlines()
-    assert len(lines) == len(bench.LINES), lines
-    fields = {}
-    for line, template in zip(lines, bench.LINES):
-        m = re.fullmatch(_pattern(template), line)
-        assert m, f"README line {line!r} is not what the script prints: {template!r}"
-        fields.update(m.groupdict())
-    return fields
+def saved() -> dict:
+    return quotes.load("bench_baseline")["figures"]["output"]
 
 
-def test_quoted_figures_agree_with_each_other(quoted):
-    work = _number(quoted["nstep"]) * _number(quoted["batch"])
+def test_quoted_block_is_the_saved_fields_as_the_script_prints_them(bench, saved):
+    lines = [template.format(**saved["value"]) for template in bench.LINES]
+    assert saved["text"] == quotes.block(lines, "timing")["text"]
+
+
+def test_saved_figures_agree_with_each_other(saved):
+    f = saved["value"]
+    work = f["nstep"] * f["batch"]
     for who in ("runner", "bare"):
-        t_min, t_median = _number(quoted[f"{who}_min"]), _number(quoted[f"{who}_median"])
-        assert t_min <= t_median
-        assert _number(quoted[f"{who}_sps"]) == pytest.approx(work / t_min, rel=1e-3)  # min to 3 decimals
-    ratio = _number(quoted["bare_min"]) / _number(quoted["runner_min"])
-    assert _number(quoted["ratio"]) == pytest.approx(ratio, abs=2e-3)
-    assert _number(quoted["validate_min"]) <= _number(quoted["validate_median"])
-    assert _number(quoted["repeat"]) >= 5 and _number(quoted["bare_min"]) >= 0.9  # long enough samples
+        assert f[f"{who}_min"] <= f[f"{who}_median"]
+        assert f[f"{who}_sps"] == pytest.approx(work / f[f"{who}_min"], rel=1e-3)  # min to 3 decimals
+    assert f["ratio"] == pytest.approx(f["bare_min"] / f["runner_min"], abs=2e-3)
+    assert f["validate_min"] <= f["validate_median"]
+    assert f["repeat"] >= 5 and f["bare_min"] >= 0.9  # long enough samples
 
 
-def test_quoted_measurement_meets_the_goals(bench, quoted):
-    assert _number(quoted["ratio_goal"]) == bench.RATIO_GOAL
-    assert _number(quoted["validate_goal"]) == bench.VALIDATE_GOAL_S
-    assert _number(quoted["ratio"]) >= bench.RATIO_GOAL
-    assert _number(quoted["validate_min"]) <= bench.VALIDATE_GOAL_S
+def test_saved_measurement_meets_the_goals(bench, saved):
+    f = saved["value"]
+    assert f["ratio_goal"] == bench.RATIO_GOAL and f["validate_goal"] == bench.VALIDATE_GOAL_S
+    assert f["ratio"] >= bench.RATIO_GOAL and f["validate_min"] <= bench.VALIDATE_GOAL_S

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import importlib.util
 import math
-import re
 import sys
 from pathlib import Path
 
@@ -194,17 +193,3 @@ def test_linearization_stiffness_matches_the_derivation(num, name):
     assert _close(np.array([x.stiffness for x in lin]), k_der) <= RTOL
 
 
-def _checked_lines() -> list[str]:
-    """The lines of DERIVATION.md's ```text blocks (quoted output of derive.py)."""
-    doc = (ROOT / "analytic" / "DERIVATION.md").read_text(encoding="utf-8")
-    blocks = re.findall(r"```text\n(.*?)```", doc, flags=re.S)
-    return [ln for b in blocks for ln in b.splitlines() if ln.strip()]
-
-
-def test_derivation_md_quotes_the_script():
-    """Every line DERIVATION.md quotes from `python analytic/derive.py` is in its output."""
-    lines = _checked_lines()
-    assert len(lines) >= 20
-    out = set(derive.report().splitlines())
-    missing = [ln for ln in lines if ln not in out]
-    assert not missing, missing

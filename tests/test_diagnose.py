@@ -13,7 +13,6 @@ from __future__ import annotations
 import importlib
 import json
 import math
-import re
 import zlib
 from functools import lru_cache
 from pathlib import Path
@@ -282,69 +281,6 @@ def test_a_second_diagnosis_in_one_folder_replaces_the_first(demo_out):
     assert names == sorted(["candidates.png", "diagnosis.json", "notes.txt", "platform_updated.xml", "report.md"]
                            + [f"experiment_{m.name}.png" for m in data.read_dataset(DEMO)])
     assert not any(p.name.startswith(".") for p in demo_out.parent.iterdir())
-
-
-_TIME = re.compile(r"\(\d+\.\d s\)")
-CONSTANT_HOMES = ["platform_sim.data"] + [f"platform_sim.diagnose.{m}" for m in (
-    "runs", "noise", "timestep", "selection", "residuals", "fit", "updated_model", "budget", "outliers", "start", "design")]
-
-
-def test_diagnose_md_quotes_its_commands(demo_out):
-    """Every line docs/diagnose.md quotes in a ``text`` block is a line of the demo
-    diagnosis (what it prints, round times aside, and its report.md) or of the saved
-    benchmark output; every `NAME` = value it writes is the code's constant."""
-    doc = (ROOT / "docs" / "diagnose.md").read_text(encoding="utf-8")
-    quoted = [ln.strip() for b in re.findall(r"```text\n(.*?)```", doc, flags=re.S) for ln in b.splitlines() if ln.strip()]
-    assert len(quoted) >= 15
-    said = (demo_out.parent / "printed.txt").read_text() + (demo_out / "report.md").read_text()
-    said += (ROOT / "validation" / "benchmarks" / "bench_diagnose.out.txt").read_text()
-    lines = {_TIME.sub("(T)", ln.strip()) for ln in said.splitlines()}
-    missing = [ln for ln in quoted if _TIME.sub("(T)", ln) not in lines]
-    assert not missing, missing
-    constants = re.findall(r"`([A-Z][A-Z0-9_]+)` = ([0-9.e+-]+)", doc)
-    assert len(constants) >= 10
-    for name, value in constants:
-        homes = [importlib.import_module(m) for m in CONSTANT_HOMES]
-        (actual,) = [getattr(h, name) for h in homes if hasattr(h, name)][:1] or [None]
-        assert actual is not None and float(value) == pytest.approx(float(actual), rel=1e-12), name
-
-
-def _readme_section(title: str) -> str:
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    start = text.index(f"## {title}\n")
-    end = text.find("\n## ", start + 1)
-    return text[start:] if end < 0 else text[start:end]
-
-
-def test_readme_quotes_the_diagnose_commands(demo_out):
-    """README's diagnose walk-through is the demo diagnosis's printed output (round times
-    aside), and its diagnose benchmark block is the saved benchmark output."""
-    walk = re.findall(r"```text\n(.*?)```", _readme_section("Diagnosing measured data"), flags=re.S)
-    printed = {_TIME.sub("(T)", ln.strip()) for ln in (demo_out.parent / "printed.txt").read_text().splitlines()}
-    quoted = [ln.strip() for b in walk for ln in b.splitlines() if ln.strip()]
-    assert len(quoted) >= 4 and all(_TIME.sub("(T)", ln) in printed for ln in quoted), quoted
-    speed = _readme_section("Speed")
-    bench = speed[speed.index("bench_diagnose.py"):]
-    (block,) = re.findall(r"```text\n(.*?)```", bench, flags=re.S)[:1]
-    saved = (ROOT / "validation" / "benchmarks" / "bench_diagnose.out.txt").read_text().splitlines()
-    assert block.splitlines() == [ln for ln in saved if not ln.startswith(" ")]
-
-
-def test_readme_prose_figures_are_the_demo_diagnosis(demo_out):
-    """The numbers README's diagnose walk-through states: the per-run disagreement before,
-    the candidate count, the margin, the explained threshold and the fitted level."""
-    sec = _readme_section("Diagnosing measured data")
-    j = json.loads((demo_out / "diagnosis.json").read_text())
-    lo, hi = map(int, re.search(r"Here: (\d+)–(\d+) × the noise", sec).groups())
-    ratios = [e["before"]["rmse_over_noise"] for e in j["experiments"]]
-    assert (round(min(ratios)), round(max(ratios))) == (lo, hi)
-    assert int(re.search(r"\((\d+) candidates\)", sec)[1]) == len(dg.catalogue())
-    assert float(re.search(r"lowers BIC by at least (\d+)", sec)[1]) == dg.MARGIN
-    assert float(re.search(r"within ([\d.]+) × the noise", sec)[1]) == dg.EXPLAINED_RATIO
-    value, err = re.search(r"fitted level is ([\d.e-]+) ± ([\d.e-]+) N m", sec).groups()
-    (e,) = j["effects"]
-    assert e["params"]["level"] == pytest.approx(float(value), abs=0.0005e-4)
-    assert e["stderr"]["level"] == pytest.approx(float(err), abs=0.00005e-4)
 
 
 def test_demo_data_set_is_diagnosed(demo_out):

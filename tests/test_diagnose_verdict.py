@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import math
-import re
 from functools import lru_cache
 from pathlib import Path
 
@@ -346,13 +345,6 @@ def test_demo_is_explained_with_every_check_passed(demo_out):
     assert all(c["passed"] and c["tested"] for c in j["checks"]), [c for c in j["checks"] if not c["passed"]]
     (e,) = j["effects"]
     assert (e["needed"], e["determined"], e["plausible"], e["at_bound"]) == (True, True, True, False)
-
-
-def test_docs_state_the_whiteness_test_as_coded():
-    text = (ROOT / "docs" / "diagnose.md").read_text(encoding="utf-8")
-    lags, alpha = re.search(r"Ljung–Box test over min\((\d+), n/5\) lags at a family-wise level of ([\d.e-]*\d)",
-                            text).groups()
-    assert float(alpha) == ck.WHITE_ALPHA and int(lags) == ck.WHITE_LAGS
 
 
 @lru_cache(maxsize=None)

@@ -1,5 +1,6 @@
-"""docs/ against the code it describes: the vocabulary table, the reference values, the
-parameter table, the command list, and every link of README and docs/ (cheap: no runs)."""
+"""docs/ against the code it describes: the vocabulary table, the parameter table, the
+command list, and every link of README and docs/ (cheap: no runs). The figures they quote
+are checked by tests/test_quotes.py."""
 
 from __future__ import annotations
 
@@ -8,8 +9,8 @@ import re
 
 import pytest
 
-from docs_text import DOCS, README, ROOT, between, numbers, read, section, table_rows
-from platform_sim import Params, cli, data, kinematics, reference, vocabulary
+from docs_text import DOCS, README, ROOT, between, read, section, table_rows
+from platform_sim import Params, cli, data, kinematics, vocabulary
 
 CONVENTIONS = DOCS / "conventions.md"
 EFFECTS = DOCS / "effects.md"
@@ -22,29 +23,14 @@ def test_effects_table_is_generated_from_the_registry():
     assert table == vocabulary.markdown_table(), "regenerate with: platform-sim effects --markdown"
 
 
-def test_reference_values_table_is_platform_sim_reference():
-    body = section(read(CONVENTIONS), "## 4. Reference values")
-    rows = table_rows(body)
-    expected = [v.value for v in reference.STATIC.values()] + [r.theta_deg for r in reference.RUNS]
-    assert len(rows) == len(expected)
-    for (quantity, value), want in zip(rows, expected):
-        assert float(numbers(value)[0]) == want, quantity
-    # Each trajectory row names its run's start, force and time as reference.RUNS does.
-    for (quantity, _), run in zip(rows[len(reference.STATIC):], reference.RUNS):
-        assert f"θ({run.t:g} s)" in quantity
-
-
 def test_parameter_table_is_params():
     rows = table_rows(section(read(CONVENTIONS), "## 2. Parameters"))
     assert {r[0].strip("`"): r[1] for r in rows} == Params.units()
 
 
-def test_protocol_constants_quoted_in_conventions():
-    text = read(CONVENTIONS)
-    assert "±13°" in text and math.degrees(reference.THETA_LIMIT) == pytest.approx(13.0, abs=1e-12)
-    assert "|θ| = 25°" in text and math.degrees(reference.THETA_STOP) == pytest.approx(25.0, abs=1e-12)
-    assert "±0.2 N" in text and reference.PUSH_FORCE == 0.2
-    csv = section(text, "## 6. Measured data")
+def test_csv_section_names_the_validator_constants():
+    """§6 points to the constants of the one validator (their values are quotes)."""
+    csv = section(read(CONVENTIONS), "## 6. Measured data")
     assert "`data.MIN_SAMPLES`" in csv and "`data.THETA_MAX`" in csv and data.THETA_MAX == 2 * math.pi
 
 

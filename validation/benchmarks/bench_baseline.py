@@ -9,24 +9,24 @@
    alternate, so that a change of load hits both alike.
 
 Each time is given as the minimum over the repeats (the machine's speed with the least
-interference) and the median; the ratio runner / bare is that of the minimums. README's
-"Speed" section quotes the printed lines (``LINES``), and tests/test_bench_baseline.py
-checks the quote against them.
+interference) and the median; the ratio runner / bare is that of the minimums. ``--save``
+writes the printed lines and their fields to validation/quotes/bench_baseline.json, which
+README's "Speed" section quotes (``python validation/quotes.py render``);
+tests/test_bench_baseline.py checks the saved fields against each other and the goals.
 
-Usage: python validation/benchmarks/bench_baseline.py [--repeat N] [--validate-repeat N] [--sample-s S]
+Usage: python validation/benchmarks/bench_baseline.py [--repeat N] [--validate-repeat N] [--sample-s S] [--save]
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import os
-import platform
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 from typing import Callable
 
 import mujoco
@@ -34,6 +34,9 @@ import numpy as np
 from mujoco import rollout
 
 from platform_sim import mjcf, simulation
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import quotes  # noqa: E402  (validation/quotes.py: the quoted figures)
 
 VALIDATE_GOAL_S = 15.0
 """Goal for ``platform-sim validate`` end to end on the 2-core development machine [s]."""
@@ -57,15 +60,8 @@ LINES = (
 
 
 def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            cpu = next(line.split(":", 1)[1].strip() for line in fh if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    # Other work on the machine slows a benchmark; say how busy it was.
-    load = f", load average {os.getloadavg()[0]:.2f}" if hasattr(os, "getloadavg") else ""
-    return f"{cpu}, {os.cpu_count()} cores{load}, Python {platform.python_version()}, MuJoCo {mujoco.__version__}"
+    """CPU, cores, load average, Python and MuJoCo: the first line of every benchmark."""
+    return quotes.this_machine(with_load=True)
 
 
 def timed(fn: Callable[[], object]) -> float:
@@ -80,7 +76,9 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=7, help="samples of runner and bare each (default: 7)")
     ap.add_argument("--validate-repeat", type=int, default=3, help="validate runs (default: 3)")
     ap.add_argument("--sample-s", type=float, default=1.0, help="least time of one bare sample [s] (default: 1)")
+    ap.add_argument("--save", action="store_true", help="also write validation/quotes/bench_baseline.json")
     args = ap.parse_args()
+    load = quotes.load_average()
     fields = {"machine": machine(), "date": time.strftime("%Y-%m-%d"), "repeat": args.repeat,
               "validate_repeat": args.validate_repeat, "validate_goal": VALIDATE_GOAL_S,
               "ratio_goal": RATIO_GOAL}
@@ -124,8 +122,12 @@ def main() -> None:
         ratio=min(t_bare) / min(t_runner),
         ratio_median=statistics.median(t_bare) / statistics.median(t_runner),
     )
-    for line in LINES:
-        print(line.format(**fields))
+    lines = [line.format(**fields) for line in LINES]
+    print("\n".join(lines))
+    if args.save:
+        quotes.write("bench_baseline", "python validation/benchmarks/bench_baseline.py --save",
+                     {"output": quotes.figure(fields, quotes.block(lines, "timing")["text"], "timing")},
+                     machine=quotes.this_machine(), date=fields["date"], load=load)
 
 
 if __name__ == "__main__":

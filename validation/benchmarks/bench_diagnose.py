@@ -16,8 +16,9 @@
    ``--time-budget``: wall time, what was found and what the budget cut short.
 
 Usage: python validation/benchmarks/bench_diagnose.py [--skip-cli] [--repeat N] [--save]
-(``--save`` also writes the output to bench_diagnose.out.txt beside this script, the
-file docs/diagnose.md quotes.)
+(``--save`` also writes the output to validation/quotes/bench_diagnose.json: every line as
+its value, the unindented ones as the block README and docs/diagnose.md quote; then run
+``python validation/quotes.py render``.)
 """
 
 from __future__ import annotations
@@ -42,11 +43,10 @@ from platform_sim import effects as fx
 from platform_sim.commands.simulate import make_measurement
 from platform_sim.sensor import Sensor
 
-from bench_baseline import machine  # noqa: E402  (this folder is on sys.path when run as a script)
+from bench_baseline import machine, quotes  # noqa: E402  (this folder is on sys.path when run as a script)
 
 ROOT = Path(__file__).resolve().parents[2]
 DEMO = ROOT / "validation" / "data"
-SAVED = Path(__file__).with_name("bench_diagnose.out.txt")
 
 
 def two_effect_set() -> list:
@@ -164,9 +164,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--skip-cli", action="store_true")
     ap.add_argument("--repeat", type=int, default=3, help="end-to-end runs (default 3)")
-    ap.add_argument("--save", action="store_true", help=f"also write the output to {SAVED.name}")
+    ap.add_argument("--save", action="store_true", help="also write the output to validation/quotes/bench_diagnose.json")
     args = ap.parse_args()
     buf = io.StringIO()
+    load, date = quotes.load_average(), time.strftime("%Y-%m-%d")
 
     class Tee(io.TextIOBase):
         def write(self, s):
@@ -177,7 +178,11 @@ def main() -> None:
     with contextlib.redirect_stdout(Tee()):
         run(args)
     if args.save:
-        SAVED.write_text(buf.getvalue())
+        lines = buf.getvalue().splitlines()
+        quoted = quotes.block([ln for ln in lines if not ln.startswith(" ")], "timing")["text"]
+        quotes.write("bench_diagnose", "python validation/benchmarks/bench_diagnose.py --save",
+                     {"output": quotes.figure(lines, quoted, "timing")},
+                     machine=quotes.this_machine(), date=date, load=load)
 
 
 if __name__ == "__main__":

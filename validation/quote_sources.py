@@ -1,0 +1,413 @@
+"""The sources of the quoted figures that the tests can regenerate (see ``quotes.py``).
+
+Each :class:`Source` runs its command (``run``, into a scratch folder) and turns the
+command's own output into figures (``collect``). The tests call ``collect`` on the output
+of the session fixtures that already run the command (``tests/test_quotes.py``);
+``python validation/quotes.py collect NAME`` runs both and writes
+``validation/quotes/NAME.json``. The benchmarks (timings) write their own files
+(``--save``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+import importlib.util
+import io
+import json
+import math
+import os
+import re
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any, Callable, NamedTuple
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+from quotes import ROOT, block, bound, exact, figure, sci, sig, write  # noqa: E402
+
+DEMO = ROOT / "validation" / "data"
+
+
+def _cli(*argv: str) -> tuple[int, str]:
+    """``platform-sim ARGV`` in this process: (exit code, stdout)."""
+    from platform_sim.cli import main
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+        code = main([str(a) for a in argv])
+    if code != 0:
+        raise RuntimeError(f"platform-sim {' '.join(map(str, argv))} exited {code}")
+    return code, out.getvalue()
+
+
+def _module(path: Path, name: str):
+    """A script or test module of the repository, loaded by path (once)."""
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod  # dataclasses look their module up there
+        spec.loader.exec_module(mod)
+    return sys.modules[name]
+
+
+# ---------------------------------------------------------------------------------------
+# platform-sim validate (README "Accuracy")
+
+
+def run_validate(tmp: Path) -> dict:
+    _cli("validate", "--out", tmp / "validate")
+    return json.loads((tmp / "validate" / "metrics.json").read_text())
+
+
+def _worst(rows: list[dict]) -> dict:
+    return max(rows, key=lambda r: r["max_abs_dev_deg"])
+
+
+def collect_validate(metrics: dict) -> dict[str, dict]:
+    """The accuracy table of README from validate's metrics.json."""
+    rows = metrics["experiments"]
+    (kin,) = [r for r in rows if r["name"] == "kinematics"]
+    dynamic = [r for r in rows if r["name"] != "kinematics"]
+    worst = _worst(dynamic)
+    load = re.fullmatch(r"(\w+)_load_(\d+)g", worst["name"])
+    push_pull = _worst([r for r in dynamic if r["name"].startswith(("push", "pull"))])
+    (tol,) = {r["tolerance_deg"] for r in dynamic}
+    from platform_sim import reference
+
+    labels = {r.label + " [deg]" for r in reference.RUNS}
+    runs = [r for r in metrics["reference_values"] if r["quantity"] in labels]
+    (run_tol,) = {r["tolerance"] for r in runs}
+    energy = metrics["energy"]
+    info = metrics["informational"]
+
+    def info_worst(prefix: str) -> dict:
+        return _worst([r for r in info if r["name"].startswith(prefix)])
+
+    one = info_worst("one_vs_three_body")
+    return {
+        "dynamic_count": figure(len(dynamic), str(len(dynamic)), "eq"),
+        "dynamic_max": figure(worst["max_abs_dev_deg"], sig(worst["max_abs_dev_deg"], 2), "rel:0.05"),
+        "dynamic_worst": figure(worst["name"], f"{load[1]} with {load[2]} g load" if load else worst["name"], "eq"),
+        "push_pull_max": figure(push_pull["max_abs_dev_deg"], sig(push_pull["max_abs_dev_deg"], 2), "rel:0.05"),
+        "dynamic_tol": figure(tol, sci(tol, 1), "eq"),
+        "kinematic_alpha": bound(kin["max_abs_dev_deg"], 1e-12),
+        "kinematic_S": bound(kin["max_abs_dev_S_m"], 1e-15),
+        "kinematic_tol_deg": figure(kin["tolerance_deg"], sci(kin["tolerance_deg"], 1), "eq"),
+        "kinematic_tol_S": figure(kin["tolerance_S_m"], sci(kin["tolerance_S_m"], 1), "eq"),
+        "reference_max": figure(max(r["abs_error"] for r in runs), sig(max(r["abs_error"] for r in runs), 2),
+                                "rel:0.05"),
+        "reference_tol": figure(run_tol, sci(run_tol, 1), "eq"),
+        "energy_analytic": bound(energy["analytic"]["relative_drift"], 1e-11),
+        "energy_mujoco": figure(energy["mujoco"]["relative_drift"], sig(energy["mujoco"]["relative_drift"], 2),
+                                "rel:0.05"),
+        "energy_tol": figure(energy["analytic"]["tolerance"], sci(energy["analytic"]["tolerance"], 1), "eq"),
+        "one_body_max": figure(one["max_abs_dev_deg"], sig(one["max_abs_dev_deg"], 3), "rel:0.01"),
+        "one_body_worst": figure(one["name"], one["name"].rsplit("_", 1)[1], "eq"),
+        "paper_c2_max": figure(info_worst("paper_c2")["max_abs_dev_deg"],
+                               sig(info_worst("paper_c2")["max_abs_dev_deg"], 2), "rel:0.01"),
+        "eq44_max": figure(info_worst("eq44_sign")["max_abs_dev_deg"],
+                           sig(info_worst("eq44_sign")["max_abs_dev_deg"], 3), "rel:0.01"),
+    }
+
+
+# ---------------------------------------------------------------------------------------
+# platform-sim effects --check (README "Effects", docs/effects.md)
+
+
+def run_effects_check(tmp: Path) -> tuple[dict, str]:
+    """(``effects --check --json``, ``effects --check``'s text): the cross-validation runs
+    once, cached by ``effect_crossval.agreement``."""
+    return json.loads(_cli("effects", "--check", "--json")[1]), _cli("effects", "--check")[1]
+
+
+def collect_effects_check(output: tuple[dict, str]) -> dict[str, dict]:
+    checked, printed = output
+    s = checked["summary"]
+    return {
+        "smooth_max": figure(s["smooth_max_dev_deg"], sig(s["smooth_max_dev_deg"], 2), "rel:0.05"),
+        "coulomb_max": figure(s["coulomb_max_dev_deg"], sig(s["coulomb_max_dev_deg"], 2), "rel:0.05"),
+        "end_stop_max": figure(s["end_stop_max_dev_deg"], sci(s["end_stop_max_dev_deg"], 2), "rel:0.05"),
+        "min_size": figure(s["min_size_deg"], sig(s["min_size_deg"], 2), "rel:0.05"),
+        "max_size": figure(s["max_size_deg"], sig(s["max_size_deg"], 2), "rel:0.05"),
+        "last_line": block([printed.strip().splitlines()[-1]], "rel:0.05", fence="```"),
+    }
+
+
+# ---------------------------------------------------------------------------------------
+# platform-sim linearize --theta-deg 5 (README "Linearization")
+
+LINEARIZE_AT_DEG = 5.0
+
+
+def run_linearize(tmp: Path) -> dict:
+    return json.loads(_cli("linearize", "--theta-deg", LINEARIZE_AT_DEG, "--json")[1])
+
+
+def collect_linearize(ss: dict) -> dict[str, dict]:
+    return {
+        "theta_star": figure(ss["theta_star_deg"], exact(ss["theta_star_deg"]), "eq"),
+        "F_star": figure(ss["F_star"], sig(ss["F_star"], 3), "rel:0.01"),
+        "wn": figure(ss["wn"], sig(ss["wn"], 4), "rel:0.01"),
+        "wn_hz": figure(ss["wn"] / (2 * math.pi), sig(ss["wn"] / (2 * math.pi), 3), "rel:0.01"),
+        "zeta": figure(ss["zeta"], sig(ss["zeta"], 3), "rel:0.01"),
+        "stable": figure(ss["stable"], "stable" if ss["stable"] else "unstable", "eq"),
+    }
+
+
+# ---------------------------------------------------------------------------------------
+# python analytic/derive.py (analytic/DERIVATION.md)
+
+DERIVE_SECTIONS = {1: "kinematics", 2: "kinetic_energy", 3: "oe_sign", 4: "rayleigh", 5: "eq23", 6: "one_body",
+                   8: "holding_force"}
+"""The sections of the script's output DERIVATION.md quotes whole, by number."""
+AGREEMENT_SECTION = 7
+"""The section comparing the derivation with the package: round-off, quoted as a bound."""
+
+
+def run_derive(tmp: Path) -> str:
+    return _module(ROOT / "analytic" / "derive.py", "platform_sim_derive").report()
+
+
+def collect_derive(report: str) -> dict[str, dict]:
+    sections = {int(m[1]): m[2].strip("\n").splitlines()
+                for m in re.finditer(r"^== (\d+)\. [^\n]*==\n(.*?)(?=^== |\Z)", report, flags=re.M | re.S)}
+    out = {key: block(sections[n], "rel:1e-6") for n, key in DERIVE_SECTIONS.items()}
+    worst = max(float(x) for line in sections[AGREEMENT_SECTION] for x in re.findall(r" (\d\.\d+e[-+]\d+)", line))
+    out["agreement"] = bound(worst, 1e-13)
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# platform-sim diagnose validation/data (README and docs/diagnose.md walk-through)
+
+ROUND_TIME = r"\(\d+\.\d s\)"
+"""A round's wall time in diagnose's printed lines: not compared."""
+REPORT_ROWS = {
+    "disagreement_rows": ("## Where the model and the data disagree", 0, ("fall", "push")),
+    "ranking_rows": ("### Round 1", 1, ("coulomb_friction@column_pivot", "stribeck_friction@column_pivot",
+                                        "coulomb_friction@shaft_pin", "viscous_friction@column_pivot")),
+    "after_rows": ("## RMSE before and after", 0, ("fall", "push")),
+}
+"""The report.md rows docs/diagnose.md shows: (section heading, column, values in it)."""
+
+
+def run_diagnose_demo(tmp: Path) -> Path:
+    """The demo diagnosed as ``tests/conftest.py::demo_out`` does: its output folder, with
+    what it printed beside it (printed.txt)."""
+    from platform_sim.cli import main
+
+    out = tmp / "diagnose" / "out"
+    out.parent.mkdir()
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
+        code = main(["diagnose", str(DEMO), "--out", str(out), "--no-render", "--time-budget", "600"])
+    if code != 0:
+        raise RuntimeError(f"diagnose exited {code}: {printed.getvalue()}")
+    (out.parent / "printed.txt").write_text(printed.getvalue())
+    return out
+
+
+def _report_rows(report: str, heading: str, column: int, values: tuple[str, ...]) -> list[str]:
+    body = report[report.index(heading):]
+    body = body[:body.index("\n#", len(heading))] if "\n#" in body[len(heading):] else body
+    rows = {}
+    for line in body.splitlines():
+        cells = [c.strip() for c in line.strip("|").split("|")] if line.startswith("|") else []
+        if len(cells) > column and cells[column] in values:
+            rows[cells[column]] = line
+    return [rows[v] for v in values]
+
+
+def collect_diagnose_demo(out: Path) -> dict[str, dict]:
+    printed = [ln for ln in (out.parent / "printed.txt").read_text().splitlines()
+               if ln.strip() and not ln.startswith("wrote ")]
+    report = (out / "report.md").read_text()
+    j = json.loads((out / "diagnosis.json").read_text())
+    (effect,) = j["effects"]
+    level, err = effect["params"]["level"], effect["stderr"]["level"]
+    ratios = [e["before"]["rmse_over_noise"] for e in j["experiments"]]
+    (first, *_) = j["rounds"]
+    (leader, second) = sorted(first["ranking"], key=lambda r: r["delta_bic"])[:2]
+    figures = {
+        "printed": block(printed, "rel:0.01", ignore=ROUND_TIME),
+        "printed_short": block([ln for ln in printed if not ln.startswith(" ")], "rel:0.01", ignore=ROUND_TIME),
+        "noise_ratio_range": figure([min(ratios), max(ratios)], f"{min(ratios):.0f}–{max(ratios):.0f}", "rel:0.05"),
+        "level": figure(level, f"{level / 1e-4:.3f}e-4", "rel:0.001"),
+        "level_stderr": figure(err, f"{err / 1e-4:.4f}e-4", "rel:0.05"),
+        "second_behind": figure(second["delta_bic"] - leader["delta_bic"],
+                                f"{second['delta_bic'] - leader['delta_bic']:.1f}", "rel:0.05"),
+    }
+    for key, (heading, column, values) in REPORT_ROWS.items():
+        figures[key] = block(_report_rows(report, heading, column, values), "rel:0.01")
+    return figures
+
+
+# ---------------------------------------------------------------------------------------
+# platform-sim stabilize (docs/stabilize.md §4 and §3, README "The stabilization bench")
+
+PITCH = "pitch_sine:amp_deg=1,freq_hz=2"
+STABILIZE_RUNS = {
+    "pitch": ("--disturbance", PITCH, "--controller", "lqr"),
+    "hold": ("--disturbance", "gait", "--controller", "hold"),
+    "lqr": ("--disturbance", "gait", "--controller", "lqr"),
+    "lqr5k": ("--disturbance", "gait", "--controller", "lqr", "--control-rate", "5000"),
+    "pitch_acc": ("--disturbance", PITCH, "--controller", "lqr", "--accelerometer"),
+    "pitch_follow": ("--disturbance", PITCH, "--controller", "lqr", "--follow"),
+}
+"""The runs the goal figures come from (default sensor model, 2 s)."""
+FOLLOW_MEAN_WINDOW = (9.0, 10.0)
+"""The window over which docs/stabilize.md quotes θ's mean in the closed loop [s]
+(``test_follow_mode_keeps_the_mechanism_centred_in_the_closed_loop``)."""
+
+
+def run_stabilize(tmp: Path) -> dict[str, dict]:
+    out = {}
+    for name, args in STABILIZE_RUNS.items():
+        _cli("stabilize", *args, "--out", tmp / name)
+        out[name] = json.loads((tmp / name / "metrics.json").read_text())
+    return out
+
+
+def collect_stabilize(runs: dict[str, dict]) -> dict[str, dict]:
+    import numpy as np
+
+    from platform_sim.stabilize import disturbances, metrics, rejection, sensors
+
+    def f(value: float, digits: int, check: str = "rel:0.02") -> dict:
+        return figure(value, sig(value, digits), check)
+
+    pitch, steady = runs["pitch"], runs["pitch"]["steady"]
+    hold, lqr, fast = (runs[n]["blur_px_p95"] for n in ("hold", "lqr", "lqr5k"))
+    gait = disturbances.Gait()
+    # Footfalls every 1/(2 freq) s against frame starts every 1/fps s, over one second.
+    footfalls = np.arange(0, 1, 1 / (2 * gait.freq))
+    frames = np.arange(0, 1, 1 / metrics.CAMERA_FPS)
+    share = np.isclose(frames[:, None], footfalls[None, :], atol=1e-9).any(axis=1).mean()
+    bias = math.degrees(sensors.Gyro().bias)  # [°/s]
+    tau = 1 / (2 * math.pi * sensors.FOLLOW_CORNER_HZ)
+    t = np.arange(*FOLLOW_MEAN_WINDOW, 1e-3)
+    out = {
+        "pitch_attenuation": f(pitch["attenuation_rate"], 2),
+        "pitch_attenuation_steady": f(steady["attenuation_rate"], 2),
+        "pitch_force_peak": f(pitch["force_peak_n"], 2),
+        "pitch_saturated": figure(pitch["saturated_fraction"], "never saturated" if pitch["saturated_fraction"] == 0
+                                  else f"saturated {100 * pitch['saturated_fraction']:.1f} % of the time", "eq"),
+        "gait_hold_blur": f(hold, 3),
+        "gait_lqr_blur": f(lqr, 3),
+        "gait_ratio": f(hold / lqr, 2),
+        "gait_lqr5k_blur": f(fast, 2),
+        "gait_lqr_blur_max": f(runs["lqr"]["blur_px_max"], 2),
+        "accelerometer_without": f(steady["platform_angle_rms_deg"], 2),
+        "accelerometer_with": f(runs["pitch_acc"]["steady"]["platform_angle_rms_deg"], 2),
+        "follow_attenuation": f(runs["pitch_follow"]["steady"]["attenuation_rate"], 2),
+        "footfall_jump": f(gait.impact * 2 * math.pi * disturbances.IMPACT_FREQ, 3, "rel:1e-9"),
+        "footfall_share": figure(100 * share, f"{100 * share:.1f}", "rel:1e-9"),
+        "follow_bias_tau": f(bias * tau, 2, "rel:1e-9"),
+        "follow_drift_20s": f(bias * 20, 2, "rel:1e-9"),
+        "follow_leak_2hz": f(100 * sensors.FOLLOW_CORNER_HZ / 2.0, 2, "rel:1e-9"),
+        "follow_mean": f(-bias * tau * float(np.mean(1 - np.exp(-t / tau))), 2, "rel:1e-9"),
+        "nofollow_mean": f(-bias * float(t.mean()), 2, "rel:1e-9"),
+    }
+    for rate in (1000.0, 2000.0, 5000.0):
+        floor = rejection.impact_blur_floor(rate)
+        out[f"blur_floor_{rate / 1000:g}k"] = figure(floor, f"{floor:.2f}", "rel:1e-6")
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# constants of the code and the demo data set quoted as numbers
+
+DIAGNOSE_HOMES = ("platform_sim.data", *(f"platform_sim.diagnose.{m}" for m in (
+    "runs", "noise", "timestep", "selection", "residuals", "fit", "updated_model", "budget", "outliers", "start",
+    "design")))
+"""Where the constants docs/diagnose.md quotes as `NAME` = value live."""
+DIAGNOSE_CONSTANTS = (
+    "MIN_SAMPLES", "MAX_FILE_BYTES", "MAX_SAMPLES", "NOISE_FLOOR", "DEFAULT_TIME_BUDGET", "REPLAY_TOL",
+    "QUANTUM_SHARE", "CLIP", "EVEN_RTOL", "MARGIN", "EXPLAINED_RATIO", "WHITE_LAGS", "WHITE_ALPHA", "MAX_DESIGNED",
+    "THRESHOLD", "SIDE", "MAX_SHARE", "Z_MOVING", "FTOL", "NULL_EIGENVALUE", "FIT_DT_MAX", "DT_BIC_BUDGET",
+    "STAGE_A_ITERS", "SHORT_HORIZON", "POLISH_ITERS")
+PERCENT = ("MAX_SHARE",)
+"""Shares docs/diagnose.md writes in per cent."""
+NUMBER_WORDS = {11: "eleven"}
+REFERENCE_KEYS = {"S(0)": "S0", "alpha(0)": "alpha0", "dalpha/dtheta(0)": "dalpha0", "dS/dtheta(0)": "dS0",
+                  "M(-13 deg)": "M_minus13", "M(0)": "M_0", "M(+13 deg)": "M_plus13"}
+"""Keys of the reference values of docs/conventions.md §4 (``reference.STATIC``)."""
+
+
+def run_constants(tmp: Path) -> None:
+    return None
+
+
+def collect_constants(_: None = None) -> dict[str, dict]:
+    from platform_sim import effect_crossval, experiments, reference, validation
+    from platform_sim import diagnose as dg
+
+    def const(value: Any) -> dict:
+        return figure(value, exact(value), "eq")
+
+    homes = [importlib.import_module(m) for m in DIAGNOSE_HOMES]
+    out = {}
+    for name in DIAGNOSE_CONSTANTS:
+        (value, *_) = [getattr(h, name) for h in homes if hasattr(h, name)]
+        out[name] = figure(value, exact(round(100 * value, 9)), "eq") if name in PERCENT else const(value)
+    n = len(experiments.standard_experiments())
+    out["standard_experiments"] = figure(n, NUMBER_WORDS.get(n, str(n)), "eq")
+    out["candidates"] = const(len(dg.catalogue()))
+    out["theta_limit_deg"] = const(round(math.degrees(reference.THETA_LIMIT), 9))
+    out["theta_stop_deg"] = const(round(math.degrees(reference.THETA_STOP), 9))
+    out["push_force"] = const(reference.PUSH_FORCE)
+    out["energy_t_end"] = const(validation.ENERGY_T_END)
+    out["smooth_tol"] = figure(effect_crossval.SMOOTH_TOL_DEG, sci(effect_crossval.SMOOTH_TOL_DEG, 1), "eq")
+    out["nonsmooth_tol"] = figure(effect_crossval.NONSMOOTH_TOL_DEG, sci(effect_crossval.NONSMOOTH_TOL_DEG, 1), "eq")
+    units = {"mm": " mm", "deg": "°", "-": "", "mm/rad": " mm/rad", "kg m^2": " kg m²"}
+    for label, v in reference.STATIC.items():
+        text = sci(v.value, 7) if abs(v.value) < 1e-3 else f"{v.value:.6f}".replace("-", "−")
+        out["ref_" + REFERENCE_KEYS[label]] = figure(v.value, text + units[v.unit], "eq")
+    for run in reference.RUNS:
+        out[f"ref_{run.experiment}_{round(run.t * 1e3)}ms"] = figure(run.theta_deg, f"{run.theta_deg:.6f}°".replace("-", "−"),
+                                                                    "eq")
+    # The tolerances tests/test_linearize.py applies, as README states them.
+    lin = _module(ROOT / "tests" / "test_linearize.py", "platform_sim_test_linearize")
+    out["linearize_fd_rtol"] = figure(lin.FD_RTOL, sci(lin.FD_RTOL, 1), "eq")
+    out["linearize_delta_deg"] = const(round(math.degrees(lin.DELTA), 12))
+    out["linearize_t_resp_ms"] = const(round(lin.T_RESP * 1e3, 9))
+    out["linearize_resp_tol"] = figure(lin.RESP_TOL, sci(lin.RESP_TOL, 1), "eq")
+    # The demo data set's sensor (validation/data/manifest.json).
+    sensor = json.loads((DEMO / "manifest.json").read_text())["sensor"]
+    out["demo_rate_khz"] = const(sensor["rate_hz"] / 1e3)
+    out["demo_noise_deg"] = const(sensor["noise_deg"])
+    out["demo_quantum_deg"] = const(sensor["quantum_deg"])
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+
+
+class Source(NamedTuple):
+    """A command whose figures the Markdown quotes: how to run it, and how to read them."""
+
+    run: Callable[[Path], Any]
+    collect: Callable[[Any], dict[str, dict]]
+    timed: bool = False
+    """Some texts carry the times the command printed: the file says where and when."""
+
+
+SOURCES: dict[str, Source] = {
+    "validate": Source(run_validate, collect_validate),
+    "effects_check": Source(run_effects_check, collect_effects_check),
+    "linearize": Source(run_linearize, collect_linearize),
+    "derive": Source(run_derive, collect_derive),
+    "diagnose_demo": Source(run_diagnose_demo, collect_diagnose_demo, timed=True),
+    "stabilize": Source(run_stabilize, collect_stabilize),
+    "constants": Source(run_constants, collect_constants),
+}
+
+
+def collect(name: str) -> Path:
+    """Runs source ``name`` and writes its JSON file."""
+    src = SOURCES[name]
+    with tempfile.TemporaryDirectory() as tmp:
+        figures = src.collect(src.run(Path(tmp)))
+    return write(name, f"python validation/quotes.py collect {name}", figures, timed=src.timed)
