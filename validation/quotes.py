@@ -5,14 +5,16 @@ Every figure README.md, docs/*.md and analytic/DERIVATION.md quote is written
 ``validation/quotes/SOURCE.json``::
 
     {"source": "the shell command that regenerates this file",
-     "machine": "...", "date": "YYYY-MM-DD", "load": 0.19,      (timings only)
+     "machine": "...", "date": "YYYY-MM-DD", "load": 0.19,      (where there are times)
      "figures": {"KEY": {"value": 3.3e-07, "text": "3.3e-7", "check": "rel:0.05"}}}
 
 ``check`` says how a regenerated value is compared with ``value`` (:func:`agrees`):
 ``rel:X``, ``abs:X``, ``le:B`` (the quote is a bound; ``text`` shows it), ``ge:B``, ``eq``,
 or ``timing`` (not regenerated; the file then says on which machine, when and at what load
 it was measured). A value may be a list or a dict: the rule then holds for each number, and
-strings in it must be equal. A figure no Markdown file quotes says why in ``unquoted``.
+strings in it must be equal. A block of a command's output (:func:`block`) has the numbers
+it prints as its value; a rerun must print the same words around them (:func:`skeleton`).
+A figure no Markdown file quotes says why in ``unquoted``.
 
 A multi-line TEXT (a block of a command's output) starts on the line after its opening
 marker and is indented like that marker's line.
@@ -67,11 +69,11 @@ def figure(value: Any, text: str, check: str, unquoted: str | None = None) -> di
     return out
 
 
-def bound(value: float, limit: float, unit: str = "") -> dict:
+def bound(value: float, limit: float) -> dict:
     """A round-off-level figure, quoted as the bound ``≤ limit`` it must keep."""
     if not value <= limit:
         raise ValueError(f"{value:g} is above its quoted bound {limit:g}")
-    return figure(value, f"≤ {sci(limit, 1)}{unit}", f"le:{limit:g}")
+    return figure(value, f"≤ {sci(limit, 1)}", f"le:{limit:g}")
 
 
 def numbers(text: str) -> list[float]:
@@ -137,10 +139,10 @@ def agrees(check: str, quoted: Any, new: Any) -> bool:
             agrees(check, q, n) for q, n in zip(quoted, new))
     if isinstance(quoted, (str, bool)) or quoted is None or isinstance(new, (str, bool)) or new is None:
         return type(quoted) is type(new) and quoted == new
+    if not isinstance(new, (int, float)) or not math.isfinite(new):
+        return False
     if rule == "eq":
         return quoted == new
-    if not math.isfinite(new):
-        return False
     if rule == "rel":
         return abs(new - quoted) <= float(arg) * abs(quoted)
     if rule == "abs":
