@@ -45,41 +45,23 @@ def cli(capsys):
 @pytest.fixture(scope="session")
 def validate_metrics(tmp_path_factory):
     """``platform-sim validate``'s metrics.json, from one run shared by the session."""
-    import contextlib
-    import io
-    import json
+    import quote_sources
 
-    from platform_sim.cli import main
-
-    out = tmp_path_factory.mktemp("validate")
-    with contextlib.redirect_stdout(io.StringIO()):
-        code = main(["validate", "--out", str(out)])
-    assert code == 0
-    return json.loads((out / "metrics.json").read_text())
+    return quote_sources.run_validate(tmp_path_factory.mktemp("validate"))
 
 
 @pytest.fixture(scope="session")
 def demo_out(tmp_path_factory):
     """The demo data set (validation/data) diagnosed through the command, unbudgeted in
     effect: its output folder (with printed.txt, what it printed, beside it)."""
-    from platform_sim.cli import main
+    import quote_sources
 
-    import contextlib
-    import io
-
-    out = tmp_path_factory.mktemp("diagnose") / "out"
+    tmp = tmp_path_factory.mktemp("demo")
     # An earlier diagnosis of other runs, and a file of the user's, in the same folder.
-    out.mkdir()
+    (tmp / "diagnose" / "out").mkdir(parents=True)
     for name in ("experiment_old_run.png", "mechanism_old_run.png", "notes.txt"):
-        (out / name).write_text("earlier")
-    printed = io.StringIO()
-    with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
-        # The docs quote the demo's whole diagnosis: a busy machine must not cut it short.
-        demo = Path(__file__).resolve().parents[1] / "validation" / "data"
-        code = main(["diagnose", str(demo), "--out", str(out), "--no-render", "--time-budget", "600"])
-    assert code == 0
-    (out.parent / "printed.txt").write_text(printed.getvalue())
-    return out
+        (tmp / "diagnose" / "out" / name).write_text("earlier")
+    return quote_sources.run_diagnose_demo(tmp)
 
 
 @pytest.fixture(scope="session")

@@ -194,14 +194,15 @@ REPORT_ROWS = {
 
 
 def run_diagnose_demo(tmp: Path) -> Path:
-    """The demo diagnosed as ``tests/conftest.py::demo_out`` does: its output folder, with
-    what it printed beside it (printed.txt)."""
+    """The demo diagnosed into ``tmp/diagnose/out`` (``tests/conftest.py::demo_out``): the
+    output folder, with what the command printed beside it (printed.txt)."""
     from platform_sim.cli import main
 
     out = tmp / "diagnose" / "out"
-    out.parent.mkdir()
+    out.parent.mkdir(exist_ok=True)
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
+        # The docs quote the demo's whole diagnosis: a busy machine must not cut it short.
         code = main(["diagnose", str(DEMO), "--out", str(out), "--no-render", "--time-budget", "600"])
     if code != 0:
         raise RuntimeError(f"diagnose exited {code}: {printed.getvalue()}")
