@@ -127,7 +127,7 @@ def collect_effects_check(output: tuple[dict, str]) -> dict[str, dict]:
     s = checked["summary"]
     return {
         "smooth_max": figure(s["smooth_max_dev_deg"], sig(s["smooth_max_dev_deg"], 2), "rel:0.05"),
-        "coulomb_max": figure(s["coulomb_max_dev_deg"], sig(s["coulomb_max_dev_deg"], 2), "rel:0.05"),
+        "dry_friction_max": figure(s["dry_friction_max_dev_deg"], sig(s["dry_friction_max_dev_deg"], 2), "rel:0.05"),
         "end_stop_max": figure(s["end_stop_max_dev_deg"], sci(s["end_stop_max_dev_deg"], 2), "rel:0.05"),
         "min_size": figure(s["min_size_deg"], sig(s["min_size_deg"], 2), "rel:0.05"),
         "max_size": figure(s["max_size_deg"], sig(s["max_size_deg"], 2), "rel:0.05"),
