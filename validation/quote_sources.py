@@ -409,7 +409,7 @@ def collect_validate_spatial(output: tuple[Path, dict, str]) -> dict[str, dict]:
         "timestep_ms": figure(m["timestep_s"] * 1e3, f"{m['timestep_s'] * 1e3:g} ms", "eq"),
         "solref_steps": figure(mjcf.SOLREF_STEPS, exact(mjcf.SOLREF_STEPS), "eq"),
         "loop_regularization": figure(mjcf.LOOP_REGULARIZATION, sci(mjcf.LOOP_REGULARIZATION, 1), "eq"),
-        "symmetry_deg": bound(m["symmetry"]["max_deg"], 1e-11),
+        "symmetry_deg": dict(bound(m["symmetry"]["max_deg"], 1e-11), text="≤ 1e-11°"),
         "energy_drift_analytic": bound(m["energy"]["analytic"]["relative_drift"], 1e-11),
         "energy_drift_mujoco": bound(m["energy"]["mujoco"]["relative_drift"], 2e-8),
         "ik_vs_mujoco": bound(m["kinematics"]["ik_vs_mujoco_closure_max"], 1e-14),
