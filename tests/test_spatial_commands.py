@@ -4,6 +4,7 @@ with ``--model spatial`` (docs/conventions.md §8, §10)."""
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -45,6 +46,23 @@ def test_simulate_spatial_models_agree_under_a_force_profile(cli, tmp_path):
     assert "square" in mj.meta["forces"]
 
 
+@pytest.mark.parametrize("rate, step", [(4000, 2.5e-4), (3000, 1 / 3000), (400, 2.5e-3 / 3)])
+def test_simulate_spatial_steps_mujoco_to_divide_the_sample_period(cli, tmp_path, rate, step):
+    """Above 1 kHz, or at a period that is no whole number of milliseconds, MuJoCo steps at
+    the largest step below 1 ms that divides the period; the run still agrees with the
+    analytic model within the validation's 1e-4°."""
+    from platform_sim.spatial.runs import sampled_timestep
+
+    assert sampled_timestep(1 / rate, 1e-3) == pytest.approx(step, rel=1e-12)
+    argv = ("--pitch-deg", "-6", "--leg-force", "hold", "--leg-force", SQUARE, "--leg-force", "0.1",
+            "--t-end", "0.05", "--rate", str(rate))
+    mj = _simulate(cli, tmp_path, "--model", "spatial", *argv, name="a.csv")
+    an = _simulate(cli, tmp_path, "--model", "spatial-analytic", *argv, name="b.csv")
+    assert len(mj.t) == len(an.t) == math.floor(0.05 * rate + 1e-9) + 1
+    np.testing.assert_allclose(np.diff(mj.t), 1 / rate, rtol=0, atol=1.01e-6)  # t is written to the µs
+    assert np.max(runfiles.euler_deg_close(np.degrees(mj.euler), np.degrees(an.euler))) <= 1e-4
+
+
 def test_simulate_spatial_stops_as_section_10_says(cli, tmp_path):
     run = _simulate(cli, tmp_path, "--model", "spatial-analytic")  # F = 0 from home: yaw runs off
     assert abs(np.degrees(run.euler[-1, 2])) < 30 < abs(np.degrees(run.euler[-1, 2])) + 1
@@ -54,7 +72,7 @@ def test_simulate_spatial_stops_as_section_10_says(cli, tmp_path):
 @pytest.mark.parametrize("argv, message", [
     (["--model", "spatial", "--theta0-deg", "3"], "--theta0-deg is an option of the planar models"),
     (["--model", "spatial", "--leg-force", "0.1"], "give it three times"),
-    (["--model", "spatial", "--rate", "3000"], "whole number of MuJoCo steps"),
+    (["--model", "spatial", "--rate", "0"], "--rate must be a positive number"),
     (["--model", "spatial", *["--leg-force", "wobble:x=1"] * 3], "--leg-force for leg 0"),
     (["--model", "spatial", "--roll-deg", "120"], "--roll-deg must be a finite angle"),
     (["--model", "spatial", "--t-end", "1e9"], "--t-end must be in"),

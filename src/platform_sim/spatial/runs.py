@@ -60,22 +60,22 @@ def leg_forces(specs: list[str], *, rate: float, t_end: float, sp: SpatialParams
     return out, [s.strip() for s in specs]
 
 
-def check_rate(rate: float, model_kind: str, timestep: float) -> float:
-    """The sample period [s]; for MuJoCo a whole number of steps.
+def check_rate(rate: float) -> float:
+    """The sample period [s].
 
     Raises:
-        InputError: a rate that is not positive and finite, or whose period is not a
-            whole number of MuJoCo steps.
+        InputError: a rate that is not positive and finite.
     """
     if not (math.isfinite(rate) and rate > 0):
         raise InputError(f"--rate must be a positive number of Hz, got {rate!r}")
-    period = 1.0 / rate
-    if model_kind == "spatial":
-        steps = period / timestep
-        if round(steps) < 1 or abs(steps - round(steps)) > 1e-9 * steps:
-            raise InputError(f"--rate {rate:g} Hz: the sample period must be a whole number of MuJoCo steps "
-                             f"({timestep * 1e3:g} ms), e.g. 1000, 500 or 250 Hz")
-    return period
+    return 1.0 / rate
+
+
+def sampled_timestep(period: float, timestep: float) -> float:
+    """The MuJoCo step for samples every ``period`` [s]: the model's own ``timestep``, or
+    the largest step below it that divides the period (a finer step only closes the loops
+    tighter, docs/spatial.md)."""
+    return period / max(1, math.ceil(period / timestep * (1 - 1e-9)))
 
 
 def simulate(model_kind: str, roll: float, pitch: float, yaw: float, forces, *, t_end: float = stops.T_END,
@@ -88,7 +88,7 @@ def simulate(model_kind: str, roll: float, pitch: float, yaw: float, forces, *, 
         roll, pitch, yaw: the start orientation [rad].
         forces: the three legs' forces (:func:`leg_forces`).
         t_end: end time [s], at most :data:`T_MAX`; the run may stop earlier.
-        rate: sample rate [Hz].
+        rate: sample rate [Hz]; MuJoCo steps at :func:`sampled_timestep`.
         gravity, friction: switches.
     """
     if model_kind not in MODELS:
@@ -101,15 +101,18 @@ def simulate(model_kind: str, roll: float, pitch: float, yaw: float, forces, *, 
     exp = Experiment("simulate", roll, pitch, yaw, hold=False, profile=forces, gravity=gravity, friction=friction,
                      t_end=t_end)
     if model_kind == "spatial":
+        period = check_rate(rate)
         model = experiments.build_mujoco(exp, sp)
-        period = check_rate(rate, model_kind, model.opt.timestep)
+        dt = sampled_timestep(period, model.opt.timestep)
+        if dt != model.opt.timestep:
+            model = experiments.build_mujoco(exp, sp, timestep=dt)
         trace = experiments.run_mujoco(exp, sp, model)
         step = int(round(period / model.opt.timestep))
         k = np.arange(0, len(trace.t), step)
         trace = Trace(trace.t[k], trace.quat[k], trace.omega[k], trace.S[k], trace.stop,
                       {key: v[k] for key, v in trace.extra.items()})
     else:
-        period = check_rate(rate, model_kind, 0.0)
+        period = check_rate(rate)
         grid = period * np.arange(int(math.floor(t_end / period + 1e-9)) + 1)
         trace = experiments.run_analytic(exp, grid, sp, stop=True)
     if len(trace.t) < 2:
