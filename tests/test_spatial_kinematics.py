@@ -143,3 +143,31 @@ def test_parameters_carry_units_and_sources():
     assert units["beta"] == "rad" and "§10" in sources["beta"]
     assert SPATIAL.J_sh_axial == pytest.approx(3.094e-8, rel=1e-3)  # §10: m_sh r²/2
     assert SPATIAL.replace(m_sh=0.02, beta=0.5).planar.m_sh == 0.02
+
+
+def test_stops_conditioning_bound_gives_the_exact_stops():
+    """The runner's stop check bounds 1/cond(J_S) from below by |det J_S| / ‖J_S‖_F³ and
+    takes the SVD only where the bound is at the stop: over orientations reaching past the
+    yaw singularity it stays below the exact value, and where and why a run would stop is
+    the same as with the exact margins."""
+    from platform_sim.spatial import stops
+
+    rng = np.random.default_rng(7)
+    n = 4000
+    # Half anywhere out to tilt 30° and |yaw| 60°, half about the pure-yaw singularity (33.9°).
+    yaw = np.where(np.arange(n) % 2 == 0, rng.uniform(-60.0, 60.0, n), rng.choice([-1, 1], n) * rng.uniform(30, 38, n))
+    tilt = np.where(np.arange(n) % 2 == 0, 30.0, 5.0) * np.sqrt(rng.uniform(0, 1, n))
+    Rs = rot.tilted(np.radians(tilt), rng.uniform(0, 2 * np.pi, n), np.radians(yaw))
+    S = rng.uniform(0.035, 0.085, (n, 3))
+    exact = stops.margins(Rs, S, SPATIAL)
+    fast = stops.margins(Rs, S, SPATIAL, bound=True)
+    assert np.all(fast[:, 3] <= exact[:, 3] + 1e-15)
+    np.testing.assert_array_equal(fast <= 0, exact <= 0)
+    low = exact[:, 3] <= 0
+    assert 100 < np.count_nonzero(low) < n - 100  # both sides of the conditioning stop
+    np.testing.assert_array_equal(fast[low, 3], exact[low, 3])
+    for k in rng.integers(0, n - 50, 40):
+        i, why = stops.first_stop(Rs[k:k + 50], S[k:k + 50], SPATIAL)
+        bad = np.any(exact[k:k + 50] <= 0, axis=1)
+        j = int(np.argmax(bad)) if bad.any() else None
+        assert i == j and why == (None if j is None else stops.REASONS[int(np.argmin(exact[k + j]))])

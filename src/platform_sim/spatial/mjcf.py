@@ -146,8 +146,8 @@ def compile_model(spec: mujoco.MjSpec) -> mujoco.MjModel:
 
     MuJoCo caps solimp's impedance d at 0.9999 (mjMAXIMP). Its soft loop closure then
     follows the reference acceleration only to d: about 1e-4 of each pin's unconstrained
-    acceleration leaks into the loop, which opens by that over the solref stiffness, 1e-10
-    to 1e-9 m already at a 0.5 ms time constant (and at the 20 ms one here, 1e-7 m). The
+    acceleration leaks into the loop, which opens by that over the solref stiffness: about
+    1e-10 m at a 0.5 ms time constant, 1e-7 m at the 20 ms one here. The
     public API has no larger d; what sets the leak is the regularization R = (1 − d)/d ·
     diagApprox, and a connect's diagApprox is the sum of its two bodies'
     ``body_invweight0``, which nothing else uses in this model (contacts are off). Scaling
