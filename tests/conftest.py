@@ -72,3 +72,22 @@ def effects_check(tmp_path_factory):
     import quote_sources
 
     return quote_sources.run_effects_check(tmp_path_factory.mktemp("effects_check"))
+
+
+@pytest.fixture(scope="session")
+def spatial_validate(tmp_path_factory):
+    """``platform-sim validate --model spatial``: (output folder, metrics.json, what it
+    printed), from one run shared by the session."""
+    import quote_sources
+
+    return quote_sources.run_validate_spatial(tmp_path_factory.mktemp("validate_spatial"))
+
+
+@pytest.fixture(scope="session")
+def crosscheck_results(tmp_path_factory):
+    """Pinocchio against MuJoCo and the analytic models at 2000 closed states of each
+    mechanism (``platform_sim.crosscheck.compare``); skipped without Pinocchio."""
+    pytest.importorskip("pinocchio", reason="Pinocchio (the 'crosscheck' extra: pip install -e '.[crosscheck]')")
+    import quote_sources
+
+    return quote_sources.run_crosscheck(tmp_path_factory.mktemp("crosscheck"))
