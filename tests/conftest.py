@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
@@ -11,6 +12,9 @@ from pathlib import Path
 import pytest
 
 from platform_sim import PAPER, mjcf
+
+# validation/quotes.py and quote_sources.py: the quoted figures and the commands they come from.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "validation"))
 
 
 @pytest.fixture(scope="session")
@@ -41,38 +45,59 @@ def cli(capsys):
 @pytest.fixture(scope="session")
 def validate_metrics(tmp_path_factory):
     """``platform-sim validate``'s metrics.json, from one run shared by the session."""
-    import contextlib
-    import io
-    import json
+    import quote_sources
 
-    from platform_sim.cli import main
-
-    out = tmp_path_factory.mktemp("validate")
-    with contextlib.redirect_stdout(io.StringIO()):
-        code = main(["validate", "--out", str(out)])
-    assert code == 0
-    return json.loads((out / "metrics.json").read_text())
+    return quote_sources.run_validate(tmp_path_factory.mktemp("validate"))
 
 
 @pytest.fixture(scope="session")
 def demo_out(tmp_path_factory):
     """The demo data set (validation/data) diagnosed through the command, unbudgeted in
     effect: its output folder (with printed.txt, what it printed, beside it)."""
-    from platform_sim.cli import main
+    import quote_sources
 
-    import contextlib
-    import io
-
-    out = tmp_path_factory.mktemp("diagnose") / "out"
+    tmp = tmp_path_factory.mktemp("demo")
     # An earlier diagnosis of other runs, and a file of the user's, in the same folder.
-    out.mkdir()
+    (tmp / "diagnose" / "out").mkdir(parents=True)
     for name in ("experiment_old_run.png", "mechanism_old_run.png", "notes.txt"):
-        (out / name).write_text("earlier")
-    printed = io.StringIO()
-    with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
-        # The docs quote the demo's whole diagnosis: a busy machine must not cut it short.
-        demo = Path(__file__).resolve().parents[1] / "validation" / "data"
-        code = main(["diagnose", str(demo), "--out", str(out), "--no-render", "--time-budget", "600"])
-    assert code == 0
-    (out.parent / "printed.txt").write_text(printed.getvalue())
-    return out
+        (tmp / "diagnose" / "out" / name).write_text("earlier")
+    return quote_sources.run_diagnose_demo(tmp)
+
+
+@pytest.fixture(scope="session")
+def effects_check(tmp_path_factory):
+    """``platform-sim effects --check``: (its --json output, its text), from one
+    cross-validation shared by the session (``effect_crossval.agreement`` is cached, so
+    tests/test_effects.py shares the runs too)."""
+    import quote_sources
+
+    return quote_sources.run_effects_check(tmp_path_factory.mktemp("effects_check"))
+
+
+@pytest.fixture(scope="session")
+def spatial_validate(tmp_path_factory):
+    """``platform-sim validate --model spatial``: (output folder, metrics.json, what it
+    printed), from one run shared by the session."""
+    import quote_sources
+
+    return quote_sources.run_validate_spatial(tmp_path_factory.mktemp("validate_spatial"))
+
+
+@pytest.fixture(scope="session")
+def crosscheck_results(tmp_path_factory):
+    """Pinocchio against MuJoCo and the analytic models at 2000 closed states of each
+    mechanism (``platform_sim.crosscheck.compare``); skipped without Pinocchio."""
+    pytest.importorskip("pinocchio", reason="Pinocchio (the 'crosscheck' extra: pip install -e '.[crosscheck]')")
+    import quote_sources
+
+    return quote_sources.run_crosscheck(tmp_path_factory.mktemp("crosscheck"))
+
+
+@pytest.fixture(scope="session")
+def load_friction_runs(tmp_path_factory):
+    """validation/load_friction.py's two cases (load against constant friction, with the
+    50 g load stated) diagnosed on the two frictions at every joint: name → (true effect,
+    diagnosis, work). Shared by tests/test_diagnose_load.py and tests/test_quotes.py."""
+    import quote_sources
+
+    return quote_sources.run_load_friction(tmp_path_factory.mktemp("load_friction"))

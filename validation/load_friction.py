@@ -17,19 +17,19 @@ on its own (its best fit scores worse by more than the margin, and leaves the RM
 ``EXPLAINED_RATIO`` times the noise). The work is counted as
 MuJoCo steps (every rollout of every fit) and CPU time.
 
-Usage: python validation/load_friction.py [--save] [--case NAME]
-(``--save`` writes validation/quotes/load_friction.json, the figures docs/diagnose.md
-quotes.) ``tests/test_diagnose_load.py`` runs the same cases.
+Usage: python validation/load_friction.py [--dry] [--case NAME]
+(the whole catalogue; ``--dry``: the two frictions at every joint, as the default suite).
+The figures docs/diagnose.md quotes are the ``--dry`` runs' (their first round's scores
+are the whole catalogue's): ``python validation/quotes.py collect load_friction``
+(``validation/quote_sources.py``); ``tests/test_diagnose_load.py`` runs the same cases.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
-from pathlib import Path
 
 from platform_sim import data
 from platform_sim import diagnose as dg
@@ -39,8 +39,6 @@ from platform_sim.diagnose.candidates import Candidate
 from platform_sim.sensor import Sensor
 from platform_sim.synthesis import make_measurement
 
-ROOT = Path(__file__).resolve().parents[1]
-SAVED = ROOT / "validation" / "quotes" / "load_friction.json"
 NOISE_DEG, QUANTUM_DEG, RATE, RECORD_S, SEED = 0.02, 0.005, 1000.0, 0.5, 7
 STDERR_TOL = 4.0
 LOAD = fx.make_effect("payload", None, mass=0.05, x=0.0, y=0.01)
@@ -144,35 +142,47 @@ def check(name: str, out: dict, margin: float = dg.MARGIN) -> list[str]:
     return bad
 
 
-def quotes(name: str, out: dict) -> dict:
-    """The figures of case ``name`` that docs/diagnose.md quotes, in the schema of
-    validation/quotes (value, text, check); the work is added by :func:`main`."""
+PREFIX = {"load_friction": "load", "coulomb_friction": "coulomb"}
+"""Each case's prefix in the figures' keys."""
+
+
+def run_all(full: bool = False) -> dict[str, tuple]:
+    """Every case diagnosed (:func:`diagnosed`): name → (true effect, diagnosis, work)."""
+    return {name: diagnosed(name, full) for name in CASES}
+
+
+def quotes(name: str, out: dict, work: dict) -> dict:
+    """The figures of case ``name`` (its :func:`outcome` and work) in the schema of
+    validation/quotes: ``{key: {"value", "text", "check"}}``."""
+    p = PREFIX[name]
     named = out["named"][0].split(":")[0] if out["named"] else ""
     gap = out["delta_bic_other"] - out["delta_bic_true"] if out["delta_bic_other"] is not None else math.inf
-    key = next(iter(fx.parse_effect(CASES[name]).values))
+    true = next(iter(fx.parse_effect(CASES[name]).values.values()))
+    rmse = out["rmse_other_over_noise"]
     return {
-        f"{name}.named": {"value": named, "text": named, "check": "eq"},
-        f"{name}.explained": {"value": out["explained"], "text": "explained" if out["explained"] else "not explained",
-                              "check": "eq"},
-        f"{name}.value": {"value": out.get("value"), "text": f"{out.get('value', math.nan):.4g}", "check": "rel:1e-3"},
-        f"{name}.off_in_stderr": {"value": out.get("off_in_stderr"), "text": f"{STDERR_TOL:g}",
-                                  "check": f"le:{STDERR_TOL:g}"},
-        f"{name}.true": {"value": fx.parse_effect(CASES[name]).values[key], "text": f"{fx.parse_effect(CASES[name]).values[key]:g}",
-                         "check": "eq"},
-        f"{name}.dbic_gap": {"value": gap, "text": f"{gap:.0f}", "check": "rel:0.02"},
-        f"{name}.other_rmse_over_noise": {"value": out["rmse_other_over_noise"],
-                                          "text": f"{out['rmse_other_over_noise']:.1f}", "check": "rel:0.02"},
+        f"{p}_named": {"value": named, "text": named, "check": "eq"},
+        f"{p}_explained": {"value": out["explained"], "text": "explained" if out["explained"] else "not explained",
+                           "check": "eq"},
+        f"{p}_true": {"value": true, "text": f"{true:g}", "check": "eq"},
+        f"{p}_value": {"value": out.get("value"), "text": f"{out.get('value', math.nan):.4g}", "check": "rel:1e-3"},
+        f"{p}_off_in_stderr": {"value": out.get("off_in_stderr"), "text": f"{STDERR_TOL:g}",
+                               "check": f"le:{STDERR_TOL:g}"},
+        f"{p}_dbic_gap": {"value": gap, "text": f"{gap:.0f}", "check": "rel:0.02"},
+        f"{p}_other_rmse_over_noise": {"value": rmse, "text": f"{rmse:.1f}", "check": "rel:0.02"},
+        f"{p}_mujoco_steps": {"value": work["mujoco_steps"], "text": f"{work['mujoco_steps'] / 1e6:.2g}M",
+                              "check": "timing"},
+        f"{p}_cpu_s": {"value": work["cpu_s"], "text": f"{work['cpu_s']:.0f} s", "check": "timing"},
     }
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--save", action="store_true", help=f"write {SAVED.relative_to(ROOT)}")
+    ap.add_argument("--dry", action="store_true", help="the two frictions at every joint, not the whole catalogue")
     ap.add_argument("--case", choices=list(CASES), action="append", help="run only this case (repeatable)")
     args = ap.parse_args(argv)
-    figures, failed = {}, False
+    failed = False
     for name in args.case or list(CASES):
-        true, d, work = diagnosed(name)
+        true, d, work = diagnosed(name, not args.dry)
         out = outcome(true, d)
         bad = check(name, out)
         failed |= bool(bad)
@@ -180,26 +190,8 @@ def main(argv=None) -> int:
               f"value {out.get('value', float('nan')):.4g} +- {out.get('stderr') or float('nan'):.2g} "
               f"(true {true.values[next(iter(true.values))]:g}), first round dBIC {out['delta_bic_true']:+.1f} "
               f"against {out['delta_bic_other']:+.1f} for the other (RMSE {out['rmse_other_over_noise']:.2f} x noise); "
-              f"{work['mujoco_steps']} MuJoCo steps, "
-              f"{work['cpu_s']:.0f} s CPU" + ("" if not bad else f"  FAILED: {'; '.join(bad)}"), flush=True)
-        figures.update(quotes(name, out))
-        figures[f"{name}.mujoco_steps"] = {"value": work["mujoco_steps"], "text": f"{work['mujoco_steps'] / 1e6:.2g}M",
-                                           "check": "timing"}
-        figures[f"{name}.cpu_s"] = {"value": work["cpu_s"], "text": f"{work['cpu_s']:.0f} s", "check": "timing"}
-    if args.save:
-        import datetime
-        import os
-        import platform
-
-        import mujoco
-
-        doc = {"source": "python validation/load_friction.py --save",
-               "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-                          f"Python {platform.python_version()}, MuJoCo {mujoco.__version__}",
-               "date": datetime.date.today().isoformat(), "load": round(os.getloadavg()[0], 2),
-               "figures": figures}
-        SAVED.parent.mkdir(parents=True, exist_ok=True)
-        SAVED.write_text(json.dumps(doc, indent=2) + "\n")
+              f"{work['mujoco_steps']} MuJoCo steps, {work['cpu_s']:.0f} s CPU"
+              + ("" if not bad else f"  FAILED: {'; '.join(bad)}"), flush=True)
     return 1 if failed else 0
 
 
