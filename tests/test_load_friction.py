@@ -91,23 +91,30 @@ def test_the_paper_load_raises_the_column_pivots_force_by_half():
     assert bare == pytest.approx(0.9, abs=0.05) and loaded == pytest.approx(1.4, abs=0.05)
 
 
-@pytest.mark.parametrize("where", reactions.PINS)
+@pytest.mark.parametrize("wheres", [("column_pivot",), ("motor_pivot",), ("shaft_pin",), reactions.PINS],
+                         ids=["column_pivot", "motor_pivot", "shaft_pin", "all three"])
 @pytest.mark.parametrize("arm", [4e-4, 5e-3])
-def test_sliding_level_is_arm_times_the_pin_force_it_makes(where, arm):
-    """While sliding, the solved θ̈ and level satisfy both laws: M θ̈ = Q − level |J| sgn θ̇
-    and level = arm |F_J(θ̈, the level's own couple)|, to round-off."""
-    model = fx.make_effect("load_friction", where, arm=arm).modify_analytic(analytic.Model(payloads=(LOAD,)))
+def test_sliding_level_is_arm_times_the_pin_force_it_makes(wheres, arm):
+    """While sliding, the solved θ̈ and levels satisfy both laws, to round-off:
+    M θ̈ = Q − Σ level |J| sgn θ̇ and each level = arm |F_J(θ̈, every level's couple)| (one
+    effect: a quadratic; several: solved in turn until they settle)."""
+    model = analytic.Model(payloads=(LOAD,))
+    for where in wheres:
+        model = fx.make_effect("load_friction", where, arm=arm).modify_analytic(model)
     theta, dtheta, mode = -0.15, -2.5, -1
     kin = kinematics.evaluate(theta, PAPER)
     T = analytic.terms(theta, model)
     Q = float(T.Q_per_F) * 0.2 - 0.5 * float(T.dM) * dtheta**2 - float(T.dU) - float(T.c_eff) * dtheta
-    x, (level,) = reactions.sliding(model, theta, dtheta, kin, float(T.M), Q, 0.0, mode)
-    jac = reactions._jacobians(kin)[where]
-    assert float(T.M) * x == pytest.approx(Q - mode * level * abs(jac), rel=1e-12)
-    couples = reactions._add(reactions.couples(model, dtheta, kin, mode), where,
-                             -math.copysign(level, mode * jac))
+    x, levels = reactions.sliding(model, theta, dtheta, kin, float(T.M), Q, 0.0, mode)
+    jac = reactions._jacobians(kin)
+    assert float(T.M) * x == pytest.approx(Q - mode * sum(lv * abs(jac[w]) for w, lv in zip(wheres, levels)),
+                                           rel=1e-12)
+    couples = reactions.couples(model, dtheta, kin, mode)
+    for where, lv in zip(wheres, levels):
+        couples = reactions._add(couples, where, -math.copysign(lv, mode * jac[where]))
     f = reactions.pin_forces(PAPER, (LOAD,), 0.0, theta, dtheta, x, kin, couples)
-    assert level == pytest.approx(arm * np.linalg.norm(f[where]), rel=1e-12)
+    for where, lv in zip(wheres, levels):
+        assert lv == pytest.approx(arm * np.linalg.norm(f[where]), rel=1e-12), where
 
 
 def test_a_large_arm_holds_the_platform_in_both_models():

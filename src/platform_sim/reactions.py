@@ -202,11 +202,11 @@ def sliding(model, theta: float, dtheta: float, kin: Kinematics, M: float, Q: fl
     levels = [0.0] * len(loads)
 
     def solve(levels):
-        couples = base
+        cp = base
         for (where, _), lv in zip(loads, levels):
-            couples = _add(couples, where, -math.copysign(lv, mode * jac[where]))
+            cp = _add(cp, where, -math.copysign(lv, mode * jac[where]))
         x = (Q - mode * (cap + sum(lv * abs(jac[w]) for (w, _), lv in zip(loads, levels)))) / M
-        return x, pin_forces(p, model.payloads, model.base_tilt, theta, dtheta, x, kin, couples)
+        return x, pin_forces(p, model.payloads, model.base_tilt, theta, dtheta, x, kin, cp)
 
     for _ in range(100):
         before = list(levels)

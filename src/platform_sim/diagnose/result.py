@@ -146,10 +146,12 @@ class Diagnosis:
         explained is about named effects)."""
         out = []
         if self.selection_cut():
-            out.append(Failure("budget_cut", f"the time budget ran out before the selection ended ({self.budget_ran_out})"))
+            out.append(Failure("budget_cut",
+                               f"the time budget ran out before the selection ended ({self.budget_ran_out})"))
         if self.pick_unfinished():
             names = _some([x["candidate"] for x in self.not_fitted if x.get("cause") == BUDGET])
-            out.append(Failure("pick_unfinished", f"the time budget left candidates unfitted where an effect was picked: {names}"))
+            out.append(Failure("pick_unfinished",
+                               f"the time budget left candidates unfitted where an effect was picked: {names}"))
         out += [Failure("check", f"{c.label()}: {c.detail}", c) for c in self.all_checks() if not c.passed]
         return out
 
