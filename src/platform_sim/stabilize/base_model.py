@@ -57,7 +57,7 @@ def _mechanism_inertia(spec: mujoco.MjSpec) -> tuple[float, float]:
     return float(model.body("base").subtreemass[0]), float(M[dof, dof])
 
 
-def load_spec(p: Params = PAPER, *, effects: Iterable = (), scene: bool = False,
+def load_spec(p: Params = PAPER, *, effects: Iterable = (), scene: bool = False, timestep: float | None = None,
               inertia_ratio: float = INERTIA_RATIO, track_hz: float = TRACK_HZ) -> mujoco.MjSpec:
     """The moving-base variant of :func:`platform_sim.mjcf.load_spec`.
 
@@ -65,6 +65,8 @@ def load_spec(p: Params = PAPER, *, effects: Iterable = (), scene: bool = False,
         p: the parameters (gravity and friction included).
         effects: as for :func:`platform_sim.mjcf.load_spec`.
         scene: the scene (floor, light, camera) instead of the bare mechanism.
+        timestep: the physics step [s] (None: the MJCF's 0.1 ms). The loop closure's
+            time constant is then MuJoCo's floor of two steps (its ``refsafe``).
         inertia_ratio: base armature over the mechanism's mass or inertia about O.
         track_hz: natural frequency of the base's tracking [Hz].
 
@@ -72,7 +74,7 @@ def load_spec(p: Params = PAPER, *, effects: Iterable = (), scene: bool = False,
         The spec (not compiled) with the joints :data:`BASE_JOINTS`, their drives
         :data:`BASE_ACTUATORS` and the sensors ``psi``, ``psi_dot``, ``base_z``.
     """
-    spec = mjcf.load_spec(p, effects=effects, scene=scene)
+    spec = mjcf.load_spec(p, effects=effects, scene=scene, timestep=timestep)
     base = spec.body("base")
     # Joints of one body apply in their order: slide O first, then turn about the moved O.
     base.add_joint(name="base_z", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1], pos=[0, 0, 0])

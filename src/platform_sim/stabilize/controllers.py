@@ -68,16 +68,18 @@ class Controller:
     gains: dict = field(default_factory=dict)
     feedforward: dict | None = None
 
-    def start(self, nbatch: int) -> None:
-        """Resets the law's memory for a batch of nbatch plants."""
-        self._integral = np.zeros(nbatch)  # ∫(φ − φ_ref) dt up to the last sample [rad s]
-        self._prev = np.zeros(nbatch)  # δF applied after the last sample [N]
-        self._pending = (np.zeros(nbatch), np.zeros(nbatch))
+    def start(self, nbatch: int | None) -> None:
+        """Resets the law's memory for a batch of nbatch plants (None: one plant, whose
+        samples are numpy scalars: see :mod:`.loop`)."""
+        zero = 0.0 if nbatch is None else np.zeros(nbatch)
+        self._integral = zero  # ∫(φ − φ_ref) dt up to the last sample [rad s]
+        self._prev = zero  # δF applied after the last sample [N]
+        self._pending = (zero, zero)
         self._last_dpsi = None
 
     def command(self, s: Sample) -> np.ndarray:
-        """The unsaturated command [N] for the next period, shape (nbatch,). The loop
-        saturates it and reports what it applied with :meth:`command_applied`."""
+        """The unsaturated command [N] for the next period, shape (nbatch,) (or a scalar).
+        The loop saturates it and reports what it applied with :meth:`command_applied`."""
         e = s.phi - self.theta_ref
         F = self.F_star + self._delta(e, s) + self._feedforward(s)
         self._pending = (e, F)
@@ -88,20 +90,20 @@ class Controller:
         in the linear model (:mod:`.rejection`); ψ̈ is the difference of the last two ψ̇."""
         if self.feedforward is None or s.dpsi is None:
             return 0.0
-        dd = np.zeros_like(s.dpsi) if self._last_dpsi is None else (s.dpsi - self._last_dpsi) * self.rate
-        self._last_dpsi = np.array(s.dpsi, dtype=float)
+        dd = 0.0 * s.dpsi if self._last_dpsi is None else (s.dpsi - self._last_dpsi) * self.rate
+        self._last_dpsi = s.dpsi
         g = self.feedforward
         return -(g["psi"] * s.psi + g["dpsi"] * s.dpsi + g["ddpsi"] * dd)
 
-    def command_applied(self, F: np.ndarray) -> None:
+    def command_applied(self, F) -> None:
         """Records the command actually applied (saturated); the integral advances only
         where it was not clipped (anti-windup)."""
         e, raw = self._pending
-        self._integral = self._integral + np.where(F == raw, e / self.rate, 0.0)
+        self._integral = self._integral + (F == raw) * (e / self.rate)
         self._prev = F - self.F_star
 
-    def _delta(self, e: np.ndarray, s: Sample) -> np.ndarray:
-        return np.zeros_like(e)
+    def _delta(self, e, s: Sample):
+        return 0.0 * e
 
 
 class Hold(Controller):
@@ -110,14 +112,21 @@ class Hold(Controller):
 
 class LQR(Controller):
     def _delta(self, e, s):
-        K = self.gains["K"]
-        return -(K[0] * e + K[1] * s.dphi + K[2] * self._integral + K[3] * self._prev)
+        k0, k1, k2, k3 = self._k
+        return -(k0 * e + k1 * s.dphi + k2 * self._integral + k3 * self._prev)
+
+    def start(self, nbatch):
+        super().start(nbatch)
+        self._k = tuple(float(x) for x in self.gains["K"])  # Python floats: the loop is hot
 
 
 class PID(Controller):
     def _delta(self, e, s):
-        g = self.gains
-        return -(g["kp"] * e + g["ki"] * self._integral + g["kd"] * s.dphi)
+        return -(self._kp * e + self._ki * self._integral + self._kd * s.dphi)
+
+    def start(self, nbatch):
+        super().start(nbatch)
+        self._kp, self._ki, self._kd = (float(self.gains[k]) for k in ("kp", "ki", "kd"))
 
 
 LQR_WEIGHTS = {"q_angle": 1.0 / math.radians(0.01) ** 2, "q_rate": 1.0 / math.radians(0.05) ** 2,

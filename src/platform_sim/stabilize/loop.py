@@ -10,6 +10,18 @@ row i belongs to the state before step i). The controller reads that sample, and
 command acts from t_{k+1}. During the first period the plant gets the controller's
 initial command (F*; nothing has been sampled yet).
 
+What makes it fast (docs/stabilize.md §5): the physics step is the control period
+divided into :func:`physics_step` steps (0.5 ms at 1 kHz, not the mechanism's 0.1 ms);
+the rollout runs into preallocated arrays without its Python-side checks; and a single
+plant runs the sensor and control laws on numpy scalars rather than arrays of one,
+which costs a tenth per operation (the laws are written once, for both).
+
+A plant fails, and the run reports it rather than its numbers, when MuJoCo warns (it
+then resets the plant: the simulation is unstable), when θ leaves the mechanism's range
+(:data:`THETA_RANGE`; the stroke S, monotone in θ, then leaves its range too), when a
+value is not finite, or when the loop opens. A single plant's run stops there; in a
+batch the failed plant is dropped from the rollouts and the others go on.
+
 :func:`run_analytic` closes the same loop on the analytic moving-base model, integrated
 period by period under the held force, so that the two can be compared with feedback.
 """
@@ -18,18 +30,34 @@ from __future__ import annotations
 
 import math
 import os
-from typing import NamedTuple, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 import mujoco
 import numpy as np
 from mujoco import rollout
 
-from .. import analytic, simulation
+from .. import analytic, simulation, stepping
 from ..errors import InputError
+from ..linearize import THETA_RANGE
 from ..params import PAPER, Params
 from . import base_model, moving_base, sensors
 from .controllers import Controller
 from .disturbances import Disturbance
+
+MAX_PHYSICS_STEP = 5e-4
+"""Largest physics step [s] :func:`physics_step` chooses. Against the mechanism's 0.1 ms
+it moves the goal figures by ≤ 0.3 % (docs/stabilize.md §5); 1 ms moved them by up to 17 %
+(a footfall's rate jump then spans two control periods)."""
+MIN_STEPS_PER_PERIOD = 2
+"""A period has at least two physics steps: the drive realizes a footfall's rate jump
+over two steps (:func:`.base_model.base_controls`), which then ends within the period."""
+MIN_PERIODS = 10
+"""Fewest control periods of a run (metrics of fewer samples mean nothing)."""
+
+Progress = Callable[[float], None]
+"""Called with the fraction of the run done (0 < x ≤ 1), at every tenth of a long run."""
+PROGRESS_MIN_STEPS = 200_000
+"""Plant-physics-steps above which a run reports its progress (a few seconds of work)."""
 
 
 class LoopRun(NamedTuple):
@@ -41,6 +69,8 @@ class LoopRun(NamedTuple):
         psi_dot, phi_dot: the base's and the camera's inertial rates [rad/s].
         force: motor command applied from t_k to t_{k+1} [N].
         saturated: the controller's command was clipped at the force limit (bool).
+        failure: per plant, None, or why and when it failed (:func:`run_mujoco`); its
+            rows from that sample on are NaN (saturated False).
     """
 
     t: np.ndarray
@@ -51,6 +81,35 @@ class LoopRun(NamedTuple):
     phi_dot: np.ndarray
     force: np.ndarray
     saturated: np.ndarray
+    failure: tuple = ()
+
+    def valid(self, i: int = 0) -> int:
+        """How many samples of plant i precede its failure (all of them if none)."""
+        bad = np.flatnonzero(~np.isfinite(self.phi[i]))
+        return int(bad[0]) if bad.size else self.t.size
+
+
+def physics_step(rate: float, step: float | None = None) -> float:
+    """The physics step [s] for a control rate [Hz]: the given ``step`` if any (the period
+    must then be a whole number of it), else the period divided into the fewest whole
+    steps of at most :data:`MAX_PHYSICS_STEP`, and at least :data:`MIN_STEPS_PER_PERIOD`.
+
+    Raises:
+        InputError: a rate or step that is not a positive number, or a period that is
+            not a whole number of the given step.
+    """
+    if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
+        raise InputError(f"control rate must be a positive number of Hz, got {rate!r}")
+    period = 1.0 / rate
+    if step is None:
+        return period / max(MIN_STEPS_PER_PERIOD, math.ceil(period / MAX_PHYSICS_STEP - 1e-9))
+    if not (isinstance(step, (int, float)) and math.isfinite(step) and 0 < step <= MAX_PHYSICS_STEP):
+        raise InputError(f"physics step must be a positive number of seconds up to {MAX_PHYSICS_STEP:g}, got {step!r}")
+    n = round(period / step)
+    if n < 1 or abs(n * step - period) > 1e-9 * period:
+        raise InputError(f"control period {period:g} s (rate {rate:g} Hz) is not a whole number of physics steps "
+                         f"of {step:g} s")
+    return float(step)
 
 
 def steps_per_period(model: mujoco.MjModel, rate: float) -> int:
@@ -66,15 +125,27 @@ def steps_per_period(model: mujoco.MjModel, rate: float) -> int:
     return n
 
 
-def _periods(t_end: float, rate: float) -> int:
-    if not (math.isfinite(t_end) and t_end > 0):
+def periods(t_end: float, rate: float) -> int:
+    """The run's number of control periods, round(t_end · rate).
+
+    Raises:
+        InputError: a t_end that is not a positive number, or one that holds fewer than
+            :data:`MIN_PERIODS` periods.
+    """
+    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
         raise InputError(f"t_end must be a positive number of seconds, got {t_end!r}")
-    return max(1, int(round(t_end * rate)))
+    n = int(round(t_end * rate))
+    if n < MIN_PERIODS:
+        raise InputError(f"t_end {t_end:g} s holds {t_end * rate:.3g} control periods of {1e3 / rate:g} ms; "
+                         f"a run needs at least {MIN_PERIODS}")
+    return n
 
 
-def _record(samples: list[tuple]) -> LoopRun:
-    t = np.array([s[0] for s in samples])
-    return LoopRun(t, *(np.stack([s[i] for s in samples], axis=1) for i in range(1, 8)))
+def _clip(x, limit: float):
+    """x clipped to ±limit: builtins on a scalar (a tenth of numpy's cost), numpy on arrays."""
+    if isinstance(x, np.ndarray):
+        return np.minimum(np.maximum(x, -limit), limit)
+    return min(max(x, -limit), limit)
 
 
 def run_mujoco(
@@ -88,11 +159,12 @@ def run_mujoco(
     nthread: int | None = None,
     theta0: float | None = None,
     sensor=None,
+    progress: Progress | None = None,
 ) -> LoopRun:
     """Runs the closed loop on a batch of MuJoCo moving-base models.
 
     Args:
-        models: one model (one plant), or one per plant (same sizes), from
+        models: one model (one plant), or one per plant (same sizes and timestep), from
             :func:`.base_model.build_model`.
         motion: the base motion.
         controller: the control law (its rate sets the period).
@@ -103,58 +175,134 @@ def run_mujoco(
         theta0: initial relative angle [rad]; default θ_ref (§9). Another value gives
             the loop's response to an initial error.
         sensor: what the controller reads (:mod:`.sensors`; default the true state).
+        progress: called at every tenth of a run of more than
+            :data:`PROGRESS_MIN_STEPS` plant-steps.
 
     Returns:
-        The :class:`LoopRun`.
+        The :class:`LoopRun`; a plant that failed has its ``failure`` set (a single
+        plant's run then ends at the failure).
 
     Raises:
         InputError: a control rate that does not divide the physics rate, a bad t_end.
-        simulation.SimulationError: a plant diverged (NaN, or the loop opened).
     """
     model_list = [models] if isinstance(models, mujoco.MjModel) else list(models)
     nbatch = len(model_list)
     plist = [params] * nbatch if isinstance(params, Params) else list(params)
     m0 = model_list[0]
     nsub = steps_per_period(m0, controller.rate)
-    nper = _periods(t_end, controller.rate)
+    nper = periods(t_end, controller.rate)
+    dt = m0.opt.timestep
+    Ts = nsub * dt
     idx = base_model.actuator_index(m0)
     theta0 = controller.theta_ref if theta0 is None else theta0
-    states = np.stack([base_model.initial_state(m, motion, theta0, p) for m, p in zip(model_list, plist)])
-    controller.start(nbatch)
+    state = np.stack([base_model.initial_state(m, motion, theta0, p) for m, p in zip(model_list, plist)])
+    scalar = nbatch == 1  # one plant: the laws run on numpy scalars (see the module's docstring)
+    controller.start(None if scalar else nbatch)
     sensor = sensor or sensors.Ideal()
     psi0 = float(motion.state(np.array([0.0])).psi[0])
-    sensor.start(nbatch, np.full(nbatch, theta0 + psi0), np.full(nbatch, psi0), controller.rate)
-    F = np.full(nbatch, float(np.clip(controller.F_star, -force_limit, force_limit)))
-    sat = np.full(nbatch, abs(controller.F_star) > force_limit)
-    ctrl = np.zeros((nbatch, nsub, m0.nu))
-    Ts = nsub * m0.opt.timestep
+    sensor.start(None if scalar else nbatch, _full(nbatch, theta0 + psi0, scalar), _full(nbatch, psi0, scalar),
+                 controller.rate)
+    F0 = float(np.clip(controller.F_star, -force_limit, force_limit))
+    F, sat = _full(nbatch, F0, scalar), _full(nbatch, abs(controller.F_star) > force_limit, scalar)
     if nthread is None:
-        nthread = 0 if nbatch == 1 else min(nbatch, os.cpu_count() or 1)
+        nthread = 0 if scalar else min(nbatch, os.cpu_count() or 1)
     datas = [mujoco.MjData(m0) for _ in range(max(1, nthread))]
-    samples = []
+    stepped = any(map(stepping.needs_stepping, model_list))
+    nu, nstate = m0.nu, state.shape[1]
+    ctrl = np.zeros((nbatch, nsub, nu))
+    out_state = np.empty((nbatch, nsub, nstate))
+    out_sens = np.empty((nbatch, nsub, m0.nsensordata))
+    z_col, pitch_col = idx["base_z_drive"], idx["base_pitch_drive"]
+    drive_cols = slice(z_col, z_col + 2) if pitch_col == z_col + 1 else [z_col, pitch_col]  # a slice is cheaper
     drives = base_model.base_controls(m0, motion, 0.0, nper * nsub).reshape(nper, nsub, 2)
     dz = motion.state(Ts * np.arange(nper)).dz  # O's vertical rate at the samples (for the accelerometer)
-    slices = simulation.sensor_slices(m0)
-    with rollout.Rollout(nthread=nthread) as pool, simulation.collect_warnings() as warnings:
+    sl = simulation.sensor_slices(m0)
+    cols = [sl[n].start for n in ("theta", "theta_dot", "psi", "psi_dot")]
+    rec_sens = np.full((nper, nbatch, m0.nsensordata), np.nan)
+    rec_F, rec_sat = np.full((nper, nbatch), np.nan), np.zeros((nper, nbatch), dtype=bool)
+    failure: list[str | None] = [None] * nbatch
+    dead = np.zeros(nbatch, dtype=bool)
+    fail_at = np.full(nbatch, nper)  # the sample each plant failed at
+    state0 = state.copy()
+    marks = set(np.linspace(0, nper, 11).astype(int)[1:]) if progress and nbatch * nper * nsub > PROGRESS_MIN_STEPS else ()
+    motor = idx["motor"]
+    plants = [m0] if scalar else model_list
+    pool_datas = datas if nthread else datas[:1]
+    with rollout.Rollout(nthread=nthread) as pool, simulation.collect_warnings() as warned:
         for k in range(nper):
             t0 = k * Ts
-            ctrl[:, :, idx["motor"]] = F[:, None]
-            ctrl[:, :, idx["base_z_drive"]] = drives[None, k, :, 0]
-            ctrl[:, :, idx["base_pitch_drive"]] = drives[None, k, :, 1]
-            out_states, sens = pool.rollout(model_list if nbatch > 1 else m0, datas if nthread else datas[0],
-                                            states, ctrl)
-            s = base_model.read(m0, sens[:, 0, :], t0, slices)
-            if not (np.all(np.isfinite(s.theta)) and np.all(s.loop_gap <= simulation.DIVERGENCE_GAP)):
-                raise simulation.SimulationError(
-                    f"MuJoCo diverged in the closed loop at t = {t0:.4g} s"
-                    + (f"; MuJoCo: {warnings[0].strip()}" if warnings else ""))
-            phi, dphi = s.theta + s.psi, s.dtheta + s.dpsi
-            samples.append((t0, s.psi, s.theta, phi, s.dpsi, dphi, F.copy(), sat.copy()))
-            raw = controller.command(sensor.read(k, phi, dphi, s.psi, s.dpsi, np.full(nbatch, dz[k])))
-            F, sat = np.clip(raw, -force_limit, force_limit), np.abs(raw) > force_limit
+            ctrl[:, :, motor] = F if scalar else F[:, None]
+            ctrl[:, :, drive_cols] = drives[k]
+            if stepped:  # MuJoCo lacks rate-dependent dry friction: simulation.rollout_runs' workaround
+                out_state[:], out_sens[:] = stepping.rollout(plants, datas[0], state, ctrl)
+            else:
+                pool.rollout(plants, pool_datas, state, ctrl, skip_checks=True, nstep=nsub, state=out_state,
+                             sensordata=out_sens)
+            row = out_sens[:, 0]
+            # MuJoCo resets a plant whose acceleration blows up (and warns): its clock goes back.
+            if scalar:
+                theta, dtheta, psi, dpsi = row[0, cols[0]], row[0, cols[1]], row[0, cols[2]], row[0, cols[3]]
+                if not (abs(theta) <= THETA_RANGE and not warned and abs(out_state[0, -1, 0] - t0 - Ts) < 0.5 * dt):
+                    failure[0], fail_at[0] = _why(theta, warned, t0), k
+                    break
+            else:
+                theta, dtheta, psi, dpsi = (row[:, c] for c in cols)
+                bad = ~((np.abs(theta) <= THETA_RANGE) & (np.abs(out_state[:, -1, 0] - t0 - Ts) < 0.5 * dt)) & ~dead
+                if warned and not bad.any():  # a warning no plant shows: it cannot be attributed
+                    bad = ~dead
+                for i in np.flatnonzero(bad):
+                    failure[i], fail_at[i] = _why(theta[i], warned, t0), k
+                warned.clear()
+                dead |= bad
+                if dead.all():
+                    break
+            rec_sens[k] = row
+            rec_F[k], rec_sat[k] = F, sat
+            raw = controller.command(sensor.read(k, theta + psi, dtheta + dpsi, psi, dpsi, dz[k]))
+            F = _clip(raw, force_limit)
+            sat = abs(raw) > force_limit
             controller.command_applied(F)
-            states = out_states[:, -1, :]
-    return _record(samples)
+            state[:] = out_state[:, -1]
+            if not scalar and dead.any():
+                state[dead] = state0[dead]  # parked: benign, and its records are dropped
+            if k + 1 in marks:
+                progress((k + 1) / nper)
+    return _record(m0, Ts * np.arange(nper), rec_sens, rec_F, rec_sat, failure, fail_at)
+
+
+def _why(theta: float, warned: list[str], t0: float) -> str:
+    """Why a plant failed in the period from t0 [s]."""
+    if warned:
+        why = f"MuJoCo warned: {warned[0].strip()}"
+    elif not math.isfinite(theta):
+        why = "the state is not finite"
+    elif abs(theta) > THETA_RANGE:
+        why = (f"theta = {math.degrees(theta):.4g} deg is outside the mechanism's range (|theta| <= "
+               f"{math.degrees(THETA_RANGE):g} deg, and the stroke within its range)")
+    else:
+        why = "MuJoCo reset the simulation (unstable)"
+    return f"{why} in the period from t = {t0:.4g} s"
+
+
+def _full(nbatch: int, value, scalar: bool):
+    return np.float64(value) if scalar and not isinstance(value, bool) else (value if scalar else np.full(nbatch, value))
+
+
+def _record(model, t, rec_sens, rec_F, rec_sat, failure, fail_at) -> LoopRun:
+    """The LoopRun of the recorded sensor rows, each plant's rows from its failure on
+    NaN; a loop gap past simulation.DIVERGENCE_GAP (checked here, over the whole run at
+    once) fails the plant from that sample on."""
+    s = base_model.read(model, np.swapaxes(rec_sens, 0, 1), t)
+    failure = list(failure)
+    for i in range(len(failure)):
+        opened = np.flatnonzero(s.loop_gap[i, :fail_at[i]] > simulation.DIVERGENCE_GAP)
+        if opened.size:
+            fail_at[i] = k = int(opened[0])
+            failure[i] = f"the loop opened (gap {s.loop_gap[i, k]:.3g} m) at t = {t[k]:.4g} s"
+        rec_sens[fail_at[i]:, i], rec_F[fail_at[i]:, i], rec_sat[fail_at[i]:, i] = np.nan, np.nan, False
+    s = base_model.read(model, np.swapaxes(rec_sens, 0, 1), t)
+    return LoopRun(t, s.psi, s.theta, s.theta + s.psi, s.dpsi, s.dtheta + s.dpsi, rec_F.T.copy(), rec_sat.T.copy(),
+                   tuple(failure))
 
 
 def run_analytic(
@@ -168,7 +316,7 @@ def run_analytic(
 ) -> LoopRun:
     """The same loop on the analytic moving-base model (one plant; for cross-validation)."""
     Ts = 1.0 / controller.rate
-    nper = _periods(t_end, controller.rate)
+    nper = periods(t_end, controller.rate)
     controller.start(1)
     sensor = sensor or sensors.Ideal()
     psi0 = float(motion.state(np.array([0.0])).psi[0])
@@ -176,15 +324,16 @@ def run_analytic(
     F = np.array([float(np.clip(controller.F_star, -force_limit, force_limit))])
     sat = np.array([abs(controller.F_star) > force_limit])
     y = (controller.theta_ref, 0.0)
-    samples = []
+    rows = np.empty((nper, 8))
     for k in range(nper):
         t0 = k * Ts
         base = motion.state(np.array([t0]))
         phi, dphi = np.array([y[0]]) + base.psi, np.array([y[1]]) + base.dpsi
-        samples.append((t0, base.psi, np.array([y[0]]), phi, base.dpsi, dphi, F.copy(), sat.copy()))
+        rows[k] = (t0, base.psi[0], y[0], phi[0], base.dpsi[0], dphi[0], F[0], sat[0])
         tr = moving_base.simulate(model, motion, y[0], float(F[0]), np.array([t0 + Ts]), dtheta0=y[1], t0=t0)
         y = (float(tr.theta[-1]), float(tr.dtheta[-1]))
         raw = controller.command(sensor.read(k, phi, dphi, base.psi, base.dpsi, base.dz))
-        F, sat = np.clip(raw, -force_limit, force_limit), np.abs(raw) > force_limit
+        F, sat = _clip(raw, force_limit), np.abs(raw) > force_limit
         controller.command_applied(F)
-    return _record(samples)
+    cols = rows.T
+    return LoopRun(cols[0], *(c[None, :] for c in cols[1:7]), cols[7][None, :].astype(bool), (None,))

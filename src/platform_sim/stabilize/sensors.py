@@ -41,6 +41,23 @@ from .controllers import Sample
 DPS = math.pi / 180.0
 
 
+class Noise:
+    """Standard normal draws of a given shape, one array per :meth:`next`, drawn
+    :data:`BLOCK` at a time (the same stream as one draw per call, at a fraction of the
+    cost: the loop is hot)."""
+
+    BLOCK = 1024
+
+    def __init__(self, seed: int, shape: tuple[int, ...]):
+        self._rng, self._shape, self._i = np.random.default_rng(seed), shape, self.BLOCK
+
+    def next(self):
+        if self._i == self.BLOCK:
+            self._block, self._i = self._rng.standard_normal((self.BLOCK,) + self._shape), 0
+        self._i += 1
+        return self._block[self._i - 1]
+
+
 class Ideal:
     """The true state (of the base too, with ``base_imu``)."""
 
@@ -94,15 +111,15 @@ class Encoder:
         return {"encoder_counts_per_rev": self.counts_per_rev, "encoder_resolution_deg": math.degrees(self.resolution),
                 "encoder_rate_hz": self.rate_hz}
 
-    def start(self, nbatch: int, rate: float) -> None:
+    def start(self, nbatch: int | None, rate: float) -> None:
         self._every = _every("encoder", self.rate_hz, rate)
-        self._held = np.zeros(nbatch)
+        self._held = 0.0 if nbatch is None else np.zeros(nbatch)
 
-    def read(self, k: int, theta: np.ndarray) -> np.ndarray:
-        """The reading [rad] at control sample k, shape (nbatch,), of the true θ [rad]."""
+    def read(self, k: int, theta):
+        """The reading [rad] at control sample k, shape (nbatch,) (or a scalar), of the true θ [rad]."""
         if k % self._every == 0:
-            self._held = quantize(np.asarray(theta, dtype=float), self.resolution)
-        return self._held.copy()
+            self._held = quantize(theta, self.resolution)
+        return self._held
 
 
 G0 = 9.80665
@@ -132,8 +149,8 @@ class Accelerometer:
     corner_hz: float = 0.05
     seed: int = 1
 
-    def start(self, nbatch: int, rate: float, a: float, g: float) -> None:
-        self._rng = np.random.default_rng(self.seed)
+    def start(self, nbatch: int | None, rate: float, a: float, g: float) -> None:
+        self._noise = Noise(self.seed, (2,) if nbatch is None else (2, nbatch))
         self._sigma = self.noise_density * math.sqrt(rate / 2)
         self._T, self._a, self._g = 1.0 / rate, a, g
         self._v = None
@@ -141,14 +158,15 @@ class Accelerometer:
     def tilt(self, phi: np.ndarray, psi: np.ndarray, dpsi: np.ndarray, dz: np.ndarray) -> np.ndarray | None:
         """The tilt [rad] from the period that ends now (None at the first sample)."""
         # A = (0, z) + R(ψ)(0, a): v_A = (−a ψ̇ cos ψ, ż − a ψ̇ sin ψ).
-        v = np.stack([-self._a * dpsi * np.cos(psi), dz - self._a * dpsi * np.sin(psi)])
+        v = (-self._a * dpsi * np.cos(psi), dz - self._a * dpsi * np.sin(psi))
         last, self._v = self._v, v
         if last is None:
             return None
-        fx_i, fy_i = (v - last) / self._T + np.array([[0.0], [self._g]])
+        fx_i, fy_i = (v[0] - last[0]) / self._T, (v[1] - last[1]) / self._T + self._g
         c, sn = np.cos(phi), np.sin(phi)
-        fx = c * fx_i + sn * fy_i + self.bias_x + self._sigma * self._rng.standard_normal(np.shape(phi))
-        fy = -sn * fx_i + c * fy_i + self._sigma * self._rng.standard_normal(np.shape(phi))
+        nx, ny = self._sigma * self._noise.next()
+        fx = c * fx_i + sn * fy_i + self.bias_x + nx
+        fy = -sn * fx_i + c * fy_i + ny
         return np.arctan2(fx, fy)
 
 
@@ -197,15 +215,15 @@ class Imu:
                        angle="complementary filter: gyro delta-angles above the corner, accelerometer tilt below")
         return out
 
-    def start(self, nbatch: int, phi0: np.ndarray, psi0: np.ndarray, rate: float) -> None:
+    def start(self, nbatch: int | None, phi0, psi0, rate: float) -> None:
         self.platform.start(nbatch, phi0, rate)
         self.encoder.start(nbatch, rate)
         if self.accel is not None:
             self.accel.start(nbatch, rate, self._p.a, self._p.g)
         corner = self.accel.corner_hz if self.accel is not None else FOLLOW_CORNER_HZ
         self._alpha = 1.0 / (1.0 + 2 * math.pi * corner / rate)
-        self._phi = np.array(phi0, dtype=float)
-        self._gyro_angle = np.array(phi0, dtype=float)
+        self._phi = phi0
+        self._gyro_angle = phi0
         if self.base is not None:
             self.base.start(nbatch, psi0, rate)
 
@@ -216,11 +234,11 @@ class Imu:
         low = theta if self.follow else None if self.accel is None else self.accel.tilt(phi, psi, dpsi, dz)
         step = g.phi - self._gyro_angle
         self._phi = self._phi + step if low is None else self._alpha * (self._phi + step) + (1 - self._alpha) * low
-        self._gyro_angle = np.array(g.phi, dtype=float)
+        self._gyro_angle = g.phi
         if self.base is None:
-            return Sample(self._phi.copy(), g.dphi, theta=theta)
+            return Sample(self._phi, g.dphi, theta=theta)
         b = self.base.read(k, psi, dpsi)
-        return Sample(self._phi.copy(), g.dphi, b.phi, b.dphi, theta=theta)
+        return Sample(self._phi, g.dphi, b.phi, b.dphi, theta=theta)
 
 
 @dataclass
@@ -247,25 +265,26 @@ class Gyro:
                 "gyro_bias_dps": self.bias / DPS, "gyro_bandwidth_hz": self.bandwidth_hz,
                 "gyro_rate_hz": self.rate_hz, "seed": self.seed, "angle": "integrated gyro rate"}
 
-    def start(self, nbatch: int, phi0: np.ndarray, rate: float) -> None:
+    def start(self, nbatch: int | None, phi0, rate: float) -> None:
+        """For nbatch plants (None: one, in numpy scalars), starting at the angle phi0 [rad]."""
         self._every, self._Ts = _every("gyro", self.rate_hz, rate), 1.0 / rate
-        self._rng = np.random.default_rng(self.seed)
+        self._noise = Noise(self.seed, () if nbatch is None else (nbatch,))
         self._sigma = self.noise_density * math.sqrt(rate / 2)  # white noise up to Nyquist
         self._a = math.exp(-2 * math.pi * self.bandwidth_hz / rate)  # filter pole per sample
         self._filt = None
-        self._angle = np.array(phi0, dtype=float)
-        self._last = self._angle.copy()
-        self._held = (np.zeros(nbatch), self._angle.copy())
+        self._angle = phi0
+        self._last = phi0
+        self._held = (0.0 * phi0, phi0)
 
-    def read(self, k: int, phi: np.ndarray, dphi: np.ndarray) -> Sample:
-        noise = self._sigma * self._rng.standard_normal(np.shape(dphi))
+    def read(self, k: int, phi, dphi) -> Sample:
+        noise = self._sigma * self._noise.next()
         raw = dphi + self.bias + noise
         self._filt = raw if self._filt is None else self._a * self._filt + (1 - self._a) * raw
         if k > 0:  # the delta-angle of the period just ended (the noise's own increment)
             self._angle = self._angle + (phi - self._last) + self._Ts * (self.bias + noise)
-        self._last = np.array(phi, dtype=float)
+        self._last = phi
         if k % self._every == 0:
-            self._held = (self._filt.copy(), self._angle.copy())
+            self._held = (self._filt, self._angle)
         return Sample(*self._held[::-1])
 
 
