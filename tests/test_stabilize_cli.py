@@ -125,7 +125,8 @@ BAD = [
     (["--disturbance", PITCH, "--controller", "bangbang"], "invalid choice"),
     (["--disturbance", PITCH, "--controller", "lqr", "--gain", "kp=3"], "unknown parameter 'kp'"),
     (["--disturbance", PITCH, "--controller", "lqr", "--force-limit", "0"], "force limit"),
-    (["--disturbance", PITCH, "--controller", "lqr", "--control-rate", "3000"], "physics rate"),
+    (["--disturbance", PITCH, "--controller", "lqr", "--physics-step", "3e-4"], "whole number of physics steps"),
+    (["--disturbance", PITCH, "--controller", "lqr", "--physics-step", "1e-3"], "up to 0.0005"),
     (["--disturbance", PITCH, "--controller", "lqr", "--t-end", "nan"], "finite"),
     (["--disturbance", PITCH, "--controller", "lqr", "--theta-ref-deg", "40"], "working range"),
     (["--disturbance", PITCH, "--controller", "lqr", "--effect", "sensor_bias:offset=0.01"], "measurement"),
@@ -135,6 +136,16 @@ BAD = [
     (["--disturbance", PITCH, "--controller", "hold", "--base-imu"], "hold has no feedforward"),
     (["--disturbance", PITCH, "--controller", "lqr", "--encoder-rate", "300"], "encoder rate 300 Hz"),
     (["--disturbance", PITCH, "--controller", "lqr", "--follow", "--accelerometer"], "choose one"),
+    # issue 18, findings 10, 11, 15, 16, 20
+    (["--disturbance", PITCH, "--controller", "lqr", "--gain", "q_angle=1e300"], "no stabilizing gain"),
+    (["--disturbance", PITCH, "--controller", "lqr", "--seed", "-1"], "--seed must be a whole number"),
+    (["--disturbance", PITCH, "--controller", "lqr", "--seed", "1.5"], "expected a whole number"),
+    (["--disturbance", "gait", "--controller", "lqr", "--control-rate", "10000", "--t-end", "120"], "physics steps"),
+    (["--disturbance", PITCH, "--controller", "lqr", "--control-rate", "0.5"], "holds 1 control periods"),
+    (["--disturbance", PITCH, "--controller", "lqr", "--t-end", "0.0005"], "holds 0.5 control periods"),
+    (["--disturbance", PITCH, "--controller", "lqr", "--gyro-rate", "0"], "--gyro-rate must be a positive"),
+    (["--disturbance", PITCH, "--controller", "lqr", "--encoder-rate", "0"], "--encoder-rate must be a positive"),
+    (["--disturbance", PITCH, "--controller", "lqr", "--force-limit", "1e9"], "force limit"),
 ]
 
 
@@ -149,7 +160,7 @@ def test_bad_input_one_line_exit_2(cli, tmp_path, args, message):
 
 
 def test_plant_effect_changes_the_plant_not_the_design(cli, tmp_path):
-    args = ("stabilize", "--disturbance", PITCH, "--controller", "hold", "--sensor", "ideal", "--t-end", "0.3")
+    args = ("stabilize", "--disturbance", PITCH, "--controller", "hold", "--sensor", "ideal", "--t-end", "0.1")
     assert cli(*args, "--out", tmp_path / "nominal")[0] == 0
     assert cli(*args, "--effect", "payload:mass=0.015,x=0.012,y=0.005", "--out", tmp_path / "payload")[0] == 0
     a, b = _trajectory(tmp_path / "nominal"), _trajectory(tmp_path / "payload")
@@ -173,20 +184,28 @@ def test_monte_carlo_over_the_diagnosis_intervals(cli, tmp_path):
     code, out, err = cli("stabilize", "--disturbance", PITCH, "--controller", "lqr", "--sensor", "ideal", "--t-end", "0.3",
                          "--monte-carlo", "6", "--diagnosis", diag, "--out", tmp_path / "mc")
     assert code == 0, err
+    assert "stabilize: monte carlo: plants 1 to 6 of 6\n" in err  # progress on stderr
+    assert (tmp_path / "mc" / "montecarlo.png").is_file()
     mc = json.loads((tmp_path / "mc" / "metrics.json").read_text())["monte_carlo"]
-    assert mc["n"] == 6 and len(mc["plants"]) == 6
+    assert mc["n"] == 6 and len(mc["plants"]) == 6 and mc["unstable"] == 0 and mc["share_unstable"] == 0
+    pm = mc["margins"]["phase_margin_deg"]
+    assert pm["worst"] <= pm["p50"] and pm["n"] == 6  # a margin's worst is its smallest
     # The plant effects only (the sensor bias is a measurement effect); masses drawn around 15 g.
     masses = [float(p["effects"][0].split("mass=")[1].split(",")[0]) for p in mc["plants"]]
     assert all(len(p["effects"]) == 1 for p in mc["plants"]) and len(set(masses)) == 6
     assert 0.005 < min(masses) and max(masses) < 0.025
     s = mc["summary"]["platform_angle_rms_deg"]
-    assert s["p5"] <= s["p50"] <= s["p95"] <= s["max"]
-    assert s["max"] > s["p5"]  # the plants differ
+    assert s["p5"] <= s["p50"] <= s["p95"] <= s["worst"]
+    assert s["worst"] > s["p5"]  # the plants differ
 
 
 @pytest.mark.parametrize("extra, message", [
-    (["--monte-carlo", "4"], "needs N > 0 and --diagnosis"),
+    (["--monte-carlo", "4"], "needs --diagnosis"),
+    (["--diagnosis", "d.json"], "read by --monte-carlo N only"),
     (["--monte-carlo", "4", "--diagnosis", "/nonexistent/diagnosis.json"], "cannot read the diagnosis"),
+    (["--monte-carlo", "0", "--diagnosis", "d.json"], "from 1 to 20000, got 0"),
+    (["--monte-carlo", "1e12", "--diagnosis", "d.json"], "from 1 to 20000, got 1000000000000"),
+    (["--monte-carlo", "20000", "--diagnosis", "d.json", "--t-end", "10"], "plant-steps"),
 ])
 def test_bad_monte_carlo(cli, tmp_path, extra, message):
     code, _, err = cli("stabilize", "--disturbance", PITCH, "--controller", "lqr", *extra, "--out", tmp_path / "o")
@@ -195,11 +214,41 @@ def test_bad_monte_carlo(cli, tmp_path, extra, message):
 
 
 def test_animation_of_the_moving_base(cli, tmp_path):
+    """The GIF, its progress line; a later run into the same folder without --animate
+    removes it (issue 18, finding 9) and leaves the user's own files."""
     from PIL import Image
 
+    out = tmp_path / "anim"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
     code, _, err = cli("stabilize", "--disturbance", "gait", "--controller", "hold", "--sensor", "ideal",
-                       "--t-end", "0.2", "--animate", "--out", tmp_path / "anim")
+                       "--t-end", "0.2", "--animate", "--out", out)
     assert code == 0, err
-    with Image.open(tmp_path / "anim" / "animation.gif") as im:
+    assert "stabilize: animation" in err
+    with Image.open(out / "animation.gif") as im:
         # 0.2 s played 5× slower at 25 frame/s, both ends included (Pillow may merge identical frames).
         assert 2 <= im.n_frames <= 26
+    code, _, err = cli("stabilize", "--disturbance", PITCH, "--controller", "lqr", "--t-end", "0.05", "--quiet",
+                       "--out", out)
+    assert code == 0 and err == ""
+    assert not (out / "animation.gif").exists() and (out / "notes.txt").read_text() == "mine"
+    assert (out / "bode.png").is_file()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--disturbance", "pitch_sine:amp_deg=60,freq_hz=5", "--controller", "lqr"], "outside the mechanism's range"),
+    (["--disturbance", "pitch_chirp:amp_deg=1,f0_hz=0,f1_hz=1e9", "--controller", "pid"], "MuJoCo warned"),
+])
+def test_a_plant_that_leaves_its_range_is_a_failed_check(cli, tmp_path, args, message):
+    """Issue 18, findings 2 and 3: θ beyond ±25° (the platform spinning round the column)
+    or a MuJoCo warning (it resets the simulation) fails the run, exit 1; the outputs
+    say so and the trajectory stops before the failure."""
+    out = tmp_path / "o"
+    code, _, err = cli("stabilize", *args, "--t-end", "0.3", "--quiet", "--out", out)
+    assert code == 1 and err.startswith("check failed: the plant failed:") and message in err
+    assert err.count("\n") == 1
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["pass"] is False and message in m["failure"]
+    tr = np.genfromtxt(out / "trajectory.csv", delimiter=",", names=True, ndmin=1)
+    assert np.all(np.isfinite(tr["theta"])) and np.all(np.abs(tr["theta"]) <= math.radians(25))
+    assert "Check failed" in (out / "report.md").read_text()

@@ -43,7 +43,18 @@ BASE_ACTUATORS = {"base_z": "base_z_drive", "base_pitch": "base_pitch_drive"}
 INERTIA_RATIO = 1e6
 """Base armature over the mechanism's mass (slide) or inertia about O (hinge)."""
 TRACK_HZ = 20.0
-"""Natural frequency of the base's (critically damped) tracking of its reference [Hz]."""
+"""Natural frequency of the base's (critically damped) tracking of its reference [Hz] at
+the mechanism's 0.1 ms step (:data:`TRACK_STEP`)."""
+TRACK_STEP = 1e-4
+"""At coarser steps the tracking is slower by the ratio of the steps (ω dt stays 0.013):
+the feedback acts on the within-step variation of its held reference, and at 0.5 ms and
+20 Hz that cost 3.5e-4 of ψ̇'s amplitude and 1.4 % of the 2 Hz goal's attenuation; at
+4 Hz, 2e-5 and 2e-4 (docs/stabilize.md §5)."""
+
+
+def tracking_hz(timestep: float) -> float:
+    """The tracking frequency [Hz] at a physics step [s]."""
+    return TRACK_HZ * min(1.0, TRACK_STEP / timestep)
 
 
 def _mechanism_inertia(spec: mujoco.MjSpec) -> tuple[float, float]:
@@ -58,7 +69,7 @@ def _mechanism_inertia(spec: mujoco.MjSpec) -> tuple[float, float]:
 
 
 def load_spec(p: Params = PAPER, *, effects: Iterable = (), scene: bool = False, timestep: float | None = None,
-              inertia_ratio: float = INERTIA_RATIO, track_hz: float = TRACK_HZ) -> mujoco.MjSpec:
+              inertia_ratio: float = INERTIA_RATIO, track_hz: float | None = None) -> mujoco.MjSpec:
     """The moving-base variant of :func:`platform_sim.mjcf.load_spec`.
 
     Args:
@@ -68,7 +79,8 @@ def load_spec(p: Params = PAPER, *, effects: Iterable = (), scene: bool = False,
         timestep: the physics step [s] (None: the MJCF's 0.1 ms). The loop closure's
             time constant is then MuJoCo's floor of two steps (its ``refsafe``).
         inertia_ratio: base armature over the mechanism's mass or inertia about O.
-        track_hz: natural frequency of the base's tracking [Hz].
+        track_hz: natural frequency of the base's tracking [Hz] (None: :func:`tracking_hz`
+            of the step).
 
     Returns:
         The spec (not compiled) with the joints :data:`BASE_JOINTS`, their drives
@@ -83,7 +95,7 @@ def load_spec(p: Params = PAPER, *, effects: Iterable = (), scene: bool = False,
     # bias carries with the mechanism's. The armature below is the base's real inertia.
     base.mass, base.ipos, base.inertia = 1e-6, [0, 0, 0], [1e-12] * 3
     mass, inertia = _mechanism_inertia(spec)
-    wn = 2 * math.pi * track_hz
+    wn = 2 * math.pi * (track_hz if track_hz is not None else tracking_hz(spec.option.timestep))
     for joint, ref_inertia, weight in (("base_z", mass, mass * p.g), ("base_pitch", inertia, 0.0)):
         Mb = inertia_ratio * ref_inertia
         spec.joint(joint).armature = Mb
@@ -103,6 +115,22 @@ def load_spec(p: Params = PAPER, *, effects: Iterable = (), scene: bool = False,
 def build_model(p: Params = PAPER, **kwargs) -> mujoco.MjModel:
     """Compiles :func:`load_spec` (same keyword arguments)."""
     return load_spec(p, **kwargs).compile()
+
+
+def variants(p: Params, effects: Iterable, per_plant: Iterable[Iterable], timestep: float | None = None) -> list:
+    """One model per plant: :func:`load_spec` with ``effects`` built once, then each
+    plant's own effects applied to a copy of it and compiled (a tenth of the cost of
+    building each from the file). The base's armature is the one of ``effects``'s
+    mechanism: a plant's own effects change the mechanism's inertia by far less than the
+    1e6 the armature exceeds it by."""
+    spec = load_spec(p, effects=effects, timestep=timestep)
+    out = []
+    for effs in per_plant:
+        s = spec.copy()
+        for e in effs:
+            e.modify_spec(s, p)
+        out.append(s.compile())
+    return out
 
 
 def _track_rate(model: mujoco.MjModel, joint: str) -> float:

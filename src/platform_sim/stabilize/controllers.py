@@ -59,6 +59,11 @@ class Controller:
         gains: the law's gains and weights, by name (written to metrics.json).
         feedforward: base-rate feedforward gains {"psi" [N/rad], "dpsi" [N s/rad],
             "ddpsi" [N s²/rad]}, used when the sample carries the base's ψ, ψ̇; or None.
+        friction: the dry-friction feedforward {"force" [N], "source"}: ± force, the
+            motor force that balances the friction the linear design left out
+            (:mod:`.design_model`), switched by the sign of the relative rate θ̇, which
+            the friction opposes: φ̇ − ψ̇ from the gyros (``source`` "base_imu"), or the
+            direction of the encoder's last count change ("encoder"); or None.
     """
 
     name: str
@@ -67,6 +72,7 @@ class Controller:
     F_star: float
     gains: dict = field(default_factory=dict)
     feedforward: dict | None = None
+    friction: dict | None = None
 
     def start(self, nbatch: int | None) -> None:
         """Resets the law's memory for a batch of nbatch plants (None: one plant, whose
@@ -76,14 +82,27 @@ class Controller:
         self._prev = zero  # δF applied after the last sample [N]
         self._pending = (zero, zero)
         self._last_dpsi = None
+        self._last_enc, self._dir = None, zero
 
     def command(self, s: Sample) -> np.ndarray:
         """The unsaturated command [N] for the next period, shape (nbatch,) (or a scalar).
         The loop saturates it and reports what it applied with :meth:`command_applied`."""
         e = s.phi - self.theta_ref
         F = self.F_star + self._delta(e, s) + self._feedforward(s)
+        if self.friction is not None:
+            F = F + self.friction["force"] * self._rate_sign(s)
         self._pending = (e, F)
         return F
+
+    def _rate_sign(self, s: Sample):
+        """The sign of the relative rate θ̇ (smoothed over ±FRICTION_RATE_BAND with the gyros)."""
+        if self.friction["source"] == "base_imu":
+            return np.tanh((s.dphi - s.dpsi) / FRICTION_RATE_BAND)
+        if self._last_enc is not None:
+            d = s.theta - self._last_enc
+            self._dir = self._dir * (d == 0) + 1.0 * (d > 0) - 1.0 * (d < 0)
+        self._last_enc = s.theta
+        return self._dir
 
     def _feedforward(self, s: Sample) -> np.ndarray | float:
         """−(k_ψ ψ + k_ψ̇ ψ̇ + k_ψ̈ ψ̈): the force that cancels the base's disturbance of φ
@@ -135,6 +154,11 @@ LQR_WEIGHTS = {"q_angle": 1.0 / math.radians(0.01) ** 2, "q_rate": 1.0 / math.ra
 [s²/rad²], 1/(0.01° · 10 ms)² on the integral [1/(rad s)²], 1/(0.1 N)² on the force [1/N²].
 The rate weight dominates: blur is the rate, and a heavy rate weight makes the loop kill
 a gait impact's rate jump as fast as the force limit allows (docs/stabilize.md §4)."""
+FRICTION_RATE_BAND = math.radians(0.3)
+"""Width of the smoothed sign of the relative rate in the friction feedforward [rad/s]:
+about three times the gyros' rate noise at 1 kHz (0.11 °/s RMS), so that the noise near
+a reversal does not switch the feedforward at random."""
+FRICTION_SOURCES = ("base_imu", "encoder")
 PID_BANDWIDTH_HZ = 20.0
 """Natural frequency of the default PID's PD part [Hz]."""
 
@@ -162,12 +186,29 @@ def loop_matrices(ss: StateSpace, rate: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def design_lqr(ss: StateSpace, rate: float, weights: dict) -> np.ndarray:
-    """The LQR gain K, shape (4,), on ξ of :func:`loop_matrices`."""
+    """The LQR gain K, shape (4,), on ξ of :func:`loop_matrices`.
+
+    Raises:
+        InputError: weights for which the Riccati equation has no stabilizing solution
+            in double precision (for example q_angle = 1e300: the gain depends on the
+            weights' ratios only, and these span more than a double holds).
+    """
     Phi, Gam = loop_matrices(ss, rate)
-    Q = np.diag([weights["q_angle"], weights["q_rate"], weights["q_integral"], 0.0])
-    R = np.array([[weights["r"]]])
-    P = solve_discrete_are(Phi, Gam, Q, R)
-    return np.linalg.solve(R + Gam.T @ P @ Gam, Gam.T @ P @ Phi)[0]
+    q = np.array([weights["q_angle"], weights["q_rate"], weights["q_integral"], 0.0])
+    scale = max(q.max(), weights["r"])  # the gain depends on the ratios only
+    Q, R = np.diag(q / scale), np.array([[weights["r"] / scale]])
+    try:
+        with np.errstate(all="ignore"):
+            P = solve_discrete_are(Phi, Gam, Q, R)
+            K = np.linalg.solve(R + Gam.T @ P @ Gam, Gam.T @ P @ Phi)[0]
+        ok = bool(np.all(np.isfinite(K))) and bool(np.all(np.abs(np.linalg.eigvals(Phi - Gam @ K[None, :])) < 1))
+    except (np.linalg.LinAlgError, ValueError):
+        ok = False
+    if not ok:
+        spread = q[q > 0].max() / min(q[q > 0].min(), weights["r"]) if np.any(q > 0) else math.inf
+        raise InputError(f"controller lqr: no stabilizing gain for these weights (their ratios span {spread:.3g}; "
+                         "keep them within about 1e12 of each other)")
+    return K
 
 
 CONTROLLERS = ("hold", "lqr", "pid")
@@ -186,7 +227,8 @@ def feedforward_gains(theta_ref: float, model: analytic.Model = analytic.Model()
 
 
 def make(name: str, theta_ref: float, rate: float, model: analytic.Model = analytic.Model(),
-         ss: StateSpace | None = None, feedforward: bool = False, **overrides: float) -> Controller:
+         ss: StateSpace | None = None, feedforward: bool = False, friction: dict | None = None,
+         **overrides: float) -> Controller:
     """A controller designed on the analytic ``model`` linearized about θ_ref.
 
     Args:
@@ -198,6 +240,7 @@ def make(name: str, theta_ref: float, rate: float, model: analytic.Model = analy
             example :func:`.design_model.linearize_model` of an MJCF file).
         feedforward: add base-rate feedforward (``lqr``, ``pid``; needs a base IMU in
             the samples), with gains from ``model``.
+        friction: the dry-friction feedforward (see :class:`Controller`), or None.
         overrides: LQR weights (``q_angle``, ``q_rate``, ``q_integral``, ``r``) or PID
             gains (``kp`` [N/rad], ``ki`` [N/(rad s)], ``kd`` [N s/rad]).
 
@@ -213,8 +256,11 @@ def make(name: str, theta_ref: float, rate: float, model: analytic.Model = analy
     if feedforward and ss is not None:
         raise InputError("base-rate feedforward needs the analytic design model (not a given linearization)")
     ss = linearize(theta_ref, model) if ss is None else ss
+    if friction is not None and (name == "hold" or friction.get("source") not in FRICTION_SOURCES):
+        raise InputError("friction feedforward needs a feedback law and a rate source "
+                         f"({', '.join(FRICTION_SOURCES)})")
     base = dict(name=name, theta_ref=theta_ref, rate=rate, F_star=float(ss.F_star),
-                feedforward=feedforward_gains(theta_ref, model) if feedforward else None)
+                feedforward=feedforward_gains(theta_ref, model) if feedforward else None, friction=friction)
     known = {"lqr": LQR_WEIGHTS, "pid": ("kp", "ki", "kd"), "hold": ()}[name]
     for k, v in overrides.items():
         if k not in known:

@@ -10,8 +10,16 @@ gives θ̈. Then
     A = [[0, 1], [∂f/∂θ, ∂f/∂θ̇]] at F*,   B = [[0], [b]],
 
 with central differences. The model must be the mechanism (its joint, site and motor
-names), with no actuator dynamics (no activation state) and no dry friction (it has no
-derivative at rest).
+names), with no actuator dynamics (no activation state).
+
+Dry friction has no derivative at rest: a model that carries it (every rig does, and
+``diagnose`` finds it) is linearized with it left out, and what was left out is listed
+(:class:`LeftOut`), with the motor force that balances its sliding level at θ_ref, for
+the controller's friction feedforward (:mod:`.controllers`). Dry friction is MuJoCo's
+``frictionloss`` on the joints and the pin tendon (``coulomb_friction``, the kinetic
+level of ``stribeck_friction``) and the custom numerics that mark a rate- or
+load-dependent level (``stribeck_friction@J_n``, ``load_friction@J_n``); the custom text
+``platform_sim_effects`` that ``diagnose`` writes names them.
 """
 
 from __future__ import annotations
@@ -22,7 +30,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .. import kinematics
+from typing import NamedTuple
+
+from .. import analytic, effects, kinematics
 from ..errors import InputError
 from ..linearize import StateSpace
 from ..params import PAPER, Params
@@ -33,8 +43,51 @@ STEP_RATE = 1e-4
 """Central-difference step in θ̇ [rad/s]."""
 
 
-def load(path: str | Path) -> mujoco.MjModel:
-    """Compiles an MJCF file of the mechanism.
+DRY_FRICTION = ("coulomb_friction", "stribeck_friction", "load_friction")
+"""The effects whose friction is dry (a level, not a rate): left out of the linear design."""
+PIN_JOINTS = {"column_pivot": "joint", "motor_pivot": "joint", "shaft_slide": "joint", "shaft_pin": "tendon"}
+"""Where dry friction can sit in the MJCF: the three joints and the pin tendon (§7)."""
+
+
+class LeftOut(NamedTuple):
+    """Dry friction the linear design left out.
+
+    Attributes:
+        what: its spec (from the model's ``platform_sim_effects``), or a description.
+        where: the joint (§7).
+        level: its sliding level [N m; N at shaft_slide] (None: it depends on the load).
+        force: the motor force that balances that level at θ_ref [N]:
+            level · |J_j| / S' (J_j the joint's rate per θ̇), or None.
+    """
+
+    what: str
+    where: str
+    level: float | None
+    force: float | None
+
+
+class DesignModel(NamedTuple):
+    """An MJCF file to design on: its smooth part, compiled, and what was left out."""
+
+    path: str
+    model: mujoco.MjModel
+    left_out: tuple[LeftOut, ...]
+    effects: tuple[str, ...]
+    """The effects the file says it carries (``platform_sim_effects``), as spec strings."""
+
+
+def _effect_specs(spec: mujoco.MjSpec) -> tuple[str, ...]:
+    text = next((t.data for t in spec.texts if t.name == "platform_sim_effects"), "")
+    return tuple(x.strip() for x in text.split(";") if x.strip() and x.strip() != "none")
+
+
+def load(path: str | Path, theta_ref: float = 0.0, p: Params = PAPER) -> DesignModel:
+    """Compiles an MJCF file of the mechanism, with its dry friction left out.
+
+    Args:
+        path: the file.
+        theta_ref: the design angle [rad] (for the friction's equivalent motor force).
+        p: the parameters whose geometry the friction's lever arms come from.
 
     Raises:
         InputError: unreadable or invalid file, or a model the design cannot use.
@@ -43,7 +96,8 @@ def load(path: str | Path) -> mujoco.MjModel:
     if not path.is_file():
         raise InputError(f"{path}: no such model file")
     try:
-        model = mujoco.MjModel.from_xml_path(str(path))
+        spec = mujoco.MjSpec.from_file(str(path))
+        model = spec.compile()
     except ValueError as exc:
         raise InputError(f"{path}: not a valid MJCF model ({str(exc).splitlines()[0]})") from None
     names = {model.joint(i).name for i in range(model.njnt)}
@@ -52,9 +106,35 @@ def load(path: str | Path) -> mujoco.MjModel:
         raise InputError(f"{path}: not the platform mechanism (missing {', '.join(sorted(missing)) or 'the motor'})")
     if model.na > 0:
         raise InputError(f"{path}: the design cannot use a model with actuator dynamics (an actuator lag)")
-    if np.any(model.dof_frictionloss > 0):
-        raise InputError(f"{path}: the design cannot linearize dry friction (frictionloss); remove it from the model")
-    return model
+    found = _effect_specs(spec)
+    named: dict[str, list[str]] = {}
+    for text in found:
+        name, _, rest = text.partition("@")
+        if name in DRY_FRICTION:
+            named.setdefault(rest.partition(":")[0], []).append(text)
+    kin = kinematics.evaluate(theta_ref, p)
+    jac = analytic.joint_rate_jacobians(kin)
+    s1 = float(kin.dS)  # S' = ∂S/∂θ: the motor's lever on θ [m/rad]
+    left = []
+    for where, kind in PIN_JOINTS.items():
+        element = getattr(spec, kind)(where) if _has(model, kind, where) else None
+        level = float(element.frictionloss) if element is not None else 0.0
+        loads = [n for n in spec.numerics if n.name.startswith(f"load_friction@{where}_")]
+        if level > 0 or loads or named.get(where):
+            force = level * abs(float(jac[where])) / s1 if level > 0 else None
+            what = "; ".join(named.get(where, [])) or f"dry friction (frictionloss {level:.6g}) at {where}"
+            left.append(LeftOut(what, where, level if level > 0 else None, force))
+        if element is not None:
+            element.frictionloss = 0.0
+        for n in spec.numerics:  # the rate- and load-dependent parts, stepped outside MuJoCo
+            if n.name.startswith((f"stribeck_friction@{where}_", f"load_friction@{where}_")):
+                spec.delete(n)
+    return DesignModel(str(path), spec.compile() if left else model, tuple(left), found)
+
+
+def _has(model: mujoco.MjModel, kind: str, name: str) -> bool:
+    obj = mujoco.mjtObj.mjOBJ_JOINT if kind == "joint" else mujoco.mjtObj.mjOBJ_TENDON
+    return mujoco.mj_name2id(model, obj, name) >= 0
 
 
 def _gap(model, data, q) -> np.ndarray:

@@ -273,7 +273,7 @@ def run_mujoco(
 def _why(theta: float, warned: list[str], t0: float) -> str:
     """Why a plant failed in the period from t0 [s]."""
     if warned:
-        why = f"MuJoCo warned: {warned[0].strip()}"
+        why = f"MuJoCo warned: {warned[0].strip().rstrip('.')}"
     elif not math.isfinite(theta):
         why = "the state is not finite"
     elif abs(theta) > THETA_RANGE:

@@ -3,7 +3,20 @@
 The §9 metrics are taken over the whole run, the start included. At t = 0 the platform
 is at rest relative to the base, so the camera starts with the base's rate, and the
 controller's first correction of it weighs in the whole-run rate RMS of a short run.
-The same metrics after :data:`SETTLE_S` are given under ``steady``.
+The same metrics over the steady window, from :data:`SETTLE_S` to the end, are given
+under ``steady``: the goal figures are those (docs/stabilize.md §4), and a test checks
+that doubling the run moves each by less than 2 %.
+
+Two figures are added to §9's, because §9's own depend on accidents of the run:
+
+- ``blur_px_p95_any_phase``: the 95th percentile of the blur over exposures starting at
+  every sample, so that their start phases are spread uniformly over any periodic
+  disturbance. §9's frames start at j/30 s, and the ``gait`` footfalls at k/4 s meet a
+  frame start every 0.5 s: 2 of 30 frames, a share set by the two numbers, not by the
+  controller.
+- ``platform_angle_jitter_rms_deg``: the camera-angle error less its least-squares line
+  over the window. An integrated gyro's bias makes the absolute error grow as bias · t
+  (docs/stabilize.md §4), so its RMS depends on the run's length; the jitter does not.
 """
 
 from __future__ import annotations
@@ -17,40 +30,69 @@ CAMERA_FPS = 30.0
 """Frame rate of the camera [1/s] (§9)."""
 EXPOSURE_S = 10e-3
 """Exposure time of a frame [s] (§9)."""
-BASE_RATE_FLOOR_DPS = 1e-6
-"""Below this base rate RMS [°/s] (a still base) the attenuation is undefined (null)."""
+BASE_RATE_FLOOR_DPS = 1e-3
+"""Below this base rate RMS [°/s] (a still base; the mechanism's reaction moves the driven
+base by about 1e-6 of its own rate) the attenuation is undefined (null)."""
 SETTLE_S = 0.25
-"""Start of the ``steady`` metrics [s]: after the start transient."""
+"""Start of the ``steady`` window [s]: after the start transient."""
 FOCAL_PX = 600.0
 """Focal length [px] (§9): an angle δ [rad] sweeps f · tan δ ≈ f δ pixels."""
 
 
 class Blur(NamedTuple):
-    """Blur of each frame: its exposure start [s], shape (nframe,), and blur [px]."""
+    """Blur of each exposure: its start [s], shape (nframe,), and blur [px]."""
 
     t: np.ndarray
     px: np.ndarray
 
 
-def frame_blur(t: np.ndarray, phi: np.ndarray) -> Blur:
-    """The angle φ sweeps during each exposure, in pixels at the image centre.
-
-    Frames start at j / 30 s. A frame counts if its exposure [t_j, t_j + 10 ms] lies within
-    the samples. The sweep is max − min of φ over the exposure, with φ interpolated
-    linearly at the exposure's ends.
+def exposure_blur(t: np.ndarray, phi: np.ndarray, starts: np.ndarray) -> Blur:
+    """The angle φ sweeps during each exposure [s, s + EXPOSURE_S], in pixels at the
+    image centre: f · tan(max − min of φ over the exposure), φ interpolated linearly at
+    the exposure's ends.
 
     Args:
-        t: sample times [s], shape (n,), increasing.
+        t: sample times [s], shape (n,), increasing and uniformly spaced.
+        phi: camera angle [rad], shape (n,).
+        starts: exposure starts [s], shape (m,); each exposure must lie within t.
+    """
+    t, phi, starts = np.asarray(t, dtype=float), np.asarray(phi, dtype=float), np.asarray(starts, dtype=float)
+    if starts.size == 0:
+        return Blur(starts, np.empty(0))
+    ends = starts + EXPOSURE_S
+    ends_v, starts_v = np.interp(ends, t, phi), np.interp(starts, t, phi)
+    dt = float(t[1] - t[0])
+    first = np.searchsorted(t, starts, side="right")  # first sample strictly inside
+    width = int(math.ceil(EXPOSURE_S / dt)) + 1  # samples an exposure can hold, at most
+    padded = np.concatenate([phi, np.full(width, np.nan)])
+    win = np.lib.stride_tricks.sliding_window_view(padded, width)[first]
+    inside = t[np.minimum(first[:, None] + np.arange(width), t.size - 1)] < ends[:, None]
+    inside &= (first[:, None] + np.arange(width)) < t.size
+    hi = np.maximum(np.where(inside, win, -np.inf).max(axis=1), np.maximum(starts_v, ends_v))
+    lo = np.minimum(np.where(inside, win, np.inf).min(axis=1), np.minimum(starts_v, ends_v))
+    return Blur(starts, FOCAL_PX * np.tan(hi - lo))
+
+
+def frame_blur(t: np.ndarray, phi: np.ndarray) -> Blur:
+    """§9's frames: exposures starting at j / 30 s whose exposure lies within the samples.
+
+    Args:
+        t: sample times [s], shape (n,), increasing, uniformly spaced, from 0.
         phi: camera angle [rad], shape (n,).
     """
+    t = np.asarray(t, dtype=float)
+    if t.size < 2:
+        return Blur(np.empty(0), np.empty(0))
     starts = np.arange(0.0, t[-1] - EXPOSURE_S + 1e-12, 1.0 / CAMERA_FPS)
-    px = np.empty(starts.size)
-    for j, t0 in enumerate(starts):
-        t1 = t0 + EXPOSURE_S
-        inner = (t > t0) & (t < t1)
-        seg = np.concatenate([np.interp([t0, t1], t, phi), phi[inner]])
-        px[j] = FOCAL_PX * math.tan(float(seg.max() - seg.min()))
-    return Blur(starts, px)
+    return exposure_blur(t, phi, starts[starts >= t[0] - 1e-12])
+
+
+def any_phase_blur(t: np.ndarray, phi: np.ndarray) -> Blur:
+    """Exposures starting at every sample whose exposure lies within the samples."""
+    t = np.asarray(t, dtype=float)
+    if t.size < 2:
+        return Blur(np.empty(0), np.empty(0))
+    return exposure_blur(t, phi, t[t <= t[-1] - EXPOSURE_S + 1e-12])
 
 
 def _rms(x) -> float:
@@ -58,38 +100,52 @@ def _rms(x) -> float:
 
 
 def metrics(t, psi_dot, phi, phi_dot, force, saturated, phi_ref: float) -> dict:
-    """The §9 metrics over the whole run, with the same after SETTLE_S under ``steady``
-    (absent when the run is not longer than SETTLE_S)."""
-    out = _metrics(t, psi_dot, phi, phi_dot, force, saturated, phi_ref)
-    t = np.asarray(t)
-    late = t >= SETTLE_S
-    if np.count_nonzero(late) > 1 and t[-1] - SETTLE_S > EXPOSURE_S:
-        out["steady"] = {"from_s": SETTLE_S, **_metrics(*(np.asarray(x)[late] - (SETTLE_S if i == 0 else 0)
-                                                       for i, x in enumerate((t, psi_dot, phi, phi_dot, force, saturated))),
-                                                       phi_ref)}
+    """The §9 metrics over the whole run, with the same over the steady window (from
+    SETTLE_S to the end) under ``steady`` (absent when the run is not longer than
+    SETTLE_S plus one exposure). Samples from the first non-finite φ on (a plant that
+    failed) are left out."""
+    arrays = [np.asarray(x) for x in (t, psi_dot, phi, phi_dot, force, saturated)]
+    bad = np.flatnonzero(~np.isfinite(arrays[2]))
+    if bad.size:
+        arrays = [x[:bad[0]] for x in arrays]
+    if arrays[0].size < 2:
+        return {}
+    out = _metrics(*arrays, phi_ref)
+    late = arrays[0] >= SETTLE_S - 1e-12
+    if np.count_nonzero(late) > 1 and arrays[0][-1] - SETTLE_S > EXPOSURE_S:
+        out["steady"] = {"from_s": SETTLE_S, "to_s": float(arrays[0][-1]),
+                         **_metrics(*(x[late] for x in arrays), phi_ref)}
     return out
 
 
 def _metrics(t, psi_dot, phi, phi_dot, force, saturated, phi_ref: float) -> dict:
-    """The §9 metrics of one plant's run (arrays of shape (n,), SI).
+    """The metrics of one plant's run (arrays of shape (n,), SI).
 
     Returns:
         base_rate_rms_dps, platform_rate_rms_dps [°/s], attenuation_rate (platform over
-        base, inertial rates), platform_angle_rms_deg (φ − φ_ref [°]), blur_px_p95 (95th
-        percentile over the frames [px]), blur_px_max, frames, force_rms_n,
-        force_peak_n [N], saturated_fraction (of the control periods).
+        base, inertial rates), platform_angle_rms_deg (φ − φ_ref [°]),
+        platform_angle_jitter_rms_deg (the same less its least-squares line [°]),
+        blur_px_p95 (95th percentile over §9's frames [px]), blur_px_max, frames,
+        blur_px_p95_any_phase (over exposures starting at every sample [px]),
+        force_rms_n, force_peak_n [N], saturated_fraction (of the control periods).
     """
     base = _rms(np.degrees(psi_dot))
     plat = _rms(np.degrees(phi_dot))
-    blur = frame_blur(np.asarray(t), np.asarray(phi))
+    err = np.degrees(np.asarray(phi) - phi_ref)
+    line = np.polyval(np.polyfit(t - t[0], err, 1), t - t[0])
+    frames = frame_blur(t - t[0], phi)  # §9's frames start with the window
+    anyp = any_phase_blur(t, phi)
+    p95 = lambda b: float(np.percentile(b.px, 95)) if b.px.size else None  # noqa: E731
     return {
         "base_rate_rms_dps": base,
         "platform_rate_rms_dps": plat,
         "attenuation_rate": plat / base if base > BASE_RATE_FLOOR_DPS else None,
-        "platform_angle_rms_deg": _rms(np.degrees(np.asarray(phi) - phi_ref)),
-        "blur_px_p95": float(np.percentile(blur.px, 95)) if blur.px.size else None,
-        "blur_px_max": float(blur.px.max()) if blur.px.size else None,
-        "frames": int(blur.px.size),
+        "platform_angle_rms_deg": _rms(err),
+        "platform_angle_jitter_rms_deg": _rms(err - line),
+        "blur_px_p95": p95(frames),
+        "blur_px_max": float(frames.px.max()) if frames.px.size else None,
+        "frames": int(frames.px.size),
+        "blur_px_p95_any_phase": p95(anyp),
         "force_rms_n": _rms(force),
         "force_peak_n": float(np.abs(force).max()),
         "saturated_fraction": float(np.mean(saturated)),

@@ -3,9 +3,17 @@
 ``diagnosis.json`` (CONVENTIONS §8) lists the effects found, each parameter with its
 value and standard error. Each of the N plants draws every parameter from a normal
 distribution of that mean and standard deviation, clipped to the parameter's physical
-bounds. The plants run in one batch (one rollout per control period) under one
-controller, designed on the nominal model. Effects that act on a measurement (sensor
-effects) are not part of the plant and are skipped.
+bounds. The plants run under one controller, the run's own, in batches of
+:data:`CHUNK` plants (one rollout per control period for a batch), each batch with its
+own noise seed drawn from the run's seed: the batch size is a constant, so the plants'
+results do not depend on the machine. Effects that act on a measurement (sensor effects)
+are not part of the plant and are skipped.
+
+Each plant gets the metrics of :mod:`.metrics` and the margins of the controller on the
+plant's own linearization (its smooth effects; its dry friction left out, as in the
+design). A plant that fails (it leaves the mechanism's range, or MuJoCo cannot run it)
+or whose linear loop is unstable counts as unstable; the distributions are over the
+others: median, 95th percentile and worst (the largest, or for a margin the smallest).
 """
 
 from __future__ import annotations
@@ -13,11 +21,28 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
-from .. import effects as effects_mod
+from .. import analytic, effects as effects_mod
 from ..errors import InputError
+from ..kinematics import LoopClosureError
+from ..linearize import linearize
+from ..params import PAPER
+from . import base_model, design_model, loop, margins, metrics
+
+MAX_PLANTS = 20_000
+"""Most plants a Monte Carlo may draw."""
+CHUNK = 100
+"""Plants per batch: a constant, so that the noise each plant sees (one seed per batch)
+does not depend on the machine; large enough that the per-period Python work is shared."""
+SUMMARY_KEYS = ("attenuation_rate", "platform_angle_rms_deg", "platform_angle_jitter_rms_deg", "blur_px_p95",
+                "blur_px_p95_any_phase", "force_peak_n", "saturated_fraction")
+"""Metrics of the steady window summarized (larger is worse)."""
+MARGIN_KEYS = ("gain_margin_db", "phase_margin_deg", "delay_margin_s", "s_max", "t_max", "crossover_hz")
+"""Margins summarized; for the first three smaller is worse, for |S|max and |T|max larger."""
+LOWER_IS_WORSE = ("gain_margin_db", "phase_margin_deg", "delay_margin_s")
 
 
 def read_intervals(path: str | Path) -> list[dict]:
@@ -28,6 +53,10 @@ def read_intervals(path: str | Path) -> list[dict]:
     """
     path = Path(path)
     try:
+        if not path.is_file():
+            raise OSError("not a regular file")
+        if path.stat().st_size > 50_000_000:
+            raise OSError("larger than 50 MB")
         doc = json.loads(path.read_text())
         found = doc["effects"]
         out = []
@@ -41,7 +70,7 @@ def read_intervals(path: str | Path) -> list[dict]:
                 raise ValueError("a value or standard error is not finite")
             out.append({"name": e["name"], "where": e.get("where"), "params": params})
     except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read the diagnosis ({exc.__class__.__name__})") from None
+        raise InputError(f"{path}: cannot read the diagnosis ({exc.strerror if getattr(exc, 'strerror', None) else exc})") from None
     except (ValueError, KeyError, TypeError) as exc:
         raise InputError(f"{path}: not a diagnosis.json with an 'effects' list ({exc})") from None
     return out
@@ -66,12 +95,82 @@ def draw(intervals: list[dict], n: int, seed: int) -> list[list]:
     return plants
 
 
-def summary(per_plant: list[dict], keys) -> dict:
-    """5th, 50th, 95th percentile and the worst value of each metric over the plants."""
+def plant_linearization(effects, theta_ref: float):
+    """The linearization of a plant's smooth effects about θ_ref (its dry friction left
+    out, as the design does): analytic where the analytic model carries every effect,
+    else MuJoCo-numeric (:func:`.design_model.linearize_model`)."""
+    smooth = [e for e in effects if e.name not in design_model.DRY_FRICTION]
+    try:
+        return linearize(theta_ref, effects_mod.on_analytic(analytic.Model(), smooth))
+    except InputError:
+        from .. import mjcf
+
+        return design_model.linearize_model(mjcf.load_spec(PAPER, effects=smooth).compile(), theta_ref)
+
+
+def summary(per_plant: list[dict], keys, lower_is_worse=()) -> dict:
+    """Median, 95th percentile and worst of each value over the plants that have it."""
     out = {}
     for k in keys:
-        x = np.array([m[k] for m in per_plant if m[k] is not None], dtype=float)
+        x = np.array([m[k] for m in per_plant if m.get(k) is not None], dtype=float)
         if x.size:
-            out[k] = {"p5": float(np.percentile(x, 5)), "p50": float(np.percentile(x, 50)),
-                      "p95": float(np.percentile(x, 95)), "max": float(x.max())}
+            out[k] = {"n": int(x.size), "p50": float(np.percentile(x, 50)), "p95": float(np.percentile(x, 95)),
+                      "p5": float(np.percentile(x, 5)), "worst": float(x.min() if k in lower_is_worse else x.max())}
     return out
+
+
+def run(intervals: list[dict], n: int, *, base_effects, motion, make_controller: Callable, make_sensor: Callable,
+        seed: int, t_end: float, force_limit: float, timestep: float, theta_ref: float,
+        gyro_bandwidth_hz: float | None, progress: Callable[[str], None] | None = None) -> dict:
+    """Runs n plants drawn from the intervals (see the module's docstring).
+
+    Args:
+        intervals: from :func:`read_intervals`.
+        n: plants.
+        base_effects: the ``--effect`` effects every plant carries under the drawn ones.
+        motion: the base motion.
+        make_controller: a fresh controller (the run's design).
+        make_sensor: the sensor model for a given noise seed.
+        seed: the draw's seed; batch b's sensors get seeds from (seed, b).
+        t_end, force_limit, timestep: as for :func:`.loop.run_mujoco` and the plants.
+        theta_ref: [rad].
+        gyro_bandwidth_hz: the gyro's filter in the margins' loop (None: none).
+        progress: receives a line per batch.
+
+    Returns:
+        The ``monte_carlo`` entry of metrics.json.
+    """
+    plants = draw(intervals, n, seed)
+    ctrl0 = make_controller()
+    per = []
+    for b, start in enumerate(range(0, n, CHUNK)):
+        chunk = plants[start:start + CHUNK]
+        if progress:
+            progress(f"monte carlo: plants {start + 1} to {start + len(chunk)} of {n}")
+        models = base_model.variants(PAPER, base_effects, chunk, timestep=timestep)
+        chunk_seed = int(np.random.SeedSequence([seed, b]).generate_state(1)[0])
+        r = loop.run_mujoco(models, motion, make_controller(), t_end=t_end, force_limit=force_limit,
+                            sensor=make_sensor(chunk_seed))
+        for i, effs in enumerate(chunk):
+            m = metrics.metrics(r.t, r.psi_dot[i], r.phi[i], r.phi_dot[i], r.force[i], r.saturated[i], theta_ref)
+            entry = {"effects": [str(e) for e in effs], "failure": r.failure[i],
+                     **{k: m.get("steady", m).get(k) for k in SUMMARY_KEYS}}
+            if ctrl0.name != "hold":
+                try:
+                    mg = margins.margins(margins.loop(ctrl0, plant_linearization(base_effects + effs, theta_ref),
+                                                      gyro_bandwidth_hz))
+                    entry.update(linear_stable=mg.stable, **{k: getattr(mg, k) for k in MARGIN_KEYS})
+                except (InputError, LoopClosureError) as exc:
+                    entry.update(linear_stable=None, margins_error=str(exc))
+            entry["unstable"] = entry["failure"] is not None or entry.get("linear_stable") is False
+            per.append(entry)
+    good = [e for e in per if not e["unstable"]]
+    return {"n": n, "seed": seed, "chunk": CHUNK,
+            "intervals": [{"name": e["name"], "where": e["where"],
+                           "params": {k: {"value": v, "stderr": sd} for k, (v, sd) in e["params"].items()}}
+                          for e in intervals],
+            "unstable": sum(e["unstable"] for e in per), "share_unstable": sum(e["unstable"] for e in per) / n,
+            "window": "steady" if metrics.SETTLE_S < t_end else "whole run",
+            "summary": summary(good, SUMMARY_KEYS),
+            "margins": summary(good, MARGIN_KEYS, LOWER_IS_WORSE) if ctrl0.name != "hold" else {},
+            "plants": per}

@@ -30,6 +30,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from .. import analytic
+from ..errors import CheckFailed
 from ..linearize import linearize
 from ..params import PAPER
 from . import base_model, controllers, loop, moving_base, sensors
@@ -79,22 +80,32 @@ SWEEP_AMP = math.radians(0.1)
 
 def measure_sweep(name: str, theta_ref: float = 0.0, rate: float = 1000.0, freqs_hz: Sequence[float] = SWEEP_FREQS_HZ,
                   *, amp: float = SWEEP_AMP, periods: int = 4, settle_s: float = 0.3, force_limit: float = 2.0,
-                  gains: dict | None = None, ss=None, feedforward: bool = False) -> Sweep:
+                  gains: dict | None = None, ss=None, feedforward: bool = False, timestep: float | None = None,
+                  progress=None) -> Sweep:
     """Measures the attenuation at each frequency on the MuJoCo plant (ideal sensor).
 
     The plant is the nominal one; ``ss`` is the linearization the controller is designed
     on (default the nominal one); ``feedforward`` adds a base IMU (true ψ, ψ̇) and the
     base-rate feedforward. Each run lasts settle_s plus ``periods`` whole periods (at least 0.1 s); the
     attenuation is the camera's sampled rate RMS over the base's over those periods.
+    ``timestep`` is the plant's physics step [s] (None: the model's 0.1 ms);
+    ``progress(i, n, f)`` is called before the i-th of n frequencies f [Hz].
+
+    Raises:
+        CheckFailed: the plant failed at a frequency (the linear loop is unstable there).
     """
-    plant = base_model.build_model(PAPER)
+    plant = base_model.build_model(PAPER, timestep=timestep)
     measured, preds = [], []
-    for f in freqs_hz:
+    for i, f in enumerate(freqs_hz):
+        if progress:
+            progress(i + 1, len(freqs_hz), f)
         ctrl = controllers.make(name, theta_ref, rate, ss=ss, feedforward=feedforward, **(gains or {}))
         window = max(periods / f, 0.1)
         window = math.ceil(window * f) / f  # whole periods
         run = loop.run_mujoco(plant, PitchSine(amp, f), ctrl, t_end=settle_s + window, force_limit=force_limit,
                               sensor=sensors.Ideal(base_imu=feedforward))
+        if run.failure[0]:
+            raise CheckFailed(f"sweep at {f:g} Hz: {run.failure[0]}")
         late = run.t >= run.t[-1] + 1.0 / rate - window - 1e-9
         measured.append(float(np.sqrt(np.mean(run.phi_dot[0, late] ** 2)) / np.sqrt(np.mean(run.psi_dot[0, late] ** 2))))
         preds.append(float(predicted_attenuation(ctrl, f)))

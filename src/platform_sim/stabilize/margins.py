@@ -1,0 +1,171 @@
+"""Stability margins of the discrete loop, its computation delay included.
+
+The loop is broken at the plant's input, the motor command: the one point where the
+``lqr`` and ``pid`` laws close a single loop (they feed back two measurements, φ and
+φ̇). With ξ_k of :func:`.controllers.loop_matrices` (the ZOH-sampled plant, the integral
+and the command of the last period, which the plant receives one period late) and the
+law δF_k = −k ξ_k, the loop gain is
+
+    L(z) = k (z I − Φ)⁻¹ Γ,   S = 1 / (1 + L),   T = L / (1 + L),
+
+on the unit circle z = e^{iωT_s} up to the Nyquist frequency. With the ``default``
+sensors the gyro's first-order filter sits on φ̇: the state gains the filter's last
+output f_{k−1}, and k acts on f_k = a f_{k−1} + (1 − a) φ̇_k (the gyro at the control rate;
+the integrated angle passes φ unchanged). The sensors' other parts (the encoder, the
+complementary filters, a base IMU) do not enter the linear loop: what they add is
+either identity in φ or outside the loop (feedforward).
+
+Margins are read off L(e^{iωT_s}) on a dense logarithmic grid, each crossing refined
+with Brent's method:
+
+- gain margin: 1/|L| at the phase crossovers (L real and negative) where |L| < 1, the
+  smallest (the factor by which the loop gain may grow); ``gain_margin_low`` the same
+  where |L| > 1 (the factor by which it may shrink), if any;
+- phase margin: 180° + ∠L at the gain crossovers (|L| = 1), the smallest; the crossover
+  frequency is that crossing's;
+- delay margin: the smallest phase margin over crossover frequency, PM / ω_c: the extra
+  delay the loop takes before it goes unstable (also in control periods);
+- |S|max and |T|max over the frequencies up to Nyquist.
+
+``tests/test_stabilize_margins.py`` checks these against python-control's
+``stability_margins`` and, exactly, against the closed-loop eigenvalues: at the gain
+margin's factor the loop has a pole on the unit circle at the phase crossover frequency.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from scipy.optimize import brentq, minimize_scalar
+
+from ..linearize import StateSpace
+from . import controllers
+
+GRID = 4000
+"""Points of the logarithmic frequency grid."""
+F_MIN_HZ = 1e-3
+"""Lowest frequency of the grid [Hz]."""
+
+
+class Loop(NamedTuple):
+    """The loop broken at the plant's input: L(z) = k (zI − Phi)⁻¹ Gam; rate [Hz]."""
+
+    Phi: np.ndarray
+    Gam: np.ndarray
+    k: np.ndarray
+    rate: float
+
+    def gain(self, freqs_hz) -> np.ndarray:
+        """L(e^{iωT_s}) at each frequency [Hz] (complex, shaped like freqs_hz)."""
+        f = np.atleast_1d(np.asarray(freqs_hz, dtype=float))
+        z = np.exp(2j * math.pi * f / self.rate)
+        n = self.Phi.shape[0]
+        M = z[:, None, None] * np.eye(n) - self.Phi[None]
+        x = np.linalg.solve(M, np.broadcast_to(self.Gam[None].astype(complex), (f.size, n, 1)))
+        return (self.k @ x[..., 0].T).reshape(np.shape(freqs_hz))
+
+    @property
+    def closed_loop_poles(self) -> np.ndarray:
+        return np.linalg.eigvals(self.Phi - self.Gam @ self.k[None, :])
+
+
+def loop(ctrl: controllers.Controller, ss: StateSpace, gyro_bandwidth_hz: float | None = None) -> Loop:
+    """The loop of a feedback law on the linear plant ``ss`` (its design model, or another
+    plant), with the gyro's first-order filter of that bandwidth [Hz] on φ̇ (None: the
+    true rate, as with the ``ideal`` sensor)."""
+    Phi, Gam = controllers.loop_matrices(ss, ctrl.rate)
+    k = controllers.feedback_row(ctrl)
+    if gyro_bandwidth_hz is None:
+        return Loop(Phi, Gam, k, ctrl.rate)
+    a = math.exp(-2 * math.pi * gyro_bandwidth_hz / ctrl.rate)
+    n = Phi.shape[0]
+    Pa = np.zeros((n + 1, n + 1))
+    Pa[:n, :n] = Phi
+    Pa[n, 1], Pa[n, n] = 1 - a, a  # f_k = a f_{k−1} + (1 − a) φ̇_k
+    ka = np.concatenate([k, [0.0]])
+    ka[1], ka[n] = k[1] * (1 - a), k[1] * a
+    return Loop(Pa, np.vstack([Gam, [[0.0]]]), ka, ctrl.rate)
+
+
+class Margins(NamedTuple):
+    """Stability margins (see the module's docstring); None where a crossing is absent."""
+
+    stable: bool
+    gain_margin: float | None
+    gain_margin_db: float | None
+    phase_crossover_hz: float | None
+    gain_margin_low: float | None
+    phase_margin_deg: float | None
+    crossover_hz: float | None
+    delay_margin_s: float | None
+    delay_margin_periods: float | None
+    s_max: float
+    s_max_hz: float
+    t_max: float
+    t_max_hz: float
+
+    def to_json(self) -> dict:
+        return {k: (None if v is None else (bool(v) if isinstance(v, (bool, np.bool_)) else float(v)))
+                for k, v in self._asdict().items()}
+
+
+def grid(rate: float) -> np.ndarray:
+    """The frequency grid [Hz], F_MIN_HZ to Nyquist."""
+    return np.geomspace(F_MIN_HZ, rate / 2, GRID)
+
+
+def _crossings(f, y, fn):
+    """Refined roots of fn between grid points where y changes sign."""
+    out = []
+    for i in np.flatnonzero(np.sign(y[:-1]) * np.sign(y[1:]) < 0):
+        out.append(brentq(fn, f[i], f[i + 1], xtol=1e-12 * f[i + 1], rtol=1e-12))
+    return out
+
+
+def _peak(lp: Loop, f, mag_fn):
+    v = mag_fn(lp.gain(f))
+    i = int(np.argmax(v))
+    lo, hi = f[max(i - 1, 0)], f[min(i + 1, f.size - 1)]
+    if hi > lo:
+        res = minimize_scalar(lambda x: -float(mag_fn(lp.gain(x))), bounds=(lo, hi), method="bounded",
+                              options={"xatol": 1e-9 * hi})
+        if -res.fun > v[i]:
+            return float(-res.fun), float(res.x)
+    return float(v[i]), float(f[i])
+
+
+def margins(lp: Loop) -> Margins:
+    """The margins of a loop (see the module's docstring)."""
+    f = grid(lp.rate)
+    L = lp.gain(f)
+    stable = bool(np.all(np.abs(lp.closed_loop_poles) < 1))
+    nyq = lp.rate / 2
+    # Phase crossovers: L real and negative (Im L changes sign where Re L < 0), and
+    # Nyquist itself, where L is real.
+    phase_x = [x for x in _crossings(f, L.imag, lambda x: float(lp.gain(x).imag)) if lp.gain(x).real < 0]
+    if float(lp.gain(nyq).real) < 0:
+        phase_x.append(nyq)
+    ratios = [(1.0 / abs(complex(lp.gain(x))), x) for x in phase_x]
+    upper = min((r for r in ratios if r[0] > 1), default=None)
+    lower = max((r for r in ratios if r[0] < 1), default=None)
+    gain_x = _crossings(f, np.abs(L) - 1, lambda x: abs(complex(lp.gain(x))) - 1)
+    pms = [(math.degrees(math.remainder(np.angle(complex(lp.gain(x))) + math.pi, 2 * math.pi)), x) for x in gain_x]
+    pm = min(pms, default=None)
+    delays = [max(p, 0.0) * math.pi / 180 / (2 * math.pi * x) for p, x in pms]
+    dm = min(delays, default=None)
+    s_max, s_hz = _peak(lp, f, lambda g: np.abs(1 / (1 + g)))
+    t_max, t_hz = _peak(lp, f, lambda g: np.abs(g / (1 + g)))
+    return Margins(
+        stable=stable,
+        gain_margin=upper[0] if upper else None,
+        gain_margin_db=20 * math.log10(upper[0]) if upper else None,
+        phase_crossover_hz=upper[1] if upper else None,
+        gain_margin_low=lower[0] if lower else None,
+        phase_margin_deg=pm[0] if pm else None,
+        crossover_hz=pm[1] if pm else None,
+        delay_margin_s=dm,
+        delay_margin_periods=dm * lp.rate if dm is not None else None,
+        s_max=s_max, s_max_hz=s_hz, t_max=t_max, t_max_hz=t_hz,
+    )
