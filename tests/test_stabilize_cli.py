@@ -59,9 +59,13 @@ def test_metrics_follow_their_definitions(lqr_run):
     assert m["attenuation_rate"] == pytest.approx(rate / m["base_rate_rms_dps"], rel=1e-6)
     assert m["force_peak_n"] == pytest.approx(np.abs(tr["force"]).max(), rel=1e-8)
     steady = m["steady"]
-    late = tr["t"] >= steady["from_s"]
+    # The steady window: from 0.25 s over whole periods of the 2 Hz pitch (0.5 s) whose
+    # exposures end within the run: [0.25, 0.75) of a 1 s run.
+    assert (steady["from_s"], steady["to_s"]) == pytest.approx((0.25, 0.75), abs=1e-12)
+    late = (tr["t"] >= steady["from_s"] - 1e-9) & (tr["t"] < steady["to_s"] - 1e-9)
     assert steady["platform_rate_rms_dps"] == pytest.approx(math.degrees(math.sqrt(np.mean(tr["phi_dot"][late] ** 2))),
                                                             rel=1e-6)
+    assert steady["base_rate_rms_dps"] == pytest.approx(1.0 * 2 * math.pi * 2 / math.sqrt(2), rel=1e-4)
     # Over 1 s the start (the camera starts with the base's rate) weighs in the whole-run RMS.
     assert steady["attenuation_rate"] < m["attenuation_rate"]
 
@@ -126,7 +130,7 @@ BAD = [
     (["--disturbance", PITCH, "--controller", "lqr", "--gain", "kp=3"], "unknown parameter 'kp'"),
     (["--disturbance", PITCH, "--controller", "lqr", "--force-limit", "0"], "force limit"),
     (["--disturbance", PITCH, "--controller", "lqr", "--physics-step", "3e-4"], "whole number of physics steps"),
-    (["--disturbance", PITCH, "--controller", "lqr", "--physics-step", "1e-3"], "up to 0.0005"),
+    (["--disturbance", PITCH, "--controller", "lqr", "--physics-step", "2e-3"], "up to 0.001"),
     (["--disturbance", PITCH, "--controller", "lqr", "--t-end", "nan"], "finite"),
     (["--disturbance", PITCH, "--controller", "lqr", "--theta-ref-deg", "40"], "working range"),
     (["--disturbance", PITCH, "--controller", "lqr", "--effect", "sensor_bias:offset=0.01"], "measurement"),

@@ -76,7 +76,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--t-end", type=_number, default=2.0, metavar="S",
                         help=f"run length [s] (default 2, at most {bench.MAX_T_END:g}, at least 10 control periods)")
     parser.add_argument("--physics-step", type=_number, metavar="S",
-                        help="physics step [s] (default: the control period in steps of at most 0.5 ms, at least two)")
+                        help="physics step [s], at most 1 ms (default: the control period, in as few whole steps of at most 1 ms as it takes)")
     parser.add_argument("--seed", type=_whole, default=0, help="seed of the sensor noise, a whole number >= 0 (default 0)")
     parser.add_argument("--sweep", action="store_true",
                         help="also measure the attenuation against frequency (0.1 deg pitch, ideal sensor) over "

@@ -160,13 +160,16 @@ def _impulse_steps(jump: float, t_imp: float, t_step: float, dt: float) -> list[
     return out
 
 
-def base_controls(model: mujoco.MjModel, motion: Disturbance, t0: float, nstep: int) -> np.ndarray:
+def base_controls(model: mujoco.MjModel, motion: Disturbance, t0: float, nstep: int,
+                  jumped: Iterable[float] = ()) -> np.ndarray:
     """The drives' ctrl for the physics steps starting at t0, t0 + dt, ..., shape (nstep, 2).
 
     Columns: ``base_z_drive``, ``base_pitch_drive`` (order of :data:`BASE_JOINTS`).
     Each step's ctrl is q̈_ref + k_p q_ref + k_d q̇_ref at the step's midpoint; a rate
-    jump is realized over two steps (:func:`_impulse_steps`).
+    jump is realized over two steps (:func:`_impulse_steps`), except those at the times
+    ``jumped`` [s], which the caller applies to the state (:func:`impulse_state`).
     """
+    jumped = tuple(jumped)
     dt = model.opt.timestep
     w = np.array([_track_rate(model, "base_z"), _track_rate(model, "base_pitch")])
     mid = t0 + dt * (np.arange(nstep) + 0.5)
@@ -175,6 +178,8 @@ def base_controls(model: mujoco.MjModel, motion: Disturbance, t0: float, nstep: 
     pos = np.stack([st.z, st.psi], -1)
     vel = np.stack([st.dz, st.dpsi], -1)
     for imp in motion.impulses:
+        if any(abs(imp.t - tj) < 1e-9 for tj in jumped):
+            continue
         first = int(math.floor((imp.t - t0) / dt + 1e-9))
         t_step = t0 + first * dt
         for col, jump in ((0, imp.dz), (1, imp.dpsi)):
@@ -186,6 +191,38 @@ def base_controls(model: mujoco.MjModel, motion: Disturbance, t0: float, nstep: 
                     pos[first + k, col] += dpos
                     vel[first + k, col] += dvel
     return acc + w**2 * pos + 2 * w * vel
+
+
+def impulse_state(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray, dpsi: float) -> np.ndarray:
+    """The full state just after the base's pitch rate jumps by ψ̇ += dpsi [rad/s] (a
+    footfall), ż unchanged.
+
+    An impact is an impulse: the base's DOFs receive generalized impulses p, the loop
+    closure its own (λ), and the velocities jump by Δv = M⁻¹ (B p + Jᵀ λ) with J Δv = 0
+    (J the loop closure's rows; M with the base's armature): p is chosen so that the
+    base's rates jump by exactly (0, dpsi), and the mechanism takes its share, as the
+    analytic model's M Δθ̇ = −N Δψ̇ (:func:`.moving_base.impulse_jump`, to 1e-13).
+    Positions do not jump. This is exact where the step-held drive realizes a jump over
+    two steps (:func:`base_controls`).
+    """
+    mujoco.mj_setState(model, data, state, simulation.FULL)
+    mujoco.mj_forward(model, data)
+    nv = model.nv
+    M = np.zeros((nv, nv))
+    mujoco.mj_fullM(model, data, M)
+    rows = data.efc_type[:data.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+    J = data.efc_J[:data.nefc * nv].reshape(data.nefc, nv)[rows]
+    base = [int(model.joint(n).dofadr[0]) for n in BASE_JOINTS]
+    E = np.zeros((nv, 2))
+    E[base, [0, 1]] = 1.0
+    Mi_E, Mi_Jt = np.linalg.solve(M, E), np.linalg.solve(M, J.T)
+    # The planar loop's closure has a row of zeros (across the plane): a pseudo-inverse.
+    dv = Mi_E - Mi_Jt @ np.linalg.pinv(J @ Mi_Jt) @ (J @ Mi_E)  # velocity jumps per unit impulse on each base DOF
+    p = np.linalg.solve(dv[base], np.array([0.0, dpsi]))
+    data.qvel[:] = data.qvel + dv @ p
+    out = np.empty_like(state)
+    mujoco.mj_getState(model, data, out, simulation.FULL)
+    return out
 
 
 def actuator_index(model: mujoco.MjModel) -> dict[str, int]:

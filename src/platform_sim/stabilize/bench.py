@@ -122,6 +122,7 @@ class Result(NamedTuple):
     sensor: object
     metrics: dict
     design: Design
+    physics_step: float
     sweep: rejection.Sweep | None = None
     monte_carlo: dict | None = None
 
@@ -176,8 +177,8 @@ def check(s: Settings) -> tuple[float, float, int]:
         raise InputError("--diagnosis is read by --monte-carlo N only; give both")
     if s.monte_carlo is not None and not (isinstance(s.monte_carlo, int) and 1 <= s.monte_carlo <= MAX_PLANTS):
         raise InputError(f"--monte-carlo N needs a whole number of plants from 1 to {MAX_PLANTS}, got {s.monte_carlo!r}")
-    dt = loop.physics_step(rate, s.physics_step)
     nper = loop.periods(s.t_end, rate)
+    dt = loop.physics_step(rate, s.physics_step, loop.jumps(parse_all(s.disturbances, s.t_end), rate, nper / rate)[1])
     steps = nper * round(1.0 / (rate * dt))
     if steps > MAX_STEPS:
         raise InputError(f"the run would take {steps:.3g} physics steps (t_end {s.t_end:g} s at {rate:g} Hz, "
@@ -215,7 +216,8 @@ def run(s: Settings, progress: Progress | None = None) -> Result:
         design = design._replace(loop=lp, margins=margins.margins(lp))
     r = loop.run_mujoco(plant, motion, ctrl, t_end=s.t_end, force_limit=s.force_limit, sensor=sensor,
                         progress=_fraction(say, "closed loop"))
-    m = metrics.metrics(r.t, r.psi_dot[0], r.phi[0], r.phi_dot[0], r.force[0], r.saturated[0], theta_ref)
+    m = metrics.metrics(r.t, r.psi_dot[0], r.phi[0], r.phi_dot[0], r.force[0], r.saturated[0], theta_ref,
+                        motion.period)
     sweep = None
     if s.sweep:
         sweep = rejection.measure_sweep(s.controller, theta_ref, s.control_rate, force_limit=s.force_limit,
@@ -229,7 +231,7 @@ def run(s: Settings, progress: Progress | None = None) -> Result:
                             force_limit=s.force_limit, timestep=dt, theta_ref=theta_ref,
                             gyro_bandwidth_hz=_gyro_bandwidth(sensor), progress=say)
         mc["diagnosis"] = str(s.diagnosis)
-    return Result(s, r, ctrl, sensor, m, design, sweep, mc)
+    return Result(s, r, ctrl, sensor, m, design, dt, sweep, mc)
 
 
 def _fraction(say: Progress, what: str) -> loop.Progress:
@@ -295,7 +297,12 @@ def metrics_json(res: Result) -> dict:
     out = {"controller": ctrl, **res.metrics, "pass": res.failure is None, "failure": res.failure,
            "design": design, "sensor": res.sensor.params(), "disturbances": list(s.disturbances),
            "effects": list(s.effects), "t_end_s": s.t_end, "periods": int(res.run.t.size),
-           "physics_step_s": loop.physics_step(s.control_rate, s.physics_step), "goal_window": {"from_s": metrics.SETTLE_S, "to_s": float(res.run.t[-1])}}
+           "physics_step_s": res.physics_step,
+           "steady_window": {"from_s": res.metrics.get("steady", {}).get("from_s"),
+                             "to_s": res.metrics.get("steady", {}).get("to_s"),
+                             "base_period_s": parse_all(s.disturbances, s.t_end).period,
+                             "why": "after the start transient, over whole periods of the base motion; the goal "
+                                    "figures are these (docs/stabilize.md §4)"}}
     if res.monte_carlo is not None:
         out["monte_carlo"] = res.monte_carlo
     if res.sweep is not None:

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg import expm, solve_discrete_are
+from scipy.linalg import solve_discrete_are
 
 from .. import analytic
 from ..errors import InputError
@@ -163,12 +163,31 @@ PID_BANDWIDTH_HZ = 20.0
 """Natural frequency of the default PID's PD part [Hz]."""
 
 
+def expm_small(M: np.ndarray) -> np.ndarray:
+    """The matrix exponential of a small square matrix (real or complex): Taylor to order
+    20 after scaling to a norm ≤ 1/2, then squared back (a truncation below 1e-25).
+
+    ``scipy.linalg.expm`` gives the same to round-off, but its compiled Padé step hands
+    3×3 products to a multithreaded BLAS, which on a busy machine took 18 ms a call (60 µs
+    with one thread); the Monte Carlo discretizes each plant's loop, and here numpy's own
+    small products take microseconds."""
+    s = max(0, int(np.ceil(np.log2(max(np.abs(M).sum(axis=1).max(), 1e-300) / 0.5))))
+    A = M / 2.0**s
+    E = term = np.eye(M.shape[0], dtype=M.dtype)
+    for k in range(1, 21):
+        term = term @ A / k
+        E = E + term
+    for _ in range(s):
+        E = E @ E
+    return E
+
+
 def discrete_plant(ss: StateSpace, rate: float) -> tuple[np.ndarray, np.ndarray]:
     """(Ad, Bd): the ZOH discretization of (A, B) at the control rate."""
     Ts = 1.0 / rate
     aug = np.zeros((3, 3))
     aug[:2, :2], aug[:2, 2:] = ss.A, ss.B
-    E = expm(aug * Ts)
+    E = expm_small(aug * Ts)
     return E[:2, :2], E[:2, 2:]
 
 

@@ -56,9 +56,11 @@ def _zeros(t) -> np.ndarray:
 
 
 class Disturbance:
-    """A base motion. Subclasses implement :meth:`state`; ``impulses`` lists rate jumps."""
+    """A base motion. Subclasses implement :meth:`state`; ``impulses`` lists rate jumps;
+    ``period`` is the motion's period [s] if it is periodic (None otherwise, or still)."""
 
     impulses: tuple[Impulse, ...] = ()
+    period: float | None = None
 
     def state(self, t) -> BaseState:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -84,6 +86,24 @@ class Sum(Disturbance):
     def impulses(self) -> tuple[Impulse, ...]:  # type: ignore[override]
         return tuple(sorted((i for p in self.parts for i in p.impulses), key=lambda i: i.t))
 
+    @property
+    def period(self) -> float | None:  # type: ignore[override]
+        """The common period of the parts: the shortest whole multiple (up to 100) of the
+        longest that each part's period divides; None if a part is not periodic, or if
+        there is no such multiple. Still parts (no period and no motion) are skipped."""
+        periods = [p.period for p in self.parts if not _still(p)]
+        if not periods or any(x is None for x in periods):
+            return None
+        longest = max(periods)
+        for n in range(1, 101):
+            if all(abs(n * longest / x - round(n * longest / x)) < 1e-9 * n * longest / x for x in periods):
+                return n * longest
+        return None
+
+
+def _still(d: Disturbance) -> bool:
+    return getattr(d, "amp", None) == 0
+
 
 def _sine(t, amp: float, omega: float, phase: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A sin(ωt + phase) and its first two derivatives."""
@@ -99,6 +119,10 @@ class PitchSine(Disturbance):
     amp: float
     freq: float
 
+    @property
+    def period(self) -> float | None:  # type: ignore[override]
+        return 1.0 / self.freq if self.freq > 0 else None
+
     def state(self, t) -> BaseState:
         z = _zeros(t)
         return BaseState(*_sine(t, self.amp, 2 * math.pi * self.freq), z, z, z)
@@ -110,6 +134,10 @@ class BounceSine(Disturbance):
 
     amp: float
     freq: float
+
+    @property
+    def period(self) -> float | None:  # type: ignore[override]
+        return 1.0 / self.freq if self.freq > 0 else None
 
     def state(self, t) -> BaseState:
         z = _zeros(t)
@@ -159,6 +187,11 @@ class Gait(Disturbance):
     bounce: float = 5e-3
     impact: float = 0.5 * DEG
     duration: float = 1.0
+
+    @property
+    def period(self) -> float:  # type: ignore[override]
+        """1/F: the stride (two footfalls; the trunk's motion repeats with it)."""
+        return 1.0 / self.freq
 
     @property
     def footfalls(self) -> np.ndarray:

@@ -11,10 +11,12 @@ command acts from t_{k+1}. During the first period the plant gets the controller
 initial command (F*; nothing has been sampled yet).
 
 What makes it fast (docs/stabilize.md §5): the physics step is the control period
-divided into :func:`physics_step` steps (0.5 ms at 1 kHz, not the mechanism's 0.1 ms);
+divided into :func:`physics_step` steps (1 ms at 1 kHz, not the mechanism's 0.1 ms), and
+a footfall's jump of the base's rate is applied to the state at its sample (:func:`jumps`);
 the rollout runs into preallocated arrays without its Python-side checks; and a single
 plant runs the sensor and control laws on numpy scalars rather than arrays of one,
-which costs a tenth per operation (the laws are written once, for both).
+which costs a tenth per operation (the laws are written once, for both: a single
+plant's values are Python floats).
 
 A plant fails, and the run reports it rather than its numbers, when MuJoCo warns (it
 then resets the plant: the simulation is unstable), when θ leaves the mechanism's range
@@ -44,13 +46,10 @@ from . import base_model, moving_base, sensors
 from .controllers import Controller
 from .disturbances import Disturbance
 
-MAX_PHYSICS_STEP = 5e-4
-"""Largest physics step [s] :func:`physics_step` chooses. Against the mechanism's 0.1 ms
-it moves the goal figures by ≤ 0.3 % (docs/stabilize.md §5); 1 ms moved them by up to 17 %
-(a footfall's rate jump then spans two control periods)."""
-MIN_STEPS_PER_PERIOD = 2
-"""A period has at least two physics steps: the drive realizes a footfall's rate jump
-over two steps (:func:`.base_model.base_controls`), which then ends within the period."""
+MAX_PHYSICS_STEP = 1e-3
+"""Largest physics step [s]. Against the mechanism's 0.1 ms step, 1 ms moves the goal
+figures by less than 0.1 % (docs/stabilize.md §5; the base's tracking slows with the
+step, :func:`.base_model.tracking_hz`, and footfalls are exact jumps of the state)."""
 MIN_PERIODS = 10
 """Fewest control periods of a run (metrics of fewer samples mean nothing)."""
 
@@ -89,10 +88,29 @@ class LoopRun(NamedTuple):
         return int(bad[0]) if bad.size else self.t.size
 
 
-def physics_step(rate: float, step: float | None = None) -> float:
+def jumps(motion: Disturbance, rate: float, t_end: float) -> tuple[dict[int, float], bool]:
+    """The base's rate jumps the loop applies to the state (:func:`.base_model.impulse_state`):
+    {period index: Δψ̇ [rad/s]} of those at a sample time t_k (0 < t_k < t_end), and
+    whether others remain, which the drive realizes over two steps instead."""
+    out: dict[int, float] = {}
+    rest = False
+    for imp in motion.impulses:
+        k = round(imp.t * rate)
+        if not 0 < imp.t < t_end:
+            continue
+        if imp.dz == 0 and abs(imp.t * rate - k) < 1e-9 * max(1.0, k):
+            out[k] = out.get(k, 0.0) + imp.dpsi
+        else:
+            rest = True
+    return out, rest
+
+
+def physics_step(rate: float, step: float | None = None, two_step_jumps: bool = False) -> float:
     """The physics step [s] for a control rate [Hz]: the given ``step`` if any (the period
     must then be a whole number of it), else the period divided into the fewest whole
-    steps of at most :data:`MAX_PHYSICS_STEP`, and at least :data:`MIN_STEPS_PER_PERIOD`.
+    steps of at most :data:`MAX_PHYSICS_STEP`, at least two if the drive must realize a
+    rate jump over two steps (``two_step_jumps``, see :func:`jumps`), so that it ends
+    within a period.
 
     Raises:
         InputError: a rate or step that is not a positive number, or a period that is
@@ -102,7 +120,7 @@ def physics_step(rate: float, step: float | None = None) -> float:
         raise InputError(f"control rate must be a positive number of Hz, got {rate!r}")
     period = 1.0 / rate
     if step is None:
-        return period / max(MIN_STEPS_PER_PERIOD, math.ceil(period / MAX_PHYSICS_STEP - 1e-9))
+        return period / max(2 if two_step_jumps else 1, math.ceil(period / MAX_PHYSICS_STEP - 1e-9))
     if not (isinstance(step, (int, float)) and math.isfinite(step) and 0 < step <= MAX_PHYSICS_STEP):
         raise InputError(f"physics step must be a positive number of seconds up to {MAX_PHYSICS_STEP:g}, got {step!r}")
     n = round(period / step)
@@ -196,11 +214,11 @@ def run_mujoco(
     idx = base_model.actuator_index(m0)
     theta0 = controller.theta_ref if theta0 is None else theta0
     state = np.stack([base_model.initial_state(m, motion, theta0, p) for m, p in zip(model_list, plist)])
-    scalar = nbatch == 1  # one plant: the laws run on numpy scalars (see the module's docstring)
+    scalar = nbatch == 1  # one plant: the laws run on Python floats (see the module's docstring)
     controller.start(None if scalar else nbatch)
     sensor = sensor or sensors.Ideal()
     psi0 = float(motion.state(np.array([0.0])).psi[0])
-    sensor.start(None if scalar else nbatch, _full(nbatch, theta0 + psi0, scalar), _full(nbatch, psi0, scalar),
+    sensor.start(None if scalar else nbatch, _full(nbatch, float(theta0 + psi0), scalar), _full(nbatch, psi0, scalar),
                  controller.rate)
     F0 = float(np.clip(controller.F_star, -force_limit, force_limit))
     F, sat = _full(nbatch, F0, scalar), _full(nbatch, abs(controller.F_star) > force_limit, scalar)
@@ -209,13 +227,15 @@ def run_mujoco(
     datas = [mujoco.MjData(m0) for _ in range(max(1, nthread))]
     stepped = any(map(stepping.needs_stepping, model_list))
     nu, nstate = m0.nu, state.shape[1]
-    ctrl = np.zeros((nbatch, nsub, nu))
+    z_col, pitch_col = idx["base_z_drive"], idx["base_pitch_drive"]
+    jump, _ = jumps(motion, controller.rate, nper * Ts)
+    drives = base_model.base_controls(m0, motion, 0.0, nper * nsub, jumped=[k * Ts for k in jump]).reshape(nper, nsub, 2)
+    # Every period's controls, the drives filled in: a period then sets the motor's only.
+    ctrl_all = np.zeros((nper, nbatch, nsub, nu))
+    ctrl_all[..., z_col], ctrl_all[..., pitch_col] = drives[:, None, :, 0], drives[:, None, :, 1]
     out_state = np.empty((nbatch, nsub, nstate))
     out_sens = np.empty((nbatch, nsub, m0.nsensordata))
-    z_col, pitch_col = idx["base_z_drive"], idx["base_pitch_drive"]
-    drive_cols = slice(z_col, z_col + 2) if pitch_col == z_col + 1 else [z_col, pitch_col]  # a slice is cheaper
-    drives = base_model.base_controls(m0, motion, 0.0, nper * nsub).reshape(nper, nsub, 2)
-    dz = motion.state(Ts * np.arange(nper)).dz  # O's vertical rate at the samples (for the accelerometer)
+    dz = motion.state(Ts * np.arange(nper)).dz.tolist()  # O's vertical rate at the samples (for the accelerometer)
     sl = simulation.sensor_slices(m0)
     cols = [sl[n].start for n in ("theta", "theta_dot", "psi", "psi_dot")]
     rec_sens = np.full((nper, nbatch, m0.nsensordata), np.nan)
@@ -231,8 +251,11 @@ def run_mujoco(
     with rollout.Rollout(nthread=nthread) as pool, simulation.collect_warnings() as warned:
         for k in range(nper):
             t0 = k * Ts
+            if k in jump:  # a footfall at t_k: the rates jump (exactly, see base_model.impulse_state)
+                for i in range(nbatch):
+                    state[i] = base_model.impulse_state(model_list[i], datas[0], state[i], jump[k])
+            ctrl = ctrl_all[k]
             ctrl[:, :, motor] = F if scalar else F[:, None]
-            ctrl[:, :, drive_cols] = drives[k]
             if stepped:  # MuJoCo lacks rate-dependent dry friction: simulation.rollout_runs' workaround
                 out_state[:], out_sens[:] = stepping.rollout(plants, datas[0], state, ctrl)
             else:
@@ -241,7 +264,8 @@ def run_mujoco(
             row = out_sens[:, 0]
             # MuJoCo resets a plant whose acceleration blows up (and warns): its clock goes back.
             if scalar:
-                theta, dtheta, psi, dpsi = row[0, cols[0]], row[0, cols[1]], row[0, cols[2]], row[0, cols[3]]
+                vals = row[0].tolist()
+                theta, dtheta, psi, dpsi = vals[cols[0]], vals[cols[1]], vals[cols[2]], vals[cols[3]]
                 if not (abs(theta) <= THETA_RANGE and not warned and abs(out_state[0, -1, 0] - t0 - Ts) < 0.5 * dt):
                     failure[0], fail_at[0] = _why(theta, warned, t0), k
                     break
@@ -285,7 +309,7 @@ def _why(theta: float, warned: list[str], t0: float) -> str:
 
 
 def _full(nbatch: int, value, scalar: bool):
-    return np.float64(value) if scalar and not isinstance(value, bool) else (value if scalar else np.full(nbatch, value))
+    return value if scalar else np.full(nbatch, value)
 
 
 def _record(model, t, rec_sens, rec_F, rec_sat, failure, fail_at) -> LoopRun:

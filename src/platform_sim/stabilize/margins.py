@@ -34,7 +34,10 @@ margin's factor the loop has a pole on the unit circle at the phase crossover fr
 
 from __future__ import annotations
 
+import cmath
+import functools
 import math
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -49,7 +52,8 @@ F_MIN_HZ = 1e-3
 """Lowest frequency of the grid [Hz]."""
 
 
-class Loop(NamedTuple):
+@dataclass(frozen=True)
+class Loop:
     """The loop broken at the plant's input: L(z) = k (zI − Phi)⁻¹ Gam; rate [Hz]."""
 
     Phi: np.ndarray
@@ -57,14 +61,35 @@ class Loop(NamedTuple):
     k: np.ndarray
     rate: float
 
+    @functools.cached_property
+    def _poles_residues(self):
+        """L(z) = Σ r_i / (z − λ_i) (Phi diagonalized), or None where Phi's eigenvectors
+        are too ill-conditioned for it (then L is solved for at each z)."""
+        lam, V = np.linalg.eig(self.Phi)
+        if np.linalg.cond(V) > 1e8:
+            return None
+        return lam, (self.k @ V) * np.linalg.solve(V, self.Gam[:, 0])
+
     def gain(self, freqs_hz) -> np.ndarray:
         """L(e^{iωT_s}) at each frequency [Hz] (complex, shaped like freqs_hz)."""
         f = np.atleast_1d(np.asarray(freqs_hz, dtype=float))
         z = np.exp(2j * math.pi * f / self.rate)
+        pr = self._poles_residues
+        if pr is not None:
+            lam, r = pr
+            return (r[None, :] / (z[:, None] - lam[None, :])).sum(axis=1).reshape(np.shape(freqs_hz))
         n = self.Phi.shape[0]
         M = z[:, None, None] * np.eye(n) - self.Phi[None]
         x = np.linalg.solve(M, np.broadcast_to(self.Gam[None].astype(complex), (f.size, n, 1)))
         return (self.k @ x[..., 0].T).reshape(np.shape(freqs_hz))
+
+    def gain_at(self, f_hz: float) -> complex:
+        """L at one frequency [Hz] (what the root finders call, many times)."""
+        pr = self._poles_residues
+        if pr is None:
+            return complex(self.gain(np.array([f_hz]))[0])
+        lam, r = pr
+        return complex(np.sum(r / (cmath.exp(2j * math.pi * f_hz / self.rate) - lam)))
 
     @property
     def closed_loop_poles(self) -> np.ndarray:
@@ -120,17 +145,17 @@ def _crossings(f, y, fn):
     """Refined roots of fn between grid points where y changes sign."""
     out = []
     for i in np.flatnonzero(np.sign(y[:-1]) * np.sign(y[1:]) < 0):
-        out.append(brentq(fn, f[i], f[i + 1], xtol=1e-12 * f[i + 1], rtol=1e-12))
+        out.append(brentq(fn, f[i], f[i + 1], xtol=1e-11 * f[i + 1], rtol=1e-11))
     return out
 
 
-def _peak(lp: Loop, f, mag_fn):
-    v = mag_fn(lp.gain(f))
+def _peak(lp: Loop, f, L, mag_fn):
+    v = mag_fn(L)
     i = int(np.argmax(v))
     lo, hi = f[max(i - 1, 0)], f[min(i + 1, f.size - 1)]
     if hi > lo:
-        res = minimize_scalar(lambda x: -float(mag_fn(lp.gain(x))), bounds=(lo, hi), method="bounded",
-                              options={"xatol": 1e-9 * hi})
+        res = minimize_scalar(lambda x: -float(mag_fn(lp.gain_at(x))), bounds=(lo, hi), method="bounded",
+                              options={"xatol": 1e-7 * hi})
         if -res.fun > v[i]:
             return float(-res.fun), float(res.x)
     return float(v[i]), float(f[i])
@@ -144,19 +169,19 @@ def margins(lp: Loop) -> Margins:
     nyq = lp.rate / 2
     # Phase crossovers: L real and negative (Im L changes sign where Re L < 0), and
     # Nyquist itself, where L is real.
-    phase_x = [x for x in _crossings(f, L.imag, lambda x: float(lp.gain(x).imag)) if lp.gain(x).real < 0]
-    if float(lp.gain(nyq).real) < 0:
+    phase_x = [x for x in _crossings(f, L.imag, lambda x: lp.gain_at(x).imag) if lp.gain_at(x).real < 0]
+    if lp.gain_at(nyq).real < 0:
         phase_x.append(nyq)
-    ratios = [(1.0 / abs(complex(lp.gain(x))), x) for x in phase_x]
+    ratios = [(1.0 / abs(lp.gain_at(x)), x) for x in phase_x]
     upper = min((r for r in ratios if r[0] > 1), default=None)
     lower = max((r for r in ratios if r[0] < 1), default=None)
-    gain_x = _crossings(f, np.abs(L) - 1, lambda x: abs(complex(lp.gain(x))) - 1)
-    pms = [(math.degrees(math.remainder(np.angle(complex(lp.gain(x))) + math.pi, 2 * math.pi)), x) for x in gain_x]
+    gain_x = _crossings(f, np.abs(L) - 1, lambda x: abs(lp.gain_at(x)) - 1)
+    pms = [(math.degrees(math.remainder(cmath.phase(lp.gain_at(x)) + math.pi, 2 * math.pi)), x) for x in gain_x]
     pm = min(pms, default=None)
     delays = [max(p, 0.0) * math.pi / 180 / (2 * math.pi * x) for p, x in pms]
     dm = min(delays, default=None)
-    s_max, s_hz = _peak(lp, f, lambda g: np.abs(1 / (1 + g)))
-    t_max, t_hz = _peak(lp, f, lambda g: np.abs(g / (1 + g)))
+    s_max, s_hz = _peak(lp, f, L, lambda g: np.abs(1 / (1 + g)))
+    t_max, t_hz = _peak(lp, f, L, lambda g: np.abs(g / (1 + g)))
     return Margins(
         stable=stable,
         gain_margin=upper[0] if upper else None,

@@ -3,20 +3,23 @@
 The §9 metrics are taken over the whole run, the start included. At t = 0 the platform
 is at rest relative to the base, so the camera starts with the base's rate, and the
 controller's first correction of it weighs in the whole-run rate RMS of a short run.
-The same metrics over the steady window, from :data:`SETTLE_S` to the end, are given
-under ``steady``: the goal figures are those (docs/stabilize.md §4), and a test checks
-that doubling the run moves each by less than 2 %.
+The same metrics over the steady window are given under ``steady``: from :data:`SETTLE_S`
+over the most whole periods of the base motion that the run holds (to the end if it is
+not periodic). The goal figures are those (docs/stabilize.md §4), and a test checks that
+doubling the run moves each by less than 2 %.
 
 Two figures are added to §9's, because §9's own depend on accidents of the run:
 
 - ``blur_px_p95_any_phase``: the 95th percentile of the blur over exposures starting at
-  every sample, so that their start phases are spread uniformly over any periodic
-  disturbance. §9's frames start at j/30 s, and the ``gait`` footfalls at k/4 s meet a
-  frame start every 0.5 s: 2 of 30 frames, a share set by the two numbers, not by the
-  controller.
+  every sample of whole periods, so that their start phases are spread uniformly over
+  the disturbance's period. §9's frames start at j/30 s, and the ``gait`` footfalls at
+  k/4 s meet a frame start every 0.5 s: 2 of 30 frames, a share set by the two numbers,
+  not by the controller.
 - ``platform_angle_jitter_rms_deg``: the camera-angle error less its least-squares line
-  over the window. An integrated gyro's bias makes the absolute error grow as bias · t
-  (docs/stabilize.md §4), so its RMS depends on the run's length; the jitter does not.
+  in each :data:`JITTER_WINDOW_S` of the window (the remainder dropped). An integrated
+  gyro's bias makes the absolute error grow as bias · t, and its noise makes it wander as
+  a random walk (docs/stabilize.md §4), so the absolute error's RMS depends on the run's
+  length; the jitter, over a fixed horizon, does not.
 """
 
 from __future__ import annotations
@@ -35,6 +38,8 @@ BASE_RATE_FLOOR_DPS = 1e-3
 base by about 1e-6 of its own rate) the attenuation is undefined (null)."""
 SETTLE_S = 0.25
 """Start of the ``steady`` window [s]: after the start transient."""
+JITTER_WINDOW_S = 1.0
+"""Horizon of the jitter [s]: a line is fitted to the error in each such piece."""
 FOCAL_PX = 600.0
 """Focal length [px] (§9): an angle δ [rad] sweeps f · tan δ ≈ f δ pixels."""
 
@@ -99,11 +104,22 @@ def _rms(x) -> float:
     return float(np.sqrt(np.mean(np.square(x))))
 
 
-def metrics(t, psi_dot, phi, phi_dot, force, saturated, phi_ref: float) -> dict:
-    """The §9 metrics over the whole run, with the same over the steady window (from
-    SETTLE_S to the end) under ``steady`` (absent when the run is not longer than
-    SETTLE_S plus one exposure). Samples from the first non-finite φ on (a plant that
-    failed) are left out."""
+def steady_window(t: np.ndarray, period: float | None) -> tuple[float, float]:
+    """[t_a, t_b): from SETTLE_S over the most whole periods [s] whose exposures end within
+    the samples t; to the last sample if ``period`` is None or no whole period fits."""
+    t_last = float(t[-1])
+    if period:
+        n = math.floor((t_last - EXPOSURE_S - SETTLE_S) / period + 1e-9)
+        if n >= 1:
+            return SETTLE_S, SETTLE_S + n * period
+    return SETTLE_S, t_last + 1e-12
+
+
+def metrics(t, psi_dot, phi, phi_dot, force, saturated, phi_ref: float, period: float | None = None) -> dict:
+    """The §9 metrics over the whole run, with the same over the steady window
+    (:func:`steady_window` of the base motion's ``period`` [s]) under ``steady`` (absent
+    when the run is not longer than SETTLE_S plus one exposure). Samples from the first
+    non-finite φ on (a plant that failed) are left out."""
     arrays = [np.asarray(x) for x in (t, psi_dot, phi, phi_dot, force, saturated)]
     bad = np.flatnonzero(~np.isfinite(arrays[2]))
     if bad.size:
@@ -111,37 +127,58 @@ def metrics(t, psi_dot, phi, phi_dot, force, saturated, phi_ref: float) -> dict:
     if arrays[0].size < 2:
         return {}
     out = _metrics(*arrays, phi_ref)
-    late = arrays[0] >= SETTLE_S - 1e-12
-    if np.count_nonzero(late) > 1 and arrays[0][-1] - SETTLE_S > EXPOSURE_S:
-        out["steady"] = {"from_s": SETTLE_S, "to_s": float(arrays[0][-1]),
-                         **_metrics(*(x[late] for x in arrays), phi_ref)}
+    t = arrays[0]
+    if np.count_nonzero(t >= SETTLE_S) > 1 and t[-1] - SETTLE_S > EXPOSURE_S:
+        t_a, t_b = steady_window(t, period)
+        keep = (t >= t_a - 1e-12) & (t <= t_b + EXPOSURE_S + 1e-12)  # the exposures need 10 ms past t_b
+        out["steady"] = {"from_s": t_a, "to_s": float(min(t_b, t[-1])),
+                         **_metrics(*(x[keep] for x in arrays), phi_ref, until=t_b)}
     return out
 
 
-def _metrics(t, psi_dot, phi, phi_dot, force, saturated, phi_ref: float) -> dict:
-    """The metrics of one plant's run (arrays of shape (n,), SI).
+def _jitter(t, err) -> float:
+    """RMS of err less its line in each JITTER_WINDOW_S piece of t (the whole, if shorter)."""
+    n = max(1, math.floor((t[-1] - t[0]) / JITTER_WINDOW_S + 1e-9))
+    width = (t[-1] - t[0]) / n if (t[-1] - t[0]) < JITTER_WINDOW_S else JITTER_WINDOW_S
+    res = []
+    for i in range(n):
+        sel = (t >= t[0] + i * width - 1e-12) & (t < t[0] + (i + 1) * width - 1e-12)
+        if np.count_nonzero(sel) > 2:
+            x = t[sel] - t[sel][0]
+            res.append(err[sel] - np.polyval(np.polyfit(x, err[sel], 1), x))
+    return _rms(np.concatenate(res)) if res else 0.0
+
+
+def _metrics(t, psi_dot, phi, phi_dot, force, saturated, phi_ref: float, until: float | None = None) -> dict:
+    """The metrics of one plant's run (arrays of shape (n,), SI): the samples before
+    ``until`` [s] (None: all), and the exposures that start before it.
 
     Returns:
         base_rate_rms_dps, platform_rate_rms_dps [°/s], attenuation_rate (platform over
         base, inertial rates), platform_angle_rms_deg (φ − φ_ref [°]),
-        platform_angle_jitter_rms_deg (the same less its least-squares line [°]),
+        platform_angle_jitter_rms_deg (the same less its line in each
+        JITTER_WINDOW_S [°]),
         blur_px_p95 (95th percentile over §9's frames [px]), blur_px_max, frames,
         blur_px_p95_any_phase (over exposures starting at every sample [px]),
         force_rms_n, force_peak_n [N], saturated_fraction (of the control periods).
     """
-    base = _rms(np.degrees(psi_dot))
-    plat = _rms(np.degrees(phi_dot))
+    inside = t < until - 1e-12 if until is not None else np.ones(t.size, dtype=bool)
+    base = _rms(np.degrees(psi_dot[inside]))
+    plat = _rms(np.degrees(phi_dot[inside]))
     err = np.degrees(np.asarray(phi) - phi_ref)
-    line = np.polyval(np.polyfit(t - t[0], err, 1), t - t[0])
     frames = frame_blur(t - t[0], phi)  # §9's frames start with the window
     anyp = any_phase_blur(t, phi)
+    if until is not None:
+        frames = Blur(frames.t[frames.t + t[0] < until - 1e-12], frames.px[frames.t + t[0] < until - 1e-12])
+        anyp = Blur(anyp.t[anyp.t < until - 1e-12], anyp.px[anyp.t < until - 1e-12])
+    t, err, force, saturated = t[inside], err[inside], np.asarray(force)[inside], np.asarray(saturated)[inside]
     p95 = lambda b: float(np.percentile(b.px, 95)) if b.px.size else None  # noqa: E731
     return {
         "base_rate_rms_dps": base,
         "platform_rate_rms_dps": plat,
         "attenuation_rate": plat / base if base > BASE_RATE_FLOOR_DPS else None,
         "platform_angle_rms_deg": _rms(err),
-        "platform_angle_jitter_rms_deg": _rms(err - line),
+        "platform_angle_jitter_rms_deg": _jitter(t, err),
         "blur_px_p95": p95(frames),
         "blur_px_max": float(frames.px.max()) if frames.px.size else None,
         "frames": int(frames.px.size),

@@ -152,7 +152,8 @@ def run(intervals: list[dict], n: int, *, base_effects, motion, make_controller:
         r = loop.run_mujoco(models, motion, make_controller(), t_end=t_end, force_limit=force_limit,
                             sensor=make_sensor(chunk_seed))
         for i, effs in enumerate(chunk):
-            m = metrics.metrics(r.t, r.psi_dot[i], r.phi[i], r.phi_dot[i], r.force[i], r.saturated[i], theta_ref)
+            m = metrics.metrics(r.t, r.psi_dot[i], r.phi[i], r.phi_dot[i], r.force[i], r.saturated[i], theta_ref,
+                                motion.period)
             entry = {"effects": [str(e) for e in effs], "failure": r.failure[i],
                      **{k: m.get("steady", m).get(k) for k in SUMMARY_KEYS}}
             if ctrl0.name != "hold":

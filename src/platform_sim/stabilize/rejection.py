@@ -27,7 +27,6 @@ import math
 from typing import NamedTuple, Sequence
 
 import numpy as np
-from scipy.linalg import expm
 
 from .. import analytic
 from ..errors import CheckFailed
@@ -53,7 +52,7 @@ def predicted_attenuation(ctrl: controllers.Controller, freqs_hz, model: analyti
         aug = np.zeros((3, 3), dtype=complex)
         aug[:2, :2], aug[1, 2], aug[2, 2] = ss.A, w_hat, 1j * w
         Wd = np.zeros(4, dtype=complex)
-        Wd[:2] = expm(aug * T)[:2, 2]
+        Wd[:2] = controllers.expm_small(aug * T)[:2, 2]
         if ctrl.feedforward is not None:
             g = ctrl.feedforward
             U = -(g["psi"] + g["dpsi"] * 1j * w + g["ddpsi"] * 1j * w * (1 - np.exp(-1j * w * T)) / T)

@@ -42,9 +42,9 @@ DPS = math.pi / 180.0
 
 
 class Noise:
-    """Standard normal draws of a given shape, one array per :meth:`next`, drawn
-    :data:`BLOCK` at a time (the same stream as one draw per call, at a fraction of the
-    cost: the loop is hot)."""
+    """Standard normal draws of a given shape, one array per :meth:`next` (a Python float
+    for the shape ()), drawn :data:`BLOCK` at a time (the same stream as one draw per call,
+    at a fraction of the cost: the loop is hot)."""
 
     BLOCK = 1024
 
@@ -53,9 +53,16 @@ class Noise:
 
     def next(self):
         if self._i == self.BLOCK:
-            self._block, self._i = self._rng.standard_normal((self.BLOCK,) + self._shape), 0
+            block = self._rng.standard_normal((self.BLOCK,) + self._shape)
+            self._block, self._i = block.tolist() if not self._shape else block, 0
         self._i += 1
         return self._block[self._i - 1]
+
+
+def _quantize(x, quantum: float):
+    """:func:`platform_sim.sensor.quantize` (the measured θ's rounding, half to even); for
+    one plant's Python float, Python's round, which rounds alike at a thirtieth of the cost."""
+    return round(x / quantum) * quantum if isinstance(x, float) else quantize(x, quantum)
 
 
 class Ideal:
@@ -118,7 +125,7 @@ class Encoder:
     def read(self, k: int, theta):
         """The reading [rad] at control sample k, shape (nbatch,) (or a scalar), of the true θ [rad]."""
         if k % self._every == 0:
-            self._held = quantize(theta, self.resolution)
+            self._held = _quantize(theta, self.resolution)
         return self._held
 
 
