@@ -46,8 +46,9 @@ from scipy.optimize import brentq, minimize_scalar
 from ..linearize import StateSpace
 from . import controllers
 
-GRID = 4000
-"""Points of the logarithmic frequency grid."""
+GRID = 1500
+"""Points of the logarithmic frequency grid (250 a decade: each crossing it brackets is
+then refined by Brent's method)."""
 F_MIN_HZ = 1e-3
 """Lowest frequency of the grid [Hz]."""
 

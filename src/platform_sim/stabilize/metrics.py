@@ -115,18 +115,19 @@ def steady_window(t: np.ndarray, period: float | None) -> tuple[float, float]:
     return SETTLE_S, t_last + 1e-12
 
 
-def metrics(t, psi_dot, phi, phi_dot, force, saturated, phi_ref: float, period: float | None = None) -> dict:
-    """The §9 metrics over the whole run, with the same over the steady window
-    (:func:`steady_window` of the base motion's ``period`` [s]) under ``steady`` (absent
-    when the run is not longer than SETTLE_S plus one exposure). Samples from the first
-    non-finite φ on (a plant that failed) are left out."""
+def metrics(t, psi_dot, phi, phi_dot, force, saturated, phi_ref: float, period: float | None = None,
+            whole: bool = True) -> dict:
+    """The §9 metrics over the whole run (unless ``whole`` is False), with the same over
+    the steady window (:func:`steady_window` of the base motion's ``period`` [s]) under
+    ``steady`` (absent when the run is not longer than SETTLE_S plus one exposure).
+    Samples from the first non-finite φ on (a plant that failed) are left out."""
     arrays = [np.asarray(x) for x in (t, psi_dot, phi, phi_dot, force, saturated)]
     bad = np.flatnonzero(~np.isfinite(arrays[2]))
     if bad.size:
         arrays = [x[:bad[0]] for x in arrays]
     if arrays[0].size < 2:
         return {}
-    out = _metrics(*arrays, phi_ref)
+    out = _metrics(*arrays, phi_ref) if whole else {}
     t = arrays[0]
     if np.count_nonzero(t >= SETTLE_S) > 1 and t[-1] - SETTLE_S > EXPOSURE_S:
         t_a, t_b = steady_window(t, period)

@@ -152,10 +152,9 @@ def run(intervals: list[dict], n: int, *, base_effects, motion, make_controller:
         r = loop.run_mujoco(models, motion, make_controller(), t_end=t_end, force_limit=force_limit,
                             sensor=make_sensor(chunk_seed))
         for i, effs in enumerate(chunk):
-            m = metrics.metrics(r.t, r.psi_dot[i], r.phi[i], r.phi_dot[i], r.force[i], r.saturated[i], theta_ref,
-                                motion.period)
-            entry = {"effects": [str(e) for e in effs], "failure": r.failure[i],
-                     **{k: m.get("steady", m).get(k) for k in SUMMARY_KEYS}}
+            args = (r.t, r.psi_dot[i], r.phi[i], r.phi_dot[i], r.force[i], r.saturated[i], theta_ref, motion.period)
+            m = metrics.metrics(*args, whole=False).get("steady") or metrics.metrics(*args)
+            entry = {"effects": [str(e) for e in effs], "failure": r.failure[i], **{k: m.get(k) for k in SUMMARY_KEYS}}
             if ctrl0.name != "hold":
                 try:
                     mg = margins.margins(margins.loop(ctrl0, plant_linearization(base_effects + effs, theta_ref),
@@ -171,7 +170,7 @@ def run(intervals: list[dict], n: int, *, base_effects, motion, make_controller:
                            "params": {k: {"value": v, "stderr": sd} for k, (v, sd) in e["params"].items()}}
                           for e in intervals],
             "unstable": sum(e["unstable"] for e in per), "share_unstable": sum(e["unstable"] for e in per) / n,
-            "window": "steady" if metrics.SETTLE_S < t_end else "whole run",
+            "window": "steady (docs/stabilize.md §4), or the whole run where it has none",
             "summary": summary(good, SUMMARY_KEYS),
             "margins": summary(good, MARGIN_KEYS, LOWER_IS_WORSE) if ctrl0.name != "hold" else {},
             "plants": per}

@@ -1,0 +1,74 @@
+"""The chain a controls engineer runs (issue 19, item 1): ``diagnose`` on the demo data
+finds dry friction at the column pivot; ``stabilize --model platform_updated.xml`` designs
+on the identified model with that friction left out of the linear design and compensated,
+on a plant that carries the same friction (``--effect``)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from platform_sim import kinematics, PAPER
+from platform_sim.stabilize import controllers
+
+PITCH = "pitch_sine:amp_deg=1,freq_hz=2"
+
+
+@pytest.fixture(scope="module")
+def chain(demo_out, tmp_path_factory):
+    """The demo's diagnosis, and stabilize on its model with and without the compensation
+    (8 s runs, the goal runs' length: docs/stabilize.md §4)."""
+    from platform_sim.cli import main
+
+    import contextlib
+    import io
+
+    (found,) = json.loads((demo_out / "diagnosis.json").read_text())["effects"]
+    tmp = tmp_path_factory.mktemp("chain")
+    out = {}
+    for name, extra in (("compensated", []), ("plain", ["--no-friction-compensation"]), ("nominal", None)):
+        model = [] if extra is None else ["--model", str(demo_out / "platform_updated.xml"), *extra]
+        with contextlib.redirect_stdout(io.StringIO()):
+            code = main(["stabilize", "--disturbance", PITCH, "--controller", "lqr", "--t-end", "8", "--quiet",
+                         "--effect", found["spec"], *model, "--out", str(tmp / name)])
+        assert code == 0
+        out[name] = json.loads((tmp / name / "metrics.json").read_text())
+        out[name + "_report"] = (tmp / name / "report.md").read_text()
+    return found, out
+
+
+def test_the_identified_model_designs_with_its_dry_friction_left_out(chain):
+    found, runs = chain
+    assert (found["name"], found["where"]) == ("coulomb_friction", "column_pivot")
+    d = runs["compensated"]["design"]
+    (left,) = d["left_out"]
+    assert left["where"] == "column_pivot" and left["what"] == found["spec"]
+    assert left["level"] == pytest.approx(found["params"]["level"], rel=1e-9)
+    # The motor force that balances it: level / S'(θ_ref) (the column pivot turns at θ̇).
+    assert left["force"] == pytest.approx(left["level"] / float(kinematics.evaluate(0.0, PAPER).dS), rel=1e-9)
+    assert d["friction_feedforward"] == {"force": left["force"], "source": "encoder"}
+    # The linear design is that of the model less the friction: the nominal one here.
+    K = runs["compensated"]["controller"]["K"]
+    np.testing.assert_allclose(K, controllers.make("lqr", 0.0, 1000.0).gains["K"], rtol=1e-3)
+    assert runs["compensated"]["pass"] and runs["plain"]["pass"]
+    report = runs["compensated_report"]
+    assert "Left out of the linear design: `coulomb_friction@column_pivot" in report
+    assert "how the plant with it performs" in report and "Compensated by a feedforward" in report
+
+
+def test_the_compensation_helps_under_the_2_hz_pitch(chain):
+    """The friction doubles the camera's jitter and rate under the 1° 2 Hz pitch; the
+    feedforward, switched by the encoder's last count change, takes back part of the
+    jitter (and a little of the rate: the count changes late at a reversal)."""
+    _, runs = chain
+    fig = {k: runs[k]["steady"] for k in ("compensated", "plain")}
+    assert fig["compensated"]["platform_angle_jitter_rms_deg"] < 0.9 * fig["plain"]["platform_angle_jitter_rms_deg"]
+    assert fig["compensated"]["attenuation_rate"] < fig["plain"]["attenuation_rate"]
+    assert runs["plain"]["design"]["friction_feedforward"] is None
+    assert "Not compensated (`--no-friction-compensation`)" in runs["plain_report"]
+    # Designed on the nominal model, the same plant performs as the uncompensated design
+    # on the identified one (the linear designs agree), and nothing is left out.
+    assert runs["nominal"]["design"]["left_out"] == []
+    assert runs["nominal"]["steady"]["attenuation_rate"] == pytest.approx(fig["plain"]["attenuation_rate"], rel=0.02)
