@@ -193,9 +193,11 @@ def base_controls(model: mujoco.MjModel, motion: Disturbance, t0: float, nstep: 
     return acc + w**2 * pos + 2 * w * vel
 
 
-def impulse_state(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray, dpsi: float) -> np.ndarray:
+def impulse_state(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray,
+                  dpsi: float) -> tuple[np.ndarray, np.ndarray]:
     """The full state just after the base's pitch rate jumps by ψ̇ += dpsi [rad/s] (a
-    footfall), ż unchanged.
+    footfall), ż unchanged, and the sensordata just before it (what a sample at the
+    footfall reads: the jump is not seen before the next one, as in the analytic loop).
 
     An impact is an impulse: the base's DOFs receive generalized impulses p, the loop
     closure its own (λ), and the velocities jump by Δv = M⁻¹ (B p + Jᵀ λ) with J Δv = 0
@@ -207,6 +209,7 @@ def impulse_state(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray,
     """
     mujoco.mj_setState(model, data, state, simulation.FULL)
     mujoco.mj_forward(model, data)
+    before = data.sensordata.copy()
     nv = model.nv
     M = np.zeros((nv, nv))
     mujoco.mj_fullM(model, data, M)
@@ -222,7 +225,7 @@ def impulse_state(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray,
     data.qvel[:] = data.qvel + dv @ p
     out = np.empty_like(state)
     mujoco.mj_getState(model, data, out, simulation.FULL)
-    return out
+    return out, before
 
 
 def actuator_index(model: mujoco.MjModel) -> dict[str, int]:

@@ -251,9 +251,11 @@ def run_mujoco(
     with rollout.Rollout(nthread=nthread) as pool, simulation.collect_warnings() as warned:
         for k in range(nper):
             t0 = k * Ts
+            before = None
             if k in jump:  # a footfall at t_k: the rates jump (exactly, see base_model.impulse_state)
+                before = np.empty((nbatch, m0.nsensordata))
                 for i in range(nbatch):
-                    state[i] = base_model.impulse_state(model_list[i], datas[0], state[i], jump[k])
+                    state[i], before[i] = base_model.impulse_state(model_list[i], datas[0], state[i], jump[k])
             ctrl = ctrl_all[k]
             ctrl[:, :, motor] = F if scalar else F[:, None]
             if stepped:  # MuJoCo lacks rate-dependent dry friction: simulation.rollout_runs' workaround
@@ -261,7 +263,7 @@ def run_mujoco(
             else:
                 pool.rollout(plants, pool_datas, state, ctrl, skip_checks=True, nstep=nsub, state=out_state,
                              sensordata=out_sens)
-            row = out_sens[:, 0]
+            row = out_sens[:, 0] if before is None else before  # the sample at a footfall precedes its jump
             # MuJoCo resets a plant whose acceleration blows up (and warns): its clock goes back.
             if scalar:
                 vals = row[0].tolist()
@@ -352,6 +354,8 @@ def run_analytic(
     for k in range(nper):
         t0 = k * Ts
         base = motion.state(np.array([t0]))
+        # A sample at a footfall precedes its jump (as in run_mujoco): ψ̇ before it.
+        base = base._replace(dpsi=base.dpsi - sum(i.dpsi for i in motion.impulses if abs(i.t - t0) < 1e-12))
         phi, dphi = np.array([y[0]]) + base.psi, np.array([y[1]]) + base.dpsi
         rows[k] = (t0, base.psi[0], y[0], phi[0], base.dpsi[0], dphi[0], F[0], sat[0])
         tr = moving_base.simulate(model, motion, y[0], float(F[0]), np.array([t0 + Ts]), dtheta0=y[1], t0=t0)

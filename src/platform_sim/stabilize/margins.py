@@ -146,7 +146,9 @@ def _crossings(f, y, fn):
     """Refined roots of fn between grid points where y changes sign."""
     out = []
     for i in np.flatnonzero(np.sign(y[:-1]) * np.sign(y[1:]) < 0):
-        out.append(brentq(fn, f[i], f[i + 1], xtol=1e-11 * f[i + 1], rtol=1e-11))
+        a, b = fn(f[i]), fn(f[i + 1])
+        if a * b < 0:  # (a sign that is round-off, e.g. Im L at Nyquist, is no crossing)
+            out.append(brentq(fn, f[i], f[i + 1], xtol=1e-11 * f[i + 1], rtol=1e-11))
     return out
 
 
