@@ -72,3 +72,11 @@ def test_the_compensation_helps_under_the_2_hz_pitch(chain):
     # on the identified one (the linear designs agree), and nothing is left out.
     assert runs["nominal"]["design"]["left_out"] == []
     assert runs["nominal"]["steady"]["attenuation_rate"] == pytest.approx(fig["plain"]["attenuation_rate"], rel=0.02)
+
+
+def test_the_chain_figures_the_docs_quote_regenerate(demo_out):
+    from platform_sim.stabilize import goals
+
+    quoted = json.loads((goals.QUOTES).read_text())["figures"]
+    for key, fig in goals.chain_figures(goals.chain_runs(demo_out)).items():
+        assert goals.check(quoted[key], fig["value"]), (key, fig["value"], quoted[key])

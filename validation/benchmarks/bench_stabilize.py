@@ -103,6 +103,7 @@ def one_plant(t_end: float, repeat: int) -> dict:
             "one_plant_sim_s_per_wall_s": t_end / wall, "one_plant_sim_s_per_cpu_s": t_end / cpu,
             "fine_step_sim_s_per_cpu_s": t_end / cpu_fine, "speedup_over_fine_step": cpu_fine / cpu,
             "bare_rollout_sim_s_per_cpu_s": t_end / bare_cpu, "closed_over_bare_cpu": cpu / bare_cpu,
+            "overhead_us_per_period_cpu": 1e6 * (cpu - bare_cpu) / int(round(t_end * 1000.0)),
             "python_us_per_period_profiled": 1e6 * (total - c_time) / nper,
             "rollout_us_per_period_profiled": 1e6 * c_time / nper}
 
@@ -115,7 +116,9 @@ def batch(n: int, t_end: float, full: bool) -> dict:
     wall, cpu = time.perf_counter() - w, time.process_time() - c
     out = {"n": n, "mc_t_end_s": t_end, "threads": min(n, os.cpu_count() or 1),
            "batch_plant_sim_s_per_wall_s": n * t_end / wall, "batch_plant_sim_s_per_cpu_s": n * t_end / cpu,
-           "mc_1e4_estimate_wall_s": 1e4 * t_end / (n * t_end / wall)}
+           "mc_1e4_estimate_wall_s": 1e4 * t_end / (n * t_end / wall),
+           # CPU time is what the two cores would each spend if nothing else ran.
+           "mc_1e4_estimate_idle_s": 1e4 * t_end / (n * t_end / cpu) / min(2, os.cpu_count() or 1)}
     if full:
         diag = Path(os.environ.get("TMPDIR", "/tmp")) / "bench_stabilize_diagnosis.json"
         diag.write_text(json.dumps({"effects": [{"name": "payload", "where": None,
@@ -161,12 +164,14 @@ def main() -> None:
     print(f"  bare rollout of the same steps: {one['bare_rollout_sim_s_per_cpu_s']:.1f} per CPU s "
           f"(closed loop / bare: {one['closed_over_bare_cpu']:.2f})")
     print(f"  on the 0.1 ms step: {one['fine_step_sim_s_per_cpu_s']:.1f} per CPU s ({one['speedup_over_fine_step']:.1f}x slower)")
-    print(f"  per control period (cProfile): {one['python_us_per_period_profiled']:.1f} us of Python, "
+    print(f"  per control period: {one['overhead_us_per_period_cpu']:.1f} us of CPU beyond the bare rollout's; "
+          f"under cProfile (which inflates each call) {one['python_us_per_period_profiled']:.1f} us of Python, "
           f"{one['rollout_us_per_period_profiled']:.1f} us in the rollout")
     b = batch(args.n, args.mc_t_end, args.full)
     print(f"{b['n']} plants of a {b['mc_t_end_s']:g} s gait in one batch ({b['threads']} threads): "
           f"{b['batch_plant_sim_s_per_wall_s']:.1f} plant-simulated s per wall s; 10,000 plants: "
-          f"{b['mc_1e4_estimate_wall_s'] / 60:.1f} min estimated (goal <= {MC_GOAL_S / 60:g} min)"
+          f"{b['mc_1e4_estimate_wall_s'] / 60:.1f} min at this load, {b['mc_1e4_estimate_idle_s'] / 60:.1f} min from the CPU "
+          f"time on two otherwise idle cores (goal <= {MC_GOAL_S / 60:g} min)"
           + (f", {b['mc_1e4_measured_wall_s'] / 60:.1f} min measured (Monte Carlo, end to end)" if args.full else ""))
     acc = accuracy()
     print(f"accuracy of the {1e3 * one['physics_step_s']:g} ms step against 0.1 ms (2 s goal runs): camera angle within "
@@ -177,12 +182,17 @@ def main() -> None:
         for key, fmt, unit in (("one_plant_sim_s_per_wall_s", ".0f", ""), ("one_plant_sim_s_per_cpu_s", ".0f", ""),
                                ("bare_rollout_sim_s_per_cpu_s", ".0f", ""), ("closed_over_bare_cpu", ".2f", ""),
                                ("speedup_over_fine_step", ".1f", "×"), ("python_us_per_period_profiled", ".0f", " µs"),
+                               ("overhead_us_per_period_cpu", ".0f", " µs"),
                                ("rollout_us_per_period_profiled", ".0f", " µs")):
             figures[key] = {"value": one[key], "text": f"{one[key]:{fmt}}{unit}", "check": "timing"}
         figures["batch_plant_sim_s_per_wall_s"] = {"value": b["batch_plant_sim_s_per_wall_s"],
                                                    "text": f"{b['batch_plant_sim_s_per_wall_s']:.0f}", "check": "timing"}
         figures["mc_1e4_estimate_min"] = {"value": b["mc_1e4_estimate_wall_s"] / 60,
-                                          "text": f"{b['mc_1e4_estimate_wall_s'] / 60:.1f} min", "check": "timing"}
+                                          "text": f"{b['mc_1e4_estimate_wall_s'] / 60:.0f} min", "check": "timing"}
+        figures["mc_1e4_estimate_idle_min"] = {"value": b["mc_1e4_estimate_idle_s"] / 60,
+                                               "text": f"{b['mc_1e4_estimate_idle_s'] / 60:.1f} min", "check": "timing"}
+        figures["batch_plant_sim_s_per_cpu_s"] = {"value": b["batch_plant_sim_s_per_cpu_s"],
+                                                  "text": f"{b['batch_plant_sim_s_per_cpu_s']:.0f}", "check": "timing"}
         for key in ("pitch_phi_max_dev_deg", "gait_phi_max_dev_deg"):
             bound = float(f"{acc[key] * 2:.0e}")
             figures[key] = {"value": acc[key], "text": f"≤ {bound:.0e}°".replace("e-0", "e-"), "check": f"le:{bound:g}"}

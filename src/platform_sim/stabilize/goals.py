@@ -26,6 +26,8 @@ RUNS = {
     "hold": dict(disturbances=("gait",), controller="hold"),
     "lqr": dict(disturbances=("gait",), controller="lqr"),
     "lqr5k": dict(disturbances=("gait",), controller="lqr", control_rate=5000.0),
+    "pitch_acc": dict(disturbances=PITCH, controller="lqr", accelerometer=True),
+    "pitch_follow": dict(disturbances=PITCH, controller="lqr", follow=True),
 }
 """The goal runs: name → bench.Settings keywords (default sensors, 1 kHz unless given)."""
 QUOTES = Path(__file__).resolve().parents[3] / "validation" / "quotes" / "stabilize.json"
@@ -93,6 +95,16 @@ def figures(goals: dict) -> dict:
     out["gyro_bias_dps"] = _q(gyro.bias / sensors.DPS, f"{gyro.bias / sensors.DPS:g} °/s", "rel:1e-9")
     tilt = math.degrees(math.atan(acc.bias_x / sensors.G0))
     out["accel_bias_tilt_deg"] = _q(tilt, f"{tilt:.3f}°", "rel:1e-6")
+    tau_acc, tau_follow = 1 / (2 * math.pi * acc.corner_hz), 1 / (2 * math.pi * sensors.FOLLOW_CORNER_HZ)
+    out["accel_drift_bound_deg"] = _q(gyro.bias / sensors.DPS * tau_acc + tilt,
+                                      f"{gyro.bias / sensors.DPS * tau_acc + tilt:.3f}°", "rel:1e-6")
+    out["follow_drift_bound_deg"] = _q(gyro.bias / sensors.DPS * tau_follow, f"{gyro.bias / sensors.DPS * tau_follow:.3f}°",
+                                       "rel:1e-6")
+    out["follow_leak_percent_2hz"] = _q(100 * sensors.FOLLOW_CORNER_HZ / 2.0,
+                                        f"{100 * sensors.FOLLOW_CORNER_HZ / 2.0:.1f} %", "rel:1e-6")
+    acc_j, fol_a = st["pitch_acc"]["platform_angle_jitter_rms_deg"], st["pitch_follow"]["attenuation_rate"]
+    out["pitch_acc_jitter_deg"] = _q(acc_j, f"{acc_j:.4f}°", "rel:0.05")
+    out["pitch_follow_attenuation"] = _q(fol_a, f"{fol_a:.4f}", "rel:0.05")
     return out
 
 
