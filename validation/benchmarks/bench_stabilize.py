@@ -11,9 +11,10 @@ ratio within this run, and the per-period Python overhead comes from cProfile:
    model and steps in one call (the floor: MuJoCo alone), and against the same loop on
    the mechanism's 0.1 ms step (what issue 19 measured at 4.2 simulated s per wall s).
 2. The per-period overhead: the loop's time outside the rollout's C call, per period.
-3. A batch of ``--n`` plants of a ``--mc-t-end`` s gait in ``mujoco.rollout``'s threads
-   (one per core), as the Monte Carlo runs them; extrapolated to 10,000 plants. With
-   ``--full`` the 10,000 plants run (the lead's idle-machine check).
+3. ``stabilize --monte-carlo`` of ``--n`` plants of a ``--mc-t-end`` s gait, end to end
+   (plants built, run in batches in ``mujoco.rollout``'s threads, one per core, scored,
+   their margins computed); extrapolated to 10,000 plants. With ``--full`` the 10,000
+   plants run (the lead's idle-machine check).
 4. The accuracy cost of the 0.5 ms step: the goal runs (2 Hz pitch and gait, LQR, default
    sensors, 2 s) on 0.5 ms and on 0.1 ms steps, and the largest difference of the camera
    angle and of each steady figure. These are not timings, and the tests regenerate them.
@@ -108,26 +109,36 @@ def one_plant(t_end: float, repeat: int) -> dict:
             "rollout_us_per_period_profiled": 1e6 * c_time / nper}
 
 
+DIAGNOSIS = {"effects": [
+    {"name": "payload", "where": None, "params": {"mass": 0.015, "x": 0.012, "y": 0.005},
+     "stderr": {"mass": 0.003, "x": 0.001, "y": 0.001}},
+    {"name": "coulomb_friction", "where": "column_pivot", "params": {"level": 3e-4}, "stderr": {"level": 3e-5}}]}
+"""A diagnosis to draw the Monte Carlo's plants from: a payload and the demo's dry friction."""
+
+
+def monte_carlo(n: int, t_end: float) -> float:
+    """Wall time [s] and CPU time [s] of ``stabilize --monte-carlo n`` on the gait, end to
+    end (plants built, run in batches, scored, their margins computed)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        diag = Path(tmp) / "diagnosis.json"
+        diag.write_text(json.dumps(DIAGNOSIS))
+        s = bench.Settings(disturbances=("gait",), controller="lqr", t_end=t_end, monte_carlo=n, diagnosis=str(diag))
+        w, c = time.perf_counter(), time.process_time()
+        bench.run(s)
+        return time.perf_counter() - w, time.process_time() - c
+
+
 def batch(n: int, t_end: float, full: bool) -> dict:
-    step = loop.physics_step(1000.0)
-    models = base_model.variants(PAPER, [], [[]] * n, timestep=step)
-    w, c = time.perf_counter(), time.process_time()
-    _closed(models, t_end, step)
-    wall, cpu = time.perf_counter() - w, time.process_time() - c
+    wall, cpu = monte_carlo(n, t_end)
     out = {"n": n, "mc_t_end_s": t_end, "threads": min(n, os.cpu_count() or 1),
            "batch_plant_sim_s_per_wall_s": n * t_end / wall, "batch_plant_sim_s_per_cpu_s": n * t_end / cpu,
-           "mc_1e4_estimate_wall_s": 1e4 * t_end / (n * t_end / wall),
+           "mc_1e4_estimate_wall_s": 1e4 / n * wall,
            # CPU time is what the two cores would each spend if nothing else ran.
-           "mc_1e4_estimate_idle_s": 1e4 * t_end / (n * t_end / cpu) / min(2, os.cpu_count() or 1)}
+           "mc_1e4_estimate_idle_s": 1e4 / n * cpu / min(2, os.cpu_count() or 1)}
     if full:
-        diag = Path(os.environ.get("TMPDIR", "/tmp")) / "bench_stabilize_diagnosis.json"
-        diag.write_text(json.dumps({"effects": [{"name": "payload", "where": None,
-                                                  "params": {"mass": 0.015, "x": 0.012, "y": 0.005},
-                                                  "stderr": {"mass": 0.003, "x": 0.001, "y": 0.001}}]}))
-        w = time.perf_counter()
-        bench.run(bench.Settings(disturbances=("gait",), controller="lqr", t_end=t_end, monte_carlo=10_000,
-                                 diagnosis=str(diag)))
-        out["mc_1e4_measured_wall_s"] = time.perf_counter() - w
+        out["mc_1e4_measured_wall_s"] = monte_carlo(10_000, t_end)[0]
     return out
 
 
@@ -168,7 +179,7 @@ def main() -> None:
           f"under cProfile (which inflates each call) {one['python_us_per_period_profiled']:.1f} us of Python, "
           f"{one['rollout_us_per_period_profiled']:.1f} us in the rollout")
     b = batch(args.n, args.mc_t_end, args.full)
-    print(f"{b['n']} plants of a {b['mc_t_end_s']:g} s gait in one batch ({b['threads']} threads): "
+    print(f"Monte Carlo of {b['n']} plants of a {b['mc_t_end_s']:g} s gait, end to end ({b['threads']} threads): "
           f"{b['batch_plant_sim_s_per_wall_s']:.1f} plant-simulated s per wall s; 10,000 plants: "
           f"{b['mc_1e4_estimate_wall_s'] / 60:.1f} min at this load, {b['mc_1e4_estimate_idle_s'] / 60:.1f} min from the CPU "
           f"time on two otherwise idle cores (goal <= {MC_GOAL_S / 60:g} min)"

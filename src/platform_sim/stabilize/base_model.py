@@ -211,16 +211,17 @@ def impulse_state(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray,
     mujoco.mj_forward(model, data)
     before = data.sensordata.copy()
     nv = model.nv
-    M = np.zeros((nv, nv))
-    mujoco.mj_fullM(model, data, M)
     rows = data.efc_type[:data.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY
     J = data.efc_J[:data.nefc * nv].reshape(data.nefc, nv)[rows]
+    J = J[np.abs(J).sum(axis=1) > 0]  # the planar loop's closure has a row of zeros (across the plane)
     base = [int(model.joint(n).dofadr[0]) for n in BASE_JOINTS]
     E = np.zeros((nv, 2))
     E[base, [0, 1]] = 1.0
-    Mi_E, Mi_Jt = np.linalg.solve(M, E), np.linalg.solve(M, J.T)
-    # The planar loop's closure has a row of zeros (across the plane): a pseudo-inverse.
-    dv = Mi_E - Mi_Jt @ np.linalg.pinv(J @ Mi_Jt) @ (J @ Mi_E)  # velocity jumps per unit impulse on each base DOF
+    rhs = np.ascontiguousarray(np.hstack([E, J.T]).T)
+    sol = np.empty_like(rhs)
+    mujoco.mj_solveM(model, data, sol, rhs)  # M⁻¹ by MuJoCo's own factorization of M
+    Mi_E, Mi_Jt = sol[:2].T, sol[2:].T
+    dv = Mi_E - Mi_Jt @ np.linalg.solve(J @ Mi_Jt, J @ Mi_E)  # velocity jumps per unit impulse on each base DOF
     p = np.linalg.solve(dv[base], np.array([0.0, dpsi]))
     data.qvel[:] = data.qvel + dv @ p
     out = np.empty_like(state)

@@ -88,6 +88,7 @@ def figures(goals: dict) -> dict:
                                 ("s_max", m.s_max, "{:.2f}"), ("crossover_hz", m.crossover_hz, "{:.0f} Hz"),
                                 ("phase_crossover_hz", m.phase_crossover_hz, "{:.0f} Hz")):
             out[f"{name}_{key}"] = _q(value, fmt.format(value), "rel:0.001")
+        out[f"{name}_extra_periods"] = _q(m.extra_periods_tolerated, f"{m.extra_periods_tolerated}", "eq")
     for rate, label in ((1000.0, "1k"), (2000.0, "2k"), (5000.0, "5k")):
         v = rejection.impact_blur_floor(rate)
         out[f"floor_{label}_px"] = _q(v, f"{v:.2f} px", "rel:0.001")

@@ -1,17 +1,23 @@
 """Stability margins of the discrete loop, its computation delay included.
 
-The loop is broken at the plant's input, the motor command: the one point where the
+The loop is broken between the law's command and the actuator, the one point where the
 ``lqr`` and ``pid`` laws close a single loop (they feed back two measurements, φ and
-φ̇). With ξ_k of :func:`.controllers.loop_matrices` (the ZOH-sampled plant, the integral
-and the command of the last period, which the plant receives one period late) and the
-law δF_k = −k ξ_k, the loop gain is
+φ̇), and the point an actuator's gain error or an extra delay acts on. The plant is the
+ZOH-sampled linearization with its one period of delay (the actuator applies the last
+command it received) and the integral of :func:`.controllers.loop_matrices`; the law
+δF_k = −k (e, φ̇, ∫e, its own last command) keeps that last command in its own memory,
+which an error at the actuator does not reach (:func:`loop`). With Φ, Γ, k of that
+open loop, the loop gain is
 
     L(z) = k (z I − Φ)⁻¹ Γ,   S = 1 / (1 + L),   T = L / (1 + L),
 
-on the unit circle z = e^{iωT_s} up to the Nyquist frequency. With the ``default``
-sensors the gyro's first-order filter sits on φ̇: the state gains the filter's last
-output f_{k−1}, and k acts on f_k = a f_{k−1} + (1 − a) φ̇_k (the gyro at the control rate;
-the integrated angle passes φ unchanged). The sensors' other parts (the encoder, the
+on the unit circle z = e^{iωT_s} up to the Nyquist frequency. The LQR's memory term
+makes the law itself unstable (a pole at z = −k₃, just outside the circle), so its L has
+an unstable pole and the closed loop is stable with one encirclement of −1; the margins
+below still measure how far the gain or phase at the actuator may move. With the
+``default`` sensors the gyro's first-order filter sits on φ̇: the state gains the
+filter's last output f_{k−1}, and k acts on f_k = a f_{k−1} + (1 − a) φ̇_k (the gyro at
+the control rate; the integrated angle passes φ unchanged). The sensors' other parts (the encoder, the
 complementary filters, a base IMU) do not enter the linear loop: what they add is
 either identity in φ or outside the loop (feedforward).
 
@@ -23,8 +29,10 @@ with Brent's method:
   where |L| > 1 (the factor by which it may shrink), if any;
 - phase margin: 180° + ∠L at the gain crossovers (|L| = 1), the smallest; the crossover
   frequency is that crossing's;
-- delay margin: the smallest phase margin over crossover frequency, PM / ω_c: the extra
-  delay the loop takes before it goes unstable (also in control periods);
+- delay margin: the smallest phase lag over crossover frequency, PM / ω_c (also in
+  control periods), the classic figure; and, from the closed loop's eigenvalues, the
+  whole periods of extra delay the loop takes (:func:`extra_periods_tolerated`), which
+  for a discrete loop with a large gain at Nyquist is the smaller;
 - |S|max and |T|max over the frequencies up to Nyquist.
 
 ``tests/test_stabilize_margins.py`` checks these against python-control's
@@ -99,20 +107,31 @@ class Loop:
 
 def loop(ctrl: controllers.Controller, ss: StateSpace, gyro_bandwidth_hz: float | None = None) -> Loop:
     """The loop of a feedback law on the linear plant ``ss`` (its design model, or another
-    plant), with the gyro's first-order filter of that bandwidth [Hz] on φ̇ (None: the
-    true rate, as with the ``ideal`` sensor)."""
-    Phi, Gam = controllers.loop_matrices(ss, ctrl.rate)
-    k = controllers.feedback_row(ctrl)
-    if gyro_bandwidth_hz is None:
-        return Loop(Phi, Gam, k, ctrl.rate)
-    a = math.exp(-2 * math.pi * gyro_bandwidth_hz / ctrl.rate)
-    n = Phi.shape[0]
-    Pa = np.zeros((n + 1, n + 1))
-    Pa[:n, :n] = Phi
-    Pa[n, 1], Pa[n, n] = 1 - a, a  # f_k = a f_{k−1} + (1 − a) φ̇_k
-    ka = np.concatenate([k, [0.0]])
-    ka[1], ka[n] = k[1] * (1 - a), k[1] * a
-    return Loop(Pa, np.vstack([Gam, [[0.0]]]), ka, ctrl.rate)
+    plant), broken between the law's command and the actuator, with the gyro's
+    first-order filter of that bandwidth [Hz] on φ̇ (None: the true rate, as with the
+    ``ideal`` sensor).
+
+    The state is (φ − φ_ref, φ̇, ∫e, d, p[, f]): d is the command the actuator applies in
+    the current period (the last one it received: the plant's delay), p the law's own
+    memory of its last command (the LQR feeds it back; the actuator's gain does not act on
+    it), f the gyro filter's last output. Closed (the actuator receiving the law's
+    command) this is the loop of :func:`.controllers.loop_matrices`.
+    """
+    Phi, Gam = controllers.loop_matrices(ss, ctrl.rate)  # (e, φ̇, ∫e, d), the command into d
+    k = controllers.feedback_row(ctrl)  # on (e, φ̇, ∫e, the last command)
+    n = Phi.shape[0] + 1 + (gyro_bandwidth_hz is not None)
+    P = np.zeros((n, n))
+    P[:4, :4] = Phi
+    ka = np.zeros(n)
+    ka[:3], ka[4] = k[:3], k[3]
+    if gyro_bandwidth_hz is not None:
+        a = math.exp(-2 * math.pi * gyro_bandwidth_hz / ctrl.rate)
+        P[5, 1], P[5, 5] = 1 - a, a  # f_k = a f_{k−1} + (1 − a) φ̇_k
+        ka[1], ka[5] = k[1] * (1 - a), k[1] * a
+    P[4] = -ka  # p_{k+1} = u_k = −ka·state: the law's own memory
+    G = np.zeros((n, 1))
+    G[:4] = Gam
+    return Loop(P, G, ka, ctrl.rate)
 
 
 class Margins(NamedTuple):
@@ -127,14 +146,48 @@ class Margins(NamedTuple):
     crossover_hz: float | None
     delay_margin_s: float | None
     delay_margin_periods: float | None
+    extra_periods_tolerated: int
     s_max: float
     s_max_hz: float
     t_max: float
     t_max_hz: float
 
     def to_json(self) -> dict:
-        return {k: (None if v is None else (bool(v) if isinstance(v, (bool, np.bool_)) else float(v)))
+        return {k: (None if v is None else (bool(v) if isinstance(v, (bool, np.bool_)) else
+                                            int(v) if isinstance(v, int) else float(v)))
                 for k, v in self._asdict().items()}
+
+
+MAX_EXTRA_PERIODS = 20
+
+
+def with_delay(lp: Loop, extra: int) -> np.ndarray:
+    """The closed loop's poles with ``extra`` more whole periods of delay at the actuator."""
+    n = lp.Phi.shape[0]
+    N = n + extra
+    A = np.zeros((N, N))
+    A[:n, :n] = lp.Phi
+    B = np.zeros((N, 1))
+    if extra:
+        A[:n, N - 1:N] = lp.Gam  # the oldest delayed command reaches the actuator
+        A[n + 1:, n:N - 1] = np.eye(extra - 1)
+        B[n, 0] = 1.0
+    else:
+        B[:n] = lp.Gam
+    K = np.zeros(N)
+    K[:n] = lp.k
+    return np.linalg.eigvals(A - B @ K[None, :])
+
+
+def extra_periods_tolerated(lp: Loop) -> int:
+    """The most whole periods of extra delay the closed loop stays stable with (−1 if it
+    is unstable as it is; MAX_EXTRA_PERIODS at most). For a discrete loop this, not PM/ω_c,
+    is the delay it takes: a loop with a large gain at Nyquist (the LQR's, whose law has a
+    pole near z = −1) loses its stability to one period that PM/ω_c would allow."""
+    for d in range(MAX_EXTRA_PERIODS + 1):
+        if not np.all(np.abs(with_delay(lp, d)) < 1):
+            return d - 1
+    return MAX_EXTRA_PERIODS
 
 
 def grid(rate: float) -> np.ndarray:
@@ -164,7 +217,7 @@ def _peak(lp: Loop, f, L, mag_fn):
     return float(v[i]), float(f[i])
 
 
-def margins(lp: Loop) -> Margins:
+def margins(lp: Loop) -> Margins:  # noqa: C901
     """The margins of a loop (see the module's docstring)."""
     f = grid(lp.rate)
     L = lp.gain(f)
@@ -179,10 +232,10 @@ def margins(lp: Loop) -> Margins:
     upper = min((r for r in ratios if r[0] > 1), default=None)
     lower = max((r for r in ratios if r[0] < 1), default=None)
     gain_x = _crossings(f, np.abs(L) - 1, lambda x: abs(lp.gain_at(x)) - 1)
-    pms = [(math.degrees(math.remainder(cmath.phase(lp.gain_at(x)) + math.pi, 2 * math.pi)), x) for x in gain_x]
+    # The phase lag that would put L on −1 at each gain crossover, in [0°, 360°).
+    pms = [(math.degrees((cmath.phase(lp.gain_at(x)) + math.pi) % (2 * math.pi)), x) for x in gain_x]
     pm = min(pms, default=None)
-    delays = [max(p, 0.0) * math.pi / 180 / (2 * math.pi * x) for p, x in pms]
-    dm = min(delays, default=None)
+    dm = min((p * math.pi / 180 / (2 * math.pi * x) for p, x in pms), default=None)
     s_max, s_hz = _peak(lp, f, L, lambda g: np.abs(1 / (1 + g)))
     t_max, t_hz = _peak(lp, f, L, lambda g: np.abs(g / (1 + g)))
     return Margins(
@@ -195,5 +248,6 @@ def margins(lp: Loop) -> Margins:
         crossover_hz=pm[1] if pm else None,
         delay_margin_s=dm,
         delay_margin_periods=dm * lp.rate if dm is not None else None,
+        extra_periods_tolerated=extra_periods_tolerated(lp),
         s_max=s_max, s_max_hz=s_hz, t_max=t_max, t_max_hz=t_hz,
     )

@@ -220,11 +220,12 @@ def _design_lines(res) -> list[str]:
         out += ["", f"Stability margins of the design (loop broken at the motor command, discrete at {res.controller.rate:g} Hz "
                 "with the one-period delay" + (", the gyro's filter on φ̇" if "gyro" in str(res.sensor.params()) else "")
                 + f"; linear closed loop {'stable' if m.stable else '**unstable**'}):", "",
-                "| gain margin | phase margin | delay margin | crossover | \\|S\\|max | \\|T\\|max |", "|---|---|---|---|---|---|",
+                "| gain margin | phase margin | delay margin (PM/ωc) | extra periods of delay it takes | crossover | "
+                "\\|S\\|max | \\|T\\|max |", "|---|---|---|---|---|---|---|",
                 f"| {_fmt(m.gain_margin_db, 3)} dB at {_fmt(m.phase_crossover_hz, 4)} Hz | {_fmt(m.phase_margin_deg, 3)}° | "
                 f"{_fmt(None if m.delay_margin_s is None else 1e3 * m.delay_margin_s, 3)} ms "
-                f"({_fmt(m.delay_margin_periods, 3)} periods) | {_fmt(m.crossover_hz, 4)} Hz | {_fmt(m.s_max, 3)} at "
-                f"{_fmt(m.s_max_hz, 4)} Hz | {_fmt(m.t_max, 3)} at {_fmt(m.t_max_hz, 4)} Hz |"]
+                f"({_fmt(m.delay_margin_periods, 3)} periods) | {m.extra_periods_tolerated} | {_fmt(m.crossover_hz, 4)} Hz | "
+                f"{_fmt(m.s_max, 3)} at {_fmt(m.s_max_hz, 4)} Hz | {_fmt(m.t_max, 3)} at {_fmt(m.t_max_hz, 4)} Hz |"]
     return out + [""]
 
 
