@@ -256,3 +256,21 @@ def test_a_plant_that_leaves_its_range_is_a_failed_check(cli, tmp_path, args, me
     tr = np.genfromtxt(out / "trajectory.csv", delimiter=",", names=True, ndmin=1)
     assert np.all(np.isfinite(tr["theta"])) and np.all(np.abs(tr["theta"]) <= math.radians(25))
     assert "Check failed" in (out / "report.md").read_text()
+
+
+def test_monte_carlo_counts_the_plants_the_margins_say_are_unstable(cli, tmp_path):
+    """Plants whose drawn actuator gain exceeds the design's gain margin are unstable (their
+    own linear loop says so); those within it are not; the share is reported."""
+    diag = tmp_path / "d.json"
+    diag.write_text(json.dumps({"effects": [{"name": "actuator_gain", "where": None, "params": {"gain": 1.5},
+                                             "stderr": {"gain": 0.8}}]}))
+    code, _, err = cli("stabilize", "--disturbance", PITCH, "--controller", "lqr", "--sensor", "ideal", "--t-end", "0.1",
+                       "--quiet", "--monte-carlo", "10", "--diagnosis", diag, "--out", tmp_path / "o")
+    assert code == 0, err
+    m = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    gm, mc = m["design"]["margins"]["gain_margin"], m["monte_carlo"]
+    gains = [float(p["effects"][0].split("gain=")[1]) for p in mc["plants"]]
+    for g, p in zip(gains, mc["plants"]):
+        if g > 0:
+            assert p["unstable"] is (g > gm), (g, gm)
+    assert 0 < mc["unstable"] < 10 and mc["share_unstable"] == mc["unstable"] / 10

@@ -47,6 +47,36 @@ def test_closed_loop_mujoco_matches_analytic(plant, name, specs, sensor):
     np.testing.assert_allclose(run.force, ref.force, rtol=0, atol=1e-5)
 
 
+@pytest.mark.parametrize("step, tol_deg", [(1e-4, 1e-4), (1e-3, 1e-3)])
+def test_closed_loop_with_footfalls_matches_analytic(step, tol_deg):
+    """The gait's footfalls jump ψ̇: MuJoCo applies each as an impulse to the state
+    (base_model.impulse_state), the analytic model as M Δθ̇ = −N Δψ̇, and in both a sample
+    at a footfall reads the state before its jump. With the LQR (saturating at the
+    footfalls) the camera's φ agrees over 0.6 s to 1e-4° on the mechanism's 0.1 ms step and
+    to 1e-3° on the bench's default 1 ms step (the step's cost, docs/stabilize.md §3); θ to
+    3e-3° there, where the base's ψ, tracked at 2 Hz, is off its prescribed motion by as
+    much and θ takes the difference."""
+    motion = parse_all(["gait"], 0.6)
+    run = loop.run_mujoco(base_model.build_model(PAPER, timestep=step), motion, controllers.make("lqr", 0.0, RATE),
+                          t_end=0.6, force_limit=2.0)
+    ref = loop.run_analytic(analytic.Model(), motion, controllers.make("lqr", 0.0, RATE), t_end=0.6, force_limit=2.0)
+    assert run.saturated.any() and run.failure == (None,)
+    assert np.degrees(np.abs(run.phi - ref.phi)).max() <= tol_deg
+    assert np.degrees(np.abs(run.theta - ref.theta)).max() <= 3 * tol_deg
+
+
+def test_physics_step_and_jumps():
+    """1 ms steps at 1 kHz (one a period), 0.2 ms at 5 kHz; the gait's footfalls at k/4 s
+    fall on samples, and a gait at 2.3 Hz has footfalls between samples, which the drive
+    realizes over two steps: the period then gets two."""
+    assert loop.physics_step(1000.0) == pytest.approx(1e-3)
+    assert loop.physics_step(5000.0) == pytest.approx(2e-4)
+    assert loop.physics_step(500.0) == pytest.approx(1e-3)
+    on, off = loop.jumps(parse_all(["gait"], 1.0), RATE, 1.0), loop.jumps(parse_all(["gait:freq_hz=2.3"], 1.0), RATE, 1.0)
+    assert sorted(on[0]) == [250, 500, 750] and not on[1]
+    assert off[1] and loop.physics_step(RATE, two_step_jumps=True) == pytest.approx(5e-4)
+
+
 @pytest.mark.parametrize("name", ["lqr", "pid"])
 def test_response_matches_the_discrete_design_with_its_delay(plant, name):
     """Started 0.05° off θ_ref on a still base, the sampled MuJoCo loop follows the

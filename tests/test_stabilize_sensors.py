@@ -181,3 +181,15 @@ def test_follow_mode_keeps_the_mechanism_centred_in_the_closed_loop():
     t = np.arange(9.0, 10.0, 1 / RATE)
     assert mean[False] == pytest.approx(-bias * np.mean(t), rel=0.02)
     assert mean[True] == pytest.approx(-bias * tau * np.mean(1 - np.exp(-t / tau)), rel=0.02)
+
+
+def test_one_plants_encoder_rounds_as_the_sensor_chain():
+    """A single plant's encoder reading (a Python float, rounded with Python's round) is
+    platform_sim.sensor.quantize's, halves to even included."""
+    from platform_sim.sensor import quantize
+
+    q = sensors.Encoder().resolution
+    values = np.array([0.0, 0.5 * q, 1.5 * q, -2.5 * q, 0.123, -0.0456, 3.7 * q])
+    expected = quantize(values, q)
+    for v, e in zip(values, expected):
+        assert sensors._quantize(float(v), q) == e
