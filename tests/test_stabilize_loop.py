@@ -192,3 +192,12 @@ def test_feedforward_needs_a_feedback_law_and_the_analytic_model():
         controllers.make("hold", 0.0, RATE, feedforward=True)
     with pytest.raises(InputError, match="analytic design model"):
         controllers.make("lqr", 0.0, RATE, ss=linearize(0.0), feedforward=True)
+
+
+def test_a_long_run_reports_its_progress(plant, monkeypatch):
+    """A run of more than PROGRESS_MIN_STEPS plant-steps calls progress at each tenth."""
+    monkeypatch.setattr(loop, "PROGRESS_MIN_STEPS", 10)
+    seen = []
+    loop.run_mujoco(plant, Sum(()), controllers.make("hold", 0.0, RATE), t_end=0.02, force_limit=2.0,
+                    progress=seen.append)
+    assert seen == pytest.approx([i / 10 for i in range(1, 11)])

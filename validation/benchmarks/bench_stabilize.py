@@ -28,7 +28,6 @@ import argparse
 import cProfile
 import datetime
 import json
-import math
 import os
 import pstats
 import sys
@@ -40,7 +39,7 @@ import numpy as np
 from mujoco import rollout
 
 from platform_sim import PAPER
-from platform_sim.stabilize import base_model, bench, controllers, loop, metrics, sensors
+from platform_sim.stabilize import base_model, bench, controllers, loop, sensors
 from platform_sim.stabilize.disturbances import parse_all
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

@@ -32,7 +32,7 @@ import numpy as np
 
 from typing import NamedTuple
 
-from .. import analytic, effects, kinematics
+from .. import analytic, kinematics
 from ..errors import InputError
 from ..linearize import StateSpace
 from ..params import PAPER, Params
