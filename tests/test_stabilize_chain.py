@@ -6,6 +6,7 @@ on a plant that carries the same friction (``--effect``)."""
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -80,3 +81,24 @@ def test_the_chain_figures_the_docs_quote_regenerate(demo_out):
     quoted = json.loads((goals.QUOTES).read_text())["figures"]
     for key, fig in goals.chain_figures(goals.chain_runs(demo_out)).items():
         assert goals.check(quoted[key], fig["value"]), (key, fig["value"], quoted[key])
+
+
+def test_the_encoder_switched_feedforward_fades_as_the_counts_slow():
+    """From the encoder, the feedforward's sign is that of the last count change, times
+    min(1, r̂ / ENCODER_RATE_BAND), r̂ one count over the samples since the change before
+    it (or since it, if longer): full at a count every 5 ms (17.6 °/s), and once the counts
+    stop, r̂ = count · rate / n after n samples, so the feedforward fades as 1/n beyond
+    count · rate / band samples; a reversal flips it at its first count."""
+    count = 2 * math.pi / 4096
+    ctrl = controllers.make("lqr", 0.0, 1000.0, friction={"force": 0.01, "source": "encoder"})
+    ctrl.start(None)
+    theta = [count * (k // 5) for k in range(50)] + [count * 9] * 40 + [count * 8] * 5
+    out = []
+    for th in theta:
+        # On target and at rest, the law's feedback is zero: the command is F* + the feedforward.
+        out.append((ctrl.command(controllers.Sample(0.0, 0.0, theta=th)) - ctrl.F_star) / 0.01)
+    n0 = count * 1000.0 / controllers.ENCODER_RATE_BAND  # samples at which the fade starts
+    assert out[:5] == [0.0] * 5 and out[5:50] == pytest.approx([1.0] * 45, rel=1e-12)
+    for k in range(50, 90):  # the last change at sample 45
+        assert out[k] == pytest.approx(min(1.0, n0 / (k - 45)), rel=1e-12), k
+    assert out[90] == pytest.approx(-n0 / 45, rel=1e-12)  # the interval before it: 45 samples

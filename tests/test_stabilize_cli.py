@@ -72,14 +72,19 @@ def test_metrics_follow_their_definitions(lqr_run):
 
 def test_goal_pitch_2hz_with_the_default_sensor(cli, tmp_path):
     """§9 goal: for a 1° 2 Hz pitch, inertial-rate attenuation ≤ 0.05 within the force
-    limit, with the default sensor model and 1 kHz control (default 2 s run). The gyro's
-    noise then sets the camera's rate after the start (steady attenuation ≈ 0.013)."""
+    limit, with the default sensor model and 1 kHz control (default 2 s run), over the
+    steady window (issue 19, item 4); the gyro's noise then sets the camera's rate
+    (≈ 0.010). Over the whole of this short run the figure is about 0.05: at t = 0 the
+    camera turns with the base (§9), and that first 10 ms holds most of the run's
+    squared rate."""
     code, _, err = cli("stabilize", "--disturbance", PITCH, "--controller", "lqr", "--out", tmp_path / "goal")
     assert code == 0, err
     m = json.loads((tmp_path / "goal" / "metrics.json").read_text())
-    assert m["attenuation_rate"] <= 0.05
     assert m["steady"]["attenuation_rate"] <= 0.02
     assert m["saturated_fraction"] == 0 and m["force_peak_n"] < 2.0
+    tr = _trajectory(tmp_path / "goal")
+    square = tr["phi_dot"] ** 2
+    assert square[tr["t"] < 0.01].sum() > 0.8 * square.sum()
 
 
 def test_hold_applies_the_holding_force(cli, tmp_path):
@@ -101,17 +106,26 @@ def test_blur_of_a_constant_rate():
     np.testing.assert_allclose(blur.px, 600 * math.tan(w * 0.01), rtol=1e-9)
 
 
-def test_gyro_at_its_own_rate(cli, tmp_path):
-    """A 500 Hz gyro under a 1 kHz loop: the controller reads each sample twice. The LQR,
-    designed for a fresh sample every period, then fights the stale samples: the camera's
-    rate is larger and the force saturates in a large part of the run (docs quote it)."""
-    args = ("stabilize", "--disturbance", "pitch_sine:amp_deg=1,freq_hz=10", "--controller", "lqr", "--t-end", "0.5")
-    assert cli(*args, "--out", tmp_path / "fast")[0] == 0
-    assert cli(*args, "--gyro-rate", "500", "--out", tmp_path / "slow")[0] == 0
-    fast, slow = (json.loads((tmp_path / n / "metrics.json").read_text()) for n in ("fast", "slow"))
-    assert slow["sensor"]["gyro_rate_hz"] == 500.0
-    assert slow["steady"]["platform_rate_rms_dps"] > 2 * fast["steady"]["platform_rate_rms_dps"]
-    assert slow["saturated_fraction"] > 0.3 > 0.01 > fast["saturated_fraction"]
+def test_gyro_at_its_own_rate():
+    """A 500 Hz gyro under a 1 kHz loop: the controller reads each sample twice, a period
+    of extra delay every other sample. The default LQR, which takes two extra periods,
+    hardly notices (the camera's rate within 5 %, no saturation); designed without the
+    weight on its command's change (r_delta = 0), which takes none, it fights the stale
+    samples: the camera's rate triples and the force saturates in a third of the run
+    (docs/stabilize.md, "Sensors", quotes it)."""
+    from platform_sim.stabilize import bench
+
+    runs = {}
+    for name, gyro, gains in (("fast", None, {}), ("slow", 500.0, {}), ("fast0", None, {"r_delta": 0.0}),
+                              ("slow0", 500.0, {"r_delta": 0.0})):
+        r = bench.run(bench.Settings(disturbances=("pitch_sine:amp_deg=1,freq_hz=10",), controller="lqr", t_end=0.5,
+                                     gyro_rate=gyro, gains=gains))
+        runs[name] = bench.metrics_json(r)
+    rate = {k: m["steady"]["platform_rate_rms_dps"] for k, m in runs.items()}
+    assert runs["slow"]["sensor"]["gyro_rate_hz"] == 500.0
+    assert rate["slow"] == pytest.approx(rate["fast"], rel=0.05) and runs["slow"]["saturated_fraction"] == 0
+    assert rate["slow0"] > 3 * rate["fast0"]
+    assert runs["slow0"]["saturated_fraction"] > 0.3 > 0.01 > runs["fast0"]["saturated_fraction"]
 
 
 def test_same_seed_same_outputs(cli, tmp_path):
@@ -262,8 +276,8 @@ def test_monte_carlo_counts_the_plants_the_margins_say_are_unstable(cli, tmp_pat
     """Plants whose drawn actuator gain exceeds the design's gain margin are unstable (their
     own linear loop says so); those within it are not; the share is reported."""
     diag = tmp_path / "d.json"
-    diag.write_text(json.dumps({"effects": [{"name": "actuator_gain", "where": None, "params": {"gain": 1.5},
-                                             "stderr": {"gain": 0.8}}]}))
+    diag.write_text(json.dumps({"effects": [{"name": "actuator_gain", "where": None, "params": {"gain": 2.5},
+                                             "stderr": {"gain": 0.5}}]}))
     code, _, err = cli("stabilize", "--disturbance", PITCH, "--controller", "lqr", "--sensor", "ideal", "--t-end", "0.1",
                        "--quiet", "--monte-carlo", "10", "--diagnosis", diag, "--out", tmp_path / "o")
     assert code == 0, err

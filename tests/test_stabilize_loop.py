@@ -52,14 +52,14 @@ def test_closed_loop_with_footfalls_matches_analytic(step, tol_deg):
     """The gait's footfalls jump ψ̇: MuJoCo applies each as an impulse to the state
     (base_model.impulse_state), the analytic model as M Δθ̇ = −N Δψ̇, and in both a sample
     at a footfall reads the state before its jump. With the LQR (saturating at the
-    footfalls) the camera's φ agrees over 0.6 s to 1e-4° on the mechanism's 0.1 ms step and
+    footfalls under a 1 N limit) the camera's φ agrees over 0.6 s to 1e-4° on the mechanism's 0.1 ms step and
     to 1e-3° on the bench's default 1 ms step (the step's cost, docs/stabilize.md §3); θ to
     3e-3° there, where the base's ψ, tracked at 2 Hz, is off its prescribed motion by as
     much and θ takes the difference."""
     motion = parse_all(["gait"], 0.6)
     run = loop.run_mujoco(base_model.build_model(PAPER, timestep=step), motion, controllers.make("lqr", 0.0, RATE),
-                          t_end=0.6, force_limit=2.0)
-    ref = loop.run_analytic(analytic.Model(), motion, controllers.make("lqr", 0.0, RATE), t_end=0.6, force_limit=2.0)
+                          t_end=0.6, force_limit=1.0)
+    ref = loop.run_analytic(analytic.Model(), motion, controllers.make("lqr", 0.0, RATE), t_end=0.6, force_limit=1.0)
     assert run.saturated.any() and run.failure == (None,)
     assert np.degrees(np.abs(run.phi - ref.phi)).max() <= tol_deg
     assert np.degrees(np.abs(run.theta - ref.theta)).max() <= 3 * tol_deg
@@ -169,9 +169,10 @@ def test_sweep_matches_the_linear_closed_loop_prediction(name, freqs, ff):
 
 def test_base_rate_feedforward_improves_rejection(plant):
     """With a base IMU, the feedforward that cancels the linear model's disturbance term
-    roughly halves the camera's rate at 20 Hz, where feedback alone leaves a quarter
-    (0.1° pitch, ideal sensors; measured over the last 0.2 s of 0.5 s)."""
-    from platform_sim.stabilize import sensors
+    cuts the camera's rate at 20 Hz to less than a third of what feedback alone leaves
+    (0.1° pitch, ideal sensors; measured over the last 0.2 s of 0.5 s), each within 5 % of
+    the linear closed-loop prediction (rejection.predicted_attenuation)."""
+    from platform_sim.stabilize import rejection, sensors
     from platform_sim.stabilize.disturbances import PitchSine
 
     motion = PitchSine(0.1 * DEG, 20.0)
@@ -180,11 +181,12 @@ def test_base_rate_feedforward_improves_rejection(plant):
         ctrl = controllers.make("lqr", 0.0, RATE, feedforward=ff)
         run = loop.run_mujoco(plant, motion, ctrl, t_end=0.5, force_limit=2.0, sensor=sensors.make("ideal", base_imu=ff))
         late = run.t >= 0.3
-        return np.sqrt(np.mean(run.phi_dot[0, late] ** 2) / np.mean(run.psi_dot[0, late] ** 2))
+        measured = np.sqrt(np.mean(run.phi_dot[0, late] ** 2) / np.mean(run.psi_dot[0, late] ** 2))
+        return measured, float(rejection.predicted_attenuation(ctrl, 20.0))
 
-    fb, ff = attenuation(False), attenuation(True)
-    assert fb == pytest.approx(0.255, abs=0.01)  # the sweep's 20 Hz point
-    assert ff == pytest.approx(0.13, abs=0.01)  # docs/stabilize.md quotes 0.255 and 0.13
+    (fb, fb_lin), (ff, ff_lin) = attenuation(False), attenuation(True)
+    assert fb == pytest.approx(fb_lin, rel=0.05) and ff == pytest.approx(ff_lin, rel=0.05)
+    assert ff < fb / 3
 
 
 def test_feedforward_needs_a_feedback_law_and_the_analytic_model():

@@ -25,8 +25,11 @@ def _loop(name, bw):
 @pytest.mark.parametrize("name, bw", CASES)
 def test_margins_match_python_control(name, bw):
     """Gain and phase margin, their frequencies and |S|max as python-control finds them on
-    the same discrete state-space loop (dt = 1 ms), to 1e-6 relative (the gain margin
-    where python-control reports the same phase crossover: it skips one at Nyquist)."""
+    the same discrete state-space loop (dt = 1 ms), to 1e-6 relative; the gain margin
+    and its frequency to 2e-4, where python-control reports the same phase crossover (it
+    skips one at Nyquist, and places a shallow one less exactly: at its gain margin the
+    closed loop's largest pole has modulus 1 + 4e-5 in the LQR's case, at ours 1 to 1e-9,
+    test_gain_margin_puts_a_pole_on_the_unit_circle)."""
     control = pytest.importorskip("control")
     lp = _loop(name, bw)
     m = margins.margins(lp)
@@ -36,8 +39,8 @@ def test_margins_match_python_control(name, bw):
     assert m.crossover_hz == pytest.approx(wgc / (2 * math.pi), rel=1e-6)
     assert m.s_max == pytest.approx(1 / sm, rel=1e-6)
     if m.phase_crossover_hz < RATE / 2:
-        assert m.gain_margin == pytest.approx(gm, rel=1e-6)
-        assert m.phase_crossover_hz == pytest.approx(wpc / (2 * math.pi), rel=1e-4)  # a shallow crossing
+        assert m.gain_margin == pytest.approx(gm, rel=2e-4)
+        assert m.phase_crossover_hz == pytest.approx(wpc / (2 * math.pi), rel=2e-4)
     assert m.stable and m.gain_margin > 1 and m.phase_margin_deg > 30
 
 
@@ -74,18 +77,54 @@ def test_gain_margin_puts_a_pole_on_the_unit_circle(name, bw):
 
 @pytest.mark.parametrize("name, bw", CASES)
 def test_delay_margin_and_the_periods_of_delay_the_loop_takes(name, bw):
-    """The PID takes floor(PM/ω_c in periods) more periods of delay and not one more; the
-    LQR, whose law has a pole near z = −1 (a gain of about 18 at Nyquist), takes none,
-    although its PM/ω_c is near two periods: extra_periods_tolerated says so."""
+    """The default laws take floor(PM/ω_c in periods) more periods of delay and not one
+    more (the closed loop's eigenvalues with the delay added)."""
     lp = _loop(name, bw)
     m = margins.margins(lp)
     d = m.extra_periods_tolerated
     assert np.all(np.abs(margins.with_delay(lp, d)) < 1)
     assert np.any(np.abs(margins.with_delay(lp, d + 1)) > 1)
-    if name == "pid":
-        assert d == math.floor(m.delay_margin_periods)
-    else:
-        assert d == 0 and m.delay_margin_periods > 1 and abs(lp.gain_at(RATE / 2)) > 10
+    assert d == math.floor(m.delay_margin_periods) >= 1
+
+
+def test_without_the_change_weight_the_lqr_takes_no_extra_period():
+    """Designed without the weight on its command's change, the LQR answers each sample by
+    nearly undoing its last command (K's last entry > 1: the law has a pole beyond z = −1),
+    its loop gain is about 8 at Nyquist, and it takes no extra period of delay although
+    its PM/ω_c exceeds one period: the count from the eigenvalues sees what PM/ω_c does
+    not."""
+    ctrl = controllers.make("lqr", 0.0, RATE, r_delta=0.0)
+    lp = margins.loop(ctrl, linearize(0.0), 200.0)
+    m = margins.margins(lp)
+    assert ctrl.gains["K"][3] > 1 and abs(lp.gain_at(RATE / 2)) > 5
+    assert m.extra_periods_tolerated == 0 and m.delay_margin_periods > 1
+
+
+@pytest.mark.parametrize("theta_deg", [-20.0, 0.0, 12.0])
+@pytest.mark.parametrize("bw", [None, 200.0])
+def test_the_default_lqr_has_the_margins_a_controls_engineer_signs_off(theta_deg, bw):
+    """At 1 kHz over the working range, with and without the gyro's filter: GM ≥ 6 dB,
+    PM ≥ 45°, |S|max ≤ 2, at least one extra period of delay, and a loop gain below 1 at
+    Nyquist (the law's own pole −K₃ well inside the unit circle)."""
+    th = math.radians(theta_deg)
+    ctrl = controllers.make("lqr", th, RATE)
+    lp = margins.loop(ctrl, linearize(th), bw)
+    m = margins.margins(lp)
+    assert m.gain_margin_db >= 6 and m.phase_margin_deg >= 45 and m.s_max <= 2
+    assert m.extra_periods_tolerated >= 1
+    assert abs(lp.gain_at(RATE / 2)) < 1 and abs(ctrl.gains["K"][3]) < 0.5
+
+
+def test_the_change_weight_is_the_lqr_of_python_control_with_a_cross_term():
+    """design_lqr's cost Σ ξᵀQξ + r δF² + r_delta (δF − δF_prev)² is python-control's
+    dlqr with Q + r_delta e₄e₄ᵀ, R = r + r_delta and the cross term N = −r_delta e₄."""
+    control = pytest.importorskip("control")
+    w = controllers.LQR_WEIGHTS
+    Phi, Gam = controllers.loop_matrices(linearize(0.0), RATE)
+    e4 = np.eye(4)[:, 3:]
+    Q = np.diag([w["q_angle"], w["q_rate"], w["q_integral"], 0.0]) + w["r_delta"] * e4 @ e4.T
+    K, _, _ = control.dlqr(Phi, Gam, Q, np.array([[w["r"] + w["r_delta"]]]), -w["r_delta"] * e4)
+    np.testing.assert_allclose(controllers.make("lqr", 0.0, RATE).gains["K"], np.asarray(K)[0], rtol=1e-6)
 
 
 def test_margins_in_metrics_json_and_the_bode_figure(cli, tmp_path):

@@ -72,7 +72,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a mechanism effect of the plant (CONVENTIONS §7), e.g. payload:mass=0.015,x=0.01,y=0; "
                              "the controller is designed on the nominal model, or on --model; repeatable")
     parser.add_argument("--gain", type=name_value, action="append", default=[], metavar="NAME=VALUE",
-                        help="an LQR weight (q_angle, q_rate, q_integral, r) or PID gain (kp, ki, kd); repeatable")
+                        help="an LQR weight (q_angle, q_rate, q_integral, r, r_delta) or PID gain (kp, ki, kd); repeatable")
     parser.add_argument("--t-end", type=_number, default=2.0, metavar="S",
                         help=f"run length [s] (default 2, at most {bench.MAX_T_END:g}, at least 10 control periods)")
     parser.add_argument("--physics-step", type=_number, metavar="S",

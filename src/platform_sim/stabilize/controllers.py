@@ -11,7 +11,8 @@ over a batch of plants: every array has shape (nbatch,).
 - ``lqr``: the linearization about θ_ref, written in the inertial state. On a still base
   φ = θ, so the plant is the same (A, B). It is discretized with a zero-order hold at the
   control rate and augmented with the integral of the angle error and the delayed
-  command. The gain comes from ``scipy.linalg.solve_discrete_are``. The command is
+  command. The gain comes from ``scipy.linalg.solve_discrete_are``, with a weight on the
+  command's change from one period to the next (:func:`design_lqr`). The command is
   F* + δF with δF = −K (φ − φ_ref, φ̇, ∫(φ − φ_ref), δF_prev).
 - ``pid``: δF = −(k_p e + k_i ∫e + k_d φ̇), e = φ − φ_ref, with the derivative on the
   measured rate. The default gains place a 20 Hz, ζ = 0.7 PD on the plant's input gain
@@ -83,6 +84,7 @@ class Controller:
         self._pending = (zero, zero)
         self._last_dpsi = None
         self._last_enc, self._dir = None, zero
+        self._step, self._interval, self._since = zero, zero, zero  # encoder counts: see _rate_sign
 
     def command(self, s: Sample) -> np.ndarray:
         """The unsaturated command [N] for the next period, shape (nbatch,) (or a scalar).
@@ -95,14 +97,26 @@ class Controller:
         return F
 
     def _rate_sign(self, s: Sample):
-        """The sign of the relative rate θ̇ (smoothed over ±FRICTION_RATE_BAND with the gyros)."""
+        """The sign of the relative rate θ̇, faded where θ̇ is small: smoothed over
+        ±FRICTION_RATE_BAND with the gyros; from the encoder, the direction of its last
+        count change times min(1, r̂ / ENCODER_RATE_BAND), r̂ = (that change) / (the
+        samples since the change before it, or since it if that is longer) · rate, a
+        rate estimate that falls as the counts slow towards a reversal."""
         if self.friction["source"] == "base_imu":
             return np.tanh((s.dphi - s.dpsi) / FRICTION_RATE_BAND)
-        if self._last_enc is not None:
-            d = s.theta - self._last_enc
-            self._dir = self._dir * (d == 0) + 1.0 * (d > 0) - 1.0 * (d < 0)
+        if self._last_enc is None:
+            self._last_enc = s.theta
+            return self._dir
+        d = s.theta - self._last_enc
         self._last_enc = s.theta
-        return self._dir
+        moved = d != 0  # (arithmetic, not np.where: a single plant's values are Python floats)
+        self._dir = self._dir * (1 - moved) + 1.0 * (d > 0) - 1.0 * (d < 0)
+        self._step = self._step * (1 - moved) + abs(d) * moved
+        self._interval = self._interval * (1 - moved) + (self._since + 1) * moved  # samples between the last two
+        self._since = (self._since + 1) * (1 - moved)  # samples since the last change
+        periods = self._interval + (self._since - self._interval) * (self._since > self._interval)
+        fade = self._step * self.rate / (ENCODER_RATE_BAND * (periods + (periods == 0)))
+        return self._dir * (fade - (fade - 1) * (fade > 1))
 
     def _feedforward(self, s: Sample) -> np.ndarray | float:
         """−(k_ψ ψ + k_ψ̇ ψ̇ + k_ψ̈ ψ̈): the force that cancels the base's disturbance of φ
@@ -149,15 +163,31 @@ class PID(Controller):
 
 
 LQR_WEIGHTS = {"q_angle": 1.0 / math.radians(0.01) ** 2, "q_rate": 1.0 / math.radians(0.05) ** 2,
-               "q_integral": 1.0 / (math.radians(0.01) * 0.01) ** 2, "r": 1.0 / 0.1**2}
+               "q_integral": 1.0 / (math.radians(0.01) * 0.006) ** 2, "r": 1.0 / 0.1**2, "r_delta": 1.0 / 0.002**2}
 """Default LQR weights: 1/(0.01°)² on the angle error [1/rad²], 1/(0.05 °/s)² on the rate
-[s²/rad²], 1/(0.01° · 10 ms)² on the integral [1/(rad s)²], 1/(0.1 N)² on the force [1/N²].
+[s²/rad²], 1/(0.01° · 6 ms)² on the integral [1/(rad s)²], 1/(0.1 N)² on the force [1/N²]
+and 1/(2 mN)² on the force's change from one period to the next [1/N²].
+
 The rate weight dominates: blur is the rate, and a heavy rate weight makes the loop kill
-a gait impact's rate jump as fast as the force limit allows (docs/stabilize.md §4)."""
+a gait impact's rate jump as fast as the force limit allows (docs/stabilize.md §4). The
+change weight keeps the law from answering each sample by undoing its last command
+(see :func:`design_lqr`): at 1 kHz it moves the crossover from 81 to 61 Hz and buys two
+extra periods of delay, GM 8.3 dB, PM 47° and |S|max 1.87 (with the gyro's filter;
+without the change weight: no extra period, 7.8 dB, 47°, 1.90). The gait blur rises by
+a tenth; the integral weight, three times the earlier 1/(0.01° · 10 ms)², pays the 2 Hz
+attenuation back (docs/stabilize.md §3, "Stability margins")."""
 FRICTION_RATE_BAND = math.radians(0.3)
 """Width of the smoothed sign of the relative rate in the friction feedforward [rad/s]:
 about three times the gyros' rate noise at 1 kHz (0.11 °/s RMS), so that the noise near
 a reversal does not switch the feedforward at random."""
+ENCODER_RATE_BAND = math.radians(6.0)
+"""Rate estimate [rad/s] from the encoder's count times above which the friction
+feedforward is full, and below which it fades in proportion (:meth:`Controller._rate_sign`):
+near a reversal the count's direction is that of the last change, wrong until the next
+count (up to ~30 ms under the 1° 2 Hz pitch, 0.088° a count). On the demo chain (1° 2 Hz
+pitch, 8 s) the camera's jitter / rate attenuation are 0.0104° / 0.0314 uncompensated,
+0.0079° / 0.0361 with the unfaded sign, 0.0072° / 0.0291 faded at 6 °/s (0.0075° / 0.0305
+at 4 °/s, 0.0073° / 0.0305 at 10 °/s, 0.0088° / 0.0311 at 25 °/s)."""
 FRICTION_SOURCES = ("base_imu", "encoder")
 PID_BANDWIDTH_HZ = 20.0
 """Natural frequency of the default PID's PD part [Hz]."""
@@ -207,6 +237,14 @@ def loop_matrices(ss: StateSpace, rate: float) -> tuple[np.ndarray, np.ndarray]:
 def design_lqr(ss: StateSpace, rate: float, weights: dict) -> np.ndarray:
     """The LQR gain K, shape (4,), on ξ of :func:`loop_matrices`.
 
+    The cost is Σ_k ξ_kᵀ Q ξ_k + r δF_k² + r_delta (δF_k − δF_{k−1})², the last term on
+    the command's change over a period (ξ's last entry is δF_{k−1}: a cross term of the
+    Riccati equation). Without it, the cheapest law for a plant with one period of delay
+    answers each sample by nearly undoing its last command (K's last entry ~1: the law
+    has a pole near z = −1), which makes its loop gain ~18 at Nyquist, and one more
+    period of delay destabilizes it. The weight acts per period, not per second: it is
+    the period-to-period alternation it damps, whatever the rate.
+
     Raises:
         InputError: weights for which the Riccati equation has no stabilizing solution
             in double precision (for example q_angle = 1e300: the gain depends on the
@@ -214,17 +252,22 @@ def design_lqr(ss: StateSpace, rate: float, weights: dict) -> np.ndarray:
     """
     Phi, Gam = loop_matrices(ss, rate)
     q = np.array([weights["q_angle"], weights["q_rate"], weights["q_integral"], 0.0])
-    scale = max(q.max(), weights["r"])  # the gain depends on the ratios only
-    Q, R = np.diag(q / scale), np.array([[weights["r"] / scale]])
+    rd = weights["r_delta"]  # on (δF_k − δF_{k−1})² [1/N²]
+    scale = max(q.max(), weights["r"], rd)  # the gain depends on the ratios only
+    Q = np.diag(q / scale)
+    Q[3, 3] += rd / scale
+    R = np.array([[(weights["r"] + rd) / scale]])
+    N = np.array([[0.0], [0.0], [0.0], [-rd / scale]])  # the cross term 2 ξᵀ N δF
     try:
         with np.errstate(all="ignore"):
-            P = solve_discrete_are(Phi, Gam, Q, R)
-            K = np.linalg.solve(R + Gam.T @ P @ Gam, Gam.T @ P @ Phi)[0]
+            P = solve_discrete_are(Phi, Gam, Q, R, s=N)
+            K = np.linalg.solve(R + Gam.T @ P @ Gam, Gam.T @ P @ Phi + N.T)[0]
         ok = bool(np.all(np.isfinite(K))) and bool(np.all(np.abs(np.linalg.eigvals(Phi - Gam @ K[None, :])) < 1))
     except (np.linalg.LinAlgError, ValueError):
         ok = False
     if not ok:
-        spread = q[q > 0].max() / min(q[q > 0].min(), weights["r"]) if np.any(q > 0) else math.inf
+        w = np.array([*q[:3], weights["r"], rd])
+        spread = w[w > 0].max() / w[w > 0].min()
         raise InputError(f"controller lqr: no stabilizing gain for these weights (their ratios span {spread:.3g}; "
                          "keep them within about 1e12 of each other)")
     return K
@@ -260,7 +303,7 @@ def make(name: str, theta_ref: float, rate: float, model: analytic.Model = analy
         feedforward: add base-rate feedforward (``lqr``, ``pid``; needs a base IMU in
             the samples), with gains from ``model``.
         friction: the dry-friction feedforward (see :class:`Controller`), or None.
-        overrides: LQR weights (``q_angle``, ``q_rate``, ``q_integral``, ``r``) or PID
+        overrides: LQR weights (``q_angle``, ``q_rate``, ``q_integral``, ``r``, ``r_delta``) or PID
             gains (``kp`` [N/rad], ``ki`` [N/(rad s)], ``kd`` [N s/rad]).
 
     Raises:

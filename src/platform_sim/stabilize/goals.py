@@ -26,6 +26,7 @@ RUNS = {
     "hold": dict(disturbances=("gait",), controller="hold"),
     "lqr": dict(disturbances=("gait",), controller="lqr"),
     "lqr5k": dict(disturbances=("gait",), controller="lqr", control_rate=5000.0),
+    "lqr0": dict(disturbances=("gait",), controller="lqr", gains={"r_delta": 0.0}),
     "pitch_acc": dict(disturbances=PITCH, controller="lqr", accelerometer=True),
     "pitch_follow": dict(disturbances=PITCH, controller="lqr", follow=True),
 }
@@ -80,7 +81,15 @@ def figures(goals: dict) -> dict:
         "lqr5k_blur_px": _q(st["lqr5k"]["blur_px_p95_any_phase"], f"{st['lqr5k']['blur_px_p95_any_phase']:.2f} px",
                             "rel:0.02"),
     }
-    for name, res in (("lqr", p), ("pid", pid)):
+    lqr0 = goals["lqr0"]
+    out["lqr0_blur_px"] = _q(st["lqr0"]["blur_px_p95_any_phase"], f"{st['lqr0']['blur_px_p95_any_phase']:.2f} px",
+                             "rel:0.02")
+    for name, res in (("lqr", p), ("lqr0", lqr0)):
+        k_prev = float(res.controller.gains["K"][3])
+        out[f"{name}_law_pole"] = _q(-k_prev, f"{-k_prev:.2f}", "rel:0.001")
+        nyq = abs(res.design.loop.gain_at(res.controller.rate / 2))
+        out[f"{name}_nyquist_gain"] = _q(nyq, f"{nyq:.2g}", "rel:0.001")
+    for name, res in (("lqr", p), ("pid", pid), ("lqr0", lqr0)):
         m = res.design.margins
         for key, value, fmt in (("gain_margin_db", m.gain_margin_db, "{:.1f} dB"),
                                 ("phase_margin_deg", m.phase_margin_deg, "{:.0f}°"),

@@ -12,9 +12,10 @@ open loop, the loop gain is
     L(z) = k (z I − Φ)⁻¹ Γ,   S = 1 / (1 + L),   T = L / (1 + L),
 
 on the unit circle z = e^{iωT_s} up to the Nyquist frequency. The LQR's memory term
-makes the law itself unstable (a pole at z = −k₃, just outside the circle), so its L has
-an unstable pole and the closed loop is stable with one encirclement of −1; the margins
-below still measure how far the gain or phase at the actuator may move. With the
+gives the law a pole at z = −k₃ (k₃ its gain on its own last command). Where k₃ > 1 the
+law itself is unstable, L has an unstable pole and the closed loop is stable with one
+encirclement of −1; the margins below still measure how far the gain or phase at the
+actuator may move. With the
 ``default`` sensors the gyro's first-order filter sits on φ̇: the state gains the
 filter's last output f_{k−1}, and k acts on f_k = a f_{k−1} + (1 − a) φ̇_k (the gyro at
 the control rate; the integrated angle passes φ unchanged). The sensors' other parts (the encoder, the
@@ -182,8 +183,9 @@ def with_delay(lp: Loop, extra: int) -> np.ndarray:
 def extra_periods_tolerated(lp: Loop) -> int:
     """The most whole periods of extra delay the closed loop stays stable with (−1 if it
     is unstable as it is; MAX_EXTRA_PERIODS at most). For a discrete loop this, not PM/ω_c,
-    is the delay it takes: a loop with a large gain at Nyquist (the LQR's, whose law has a
-    pole near z = −1) loses its stability to one period that PM/ω_c would allow."""
+    is the delay it takes: a loop with a large gain at Nyquist (an LQR designed without a
+    weight on its command's change, whose law has a pole near z = −1) loses its
+    stability to one period that PM/ω_c would allow."""
     for d in range(MAX_EXTRA_PERIODS + 1):
         if not np.all(np.abs(with_delay(lp, d)) < 1):
             return d - 1
