@@ -10,33 +10,22 @@ import math
 
 import numpy as np
 import pytest
+import quote_sources
 
 from platform_sim import kinematics, PAPER
 from platform_sim.stabilize import controllers
 
-PITCH = "pitch_sine:amp_deg=1,freq_hz=2"
-
 
 @pytest.fixture(scope="module")
-def chain(demo_out, tmp_path_factory):
-    """The demo's diagnosis, and stabilize on its model with and without the compensation
-    (8 s runs, the goal runs' length: docs/stabilize.md §4)."""
-    from platform_sim.cli import main
-
-    import contextlib
-    import io
-
+def chain(demo_out, stabilize_chain):
+    """The demo's diagnosis, and stabilize on its model with and without the compensation,
+    and on the nominal model (8 s runs, the goal runs' length: docs/stabilize.md §4), as
+    quote_sources.run_stabilize_chain ran them for the session."""
     (found,) = json.loads((demo_out / "diagnosis.json").read_text())["effects"]
-    tmp = tmp_path_factory.mktemp("chain")
     out = {}
-    for name, extra in (("compensated", []), ("plain", ["--no-friction-compensation"]), ("nominal", None)):
-        model = [] if extra is None else ["--model", str(demo_out / "platform_updated.xml"), *extra]
-        with contextlib.redirect_stdout(io.StringIO()):
-            code = main(["stabilize", "--disturbance", PITCH, "--controller", "lqr", "--t-end", "8", "--quiet",
-                         "--effect", found["spec"], *model, "--out", str(tmp / name)])
-        assert code == 0
-        out[name] = json.loads((tmp / name / "metrics.json").read_text())
-        out[name + "_report"] = (tmp / name / "report.md").read_text()
+    for name in quote_sources.CHAIN_RUNS:
+        out[name] = json.loads((stabilize_chain / name / "metrics.json").read_text())
+        out[name + "_report"] = (stabilize_chain / name / "report.md").read_text()
     return found, out
 
 
@@ -73,14 +62,6 @@ def test_the_compensation_helps_under_the_2_hz_pitch(chain):
     # on the identified one (the linear designs agree), and nothing is left out.
     assert runs["nominal"]["design"]["left_out"] == []
     assert runs["nominal"]["steady"]["attenuation_rate"] == pytest.approx(fig["plain"]["attenuation_rate"], rel=0.02)
-
-
-def test_the_chain_figures_the_docs_quote_regenerate(demo_out):
-    from platform_sim.stabilize import goals
-
-    quoted = json.loads((goals.QUOTES).read_text())["figures"]
-    for key, fig in goals.chain_figures(goals.chain_runs(demo_out)).items():
-        assert goals.check(quoted[key], fig["value"]), (key, fig["value"], quoted[key])
 
 
 def test_the_encoder_switched_feedforward_fades_as_the_counts_slow():

@@ -202,7 +202,7 @@ def test_monte_carlo_over_the_diagnosis_intervals(cli, tmp_path):
     code, out, err = cli("stabilize", "--disturbance", PITCH, "--controller", "lqr", "--sensor", "ideal", "--t-end", "0.3",
                          "--monte-carlo", "6", "--diagnosis", diag, "--out", tmp_path / "mc")
     assert code == 0, err
-    assert "stabilize: monte carlo: plants 1 to 6 of 6\n" in err  # progress on stderr
+    assert "stabilize: monte carlo: plants 1 to 6 of 6 done\n" in err  # progress on stderr
     assert (tmp_path / "mc" / "montecarlo.png").is_file()
     mc = json.loads((tmp_path / "mc" / "metrics.json").read_text())["monte_carlo"]
     assert mc["n"] == 6 and len(mc["plants"]) == 6 and mc["unstable"] == 0 and mc["share_unstable"] == 0
@@ -215,6 +215,22 @@ def test_monte_carlo_over_the_diagnosis_intervals(cli, tmp_path):
     s = mc["summary"]["platform_angle_rms_deg"]
     assert s["p5"] <= s["p50"] <= s["p95"] <= s["worst"]
     assert s["worst"] > s["p5"]  # the plants differ
+
+
+def test_monte_carlo_results_do_not_depend_on_the_worker_processes(tmp_path, monkeypatch):
+    """Batches of 3 plants: two worker processes (each batch on one thread) give the
+    plants one process gives (the batches in rollout's threads), entry for entry."""
+    from platform_sim.stabilize import bench, montecarlo
+
+    diag = tmp_path / "diagnosis.json"
+    diag.write_text(json.dumps(DIAGNOSIS))
+    monkeypatch.setattr(montecarlo, "CHUNK", 3)
+    s = bench.Settings(disturbances=(PITCH,), controller="lqr", t_end=0.1, monte_carlo=6, diagnosis=str(diag))
+    runs = {}
+    for processes in (1, 2):
+        monkeypatch.setattr(montecarlo, "workers", lambda nbatch, p=processes: p)
+        runs[processes] = bench.run(s).monte_carlo
+    assert len(runs[1]["plants"]) == 6 and runs[1]["plants"] == runs[2]["plants"]
 
 
 @pytest.mark.parametrize("extra, message", [

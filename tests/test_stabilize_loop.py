@@ -203,3 +203,20 @@ def test_a_long_run_reports_its_progress(plant, monkeypatch):
     loop.run_mujoco(plant, Sum(()), controllers.make("hold", 0.0, RATE), t_end=0.02, force_limit=2.0,
                     progress=seen.append)
     assert seen == pytest.approx([i / 10 for i in range(1, 11)])
+
+
+def test_the_bench_leaves_out_what_it_does_not_read():
+    """The bench's step computes no energies and no constraint islands
+    (base_model._lighten): a closed loop on the gait is bit for bit the one with them on."""
+    import mujoco
+
+    light = base_model.build_model(PAPER, timestep=1e-3)
+    full = base_model.build_model(PAPER, timestep=1e-3)
+    full.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+    full.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
+    assert not light.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+    assert "kinetic_energy" not in {light.sensor(i).name for i in range(light.nsensor)}
+    motion = parse_all(["gait"], 0.6)
+    a, b = (loop.run_mujoco(m, motion, controllers.make("lqr", 0.0, RATE), t_end=0.6, force_limit=2.0)
+            for m in (light, full))
+    assert np.array_equal(a.phi, b.phi) and np.array_equal(a.force, b.force)

@@ -109,7 +109,23 @@ def load_spec(p: Params = PAPER, *, effects: Iterable = (), scene: bool = False,
                               ("psi_dot", mujoco.mjtSensor.mjSENS_JOINTVEL, "base_pitch"),
                               ("base_z", mujoco.mjtSensor.mjSENS_JOINTPOS, "base_z")):
         spec.add_sensor(name=name, type=kind, objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=joint)
+    _lighten(spec)
     return spec
+
+
+UNUSED_SENSORS = ("potential_energy", "kinetic_energy")
+"""Sensors of the mechanism's model that the bench does not read."""
+
+
+def _lighten(spec: mujoco.MjSpec) -> None:
+    """Leaves out of each physics step what the bench does not use: the energies (their
+    sensors and MuJoCo's energy computation, four times per RK4 step) and the constraint
+    islands (one island here: the loop closure; the results are bit for bit the same).
+    On a batch of plants the step then costs 0.81 to 0.87 of what it did (docs/stabilize.md §5)."""
+    for sensor in [s for s in spec.sensors if s.name in UNUSED_SENSORS]:
+        spec.delete(sensor)
+    spec.option.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+    spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
 
 
 def build_model(p: Params = PAPER, **kwargs) -> mujoco.MjModel:

@@ -15,6 +15,7 @@ and removes an earlier run's files that this one did not write.
 from __future__ import annotations
 
 import fnmatch
+import functools
 import json
 import math
 from dataclasses import dataclass, field
@@ -226,8 +227,8 @@ def run(s: Settings, progress: Progress | None = None) -> Result:
     mc = None
     if s.monte_carlo:
         mc = montecarlo.run(intervals, s.monte_carlo, base_effects=effects, motion=motion,
-                            make_controller=lambda: _controller(s, theta_ref, design),
-                            make_sensor=lambda seed: _sensor(s, seed), seed=s.seed, t_end=s.t_end,
+                            controller=_controller(s, theta_ref, design),
+                            make_sensor=functools.partial(_sensor, s), seed=s.seed, t_end=s.t_end,
                             force_limit=s.force_limit, timestep=dt, theta_ref=theta_ref,
                             gyro_bandwidth_hz=_gyro_bandwidth(sensor), progress=say)
         mc["diagnosis"] = str(s.diagnosis)

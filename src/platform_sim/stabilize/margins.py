@@ -34,7 +34,8 @@ with Brent's method:
   control periods), the classic figure; and, from the closed loop's eigenvalues, the
   whole periods of extra delay the loop takes (:func:`extra_periods_tolerated`), which
   for a discrete loop with a large gain at Nyquist is the smaller;
-- |S|max and |T|max over the frequencies up to Nyquist.
+- |S|max and |T|max over the frequencies up to Nyquist, and |L| at Nyquist (a law whose
+  gain there is large loses its stability to a period of extra delay).
 
 ``tests/test_stabilize_margins.py`` checks these against python-control's
 ``stability_margins`` and, exactly, against the closed-loop eigenvalues: at the gain
@@ -152,6 +153,7 @@ class Margins(NamedTuple):
     s_max_hz: float
     t_max: float
     t_max_hz: float
+    nyquist_gain: float
 
     def to_json(self) -> dict:
         return {k: (None if v is None else (bool(v) if isinstance(v, (bool, np.bool_)) else
@@ -251,5 +253,5 @@ def margins(lp: Loop) -> Margins:  # noqa: C901
         delay_margin_s=dm,
         delay_margin_periods=dm * lp.rate if dm is not None else None,
         extra_periods_tolerated=extra_periods_tolerated(lp),
-        s_max=s_max, s_max_hz=s_hz, t_max=t_max, t_max_hz=t_hz,
+        s_max=s_max, s_max_hz=s_hz, t_max=t_max, t_max_hz=t_hz, nyquist_gain=abs(lp.gain_at(nyq)),
     )

@@ -20,8 +20,11 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing
+import os
+import signal
 from pathlib import Path
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -119,18 +122,83 @@ def summary(per_plant: list[dict], keys, lower_is_worse=()) -> dict:
     return out
 
 
-def run(intervals: list[dict], n: int, *, base_effects, motion, make_controller: Callable, make_sensor: Callable,
+class Batch(NamedTuple):
+    """What every batch of a Monte Carlo shares (sent to the worker processes)."""
+
+    base_effects: tuple
+    motion: object
+    controller: object
+    make_sensor: Callable
+    seed: int
+    t_end: float
+    force_limit: float
+    timestep: float
+    theta_ref: float
+    gyro_bandwidth_hz: float | None
+    nthread: int | None
+
+
+def run_batch(shared: Batch, b: int, chunk: list[list]) -> list[dict]:
+    """Batch b of the plants (their effect lists): closed loop, metrics and margins, one
+    entry per plant (see :func:`run`)."""
+    models = base_model.variants(PAPER, shared.base_effects, chunk, timestep=shared.timestep)
+    chunk_seed = int(np.random.SeedSequence([shared.seed, b]).generate_state(1)[0])
+    ctrl = shared.controller
+    r = loop.run_mujoco(models, shared.motion, ctrl, t_end=shared.t_end, force_limit=shared.force_limit,
+                        sensor=shared.make_sensor(chunk_seed), nthread=shared.nthread)
+    out = []
+    for i, effs in enumerate(chunk):
+        args = (r.t, r.psi_dot[i], r.phi[i], r.phi_dot[i], r.force[i], r.saturated[i], shared.theta_ref,
+                shared.motion.period)
+        m = metrics.metrics(*args, whole=False).get("steady") or metrics.metrics(*args)
+        entry = {"effects": [str(e) for e in effs], "failure": r.failure[i], **{k: m.get(k) for k in SUMMARY_KEYS}}
+        if ctrl.name != "hold":
+            try:
+                lin = plant_linearization(list(shared.base_effects) + list(effs), shared.theta_ref)
+                mg = margins.margins(margins.loop(ctrl, lin, shared.gyro_bandwidth_hz))
+                entry.update(linear_stable=mg.stable, **{k: getattr(mg, k) for k in MARGIN_KEYS})
+            except (InputError, LoopClosureError) as exc:
+                entry.update(linear_stable=None, margins_error=str(exc))
+        entry["unstable"] = entry["failure"] is not None or entry.get("linear_stable") is False
+        out.append(entry)
+    return out
+
+
+def _run_batch(job) -> list[dict]:
+    return run_batch(*job)
+
+
+def _worker_start() -> None:
+    # Ctrl-C reaches the whole process group: the parent alone unwinds (and terminates
+    # the workers); a worker would print a traceback.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def workers(nbatch: int) -> int:
+    """Worker processes for nbatch batches: one per core, at most one per batch."""
+    return max(1, min(os.cpu_count() or 1, nbatch))
+
+
+def run(intervals: list[dict], n: int, *, base_effects, motion, controller, make_sensor: Callable,
         seed: int, t_end: float, force_limit: float, timestep: float, theta_ref: float,
         gyro_bandwidth_hz: float | None, progress: Callable[[str], None] | None = None) -> dict:
     """Runs n plants drawn from the intervals (see the module's docstring).
+
+    The batches run in worker processes, one per core (:func:`workers`), each batch in ``mujoco.rollout`` on its process's one thread.
+    Threads alone would leave a core idle while the per-period Python work of a batch
+    runs between its rollout calls, a sixth of the work (docs/stabilize.md §5). With one
+    process the batches run here, each in rollout's threads. Each batch's noise seed
+    comes from (seed, batch index): the results do not depend on the number of
+    processes.
 
     Args:
         intervals: from :func:`read_intervals`.
         n: plants.
         base_effects: the ``--effect`` effects every plant carries under the drawn ones.
         motion: the base motion.
-        make_controller: a fresh controller (the run's design).
-        make_sensor: the sensor model for a given noise seed.
+        controller: the run's controller (its design; each batch starts it afresh).
+        make_sensor: the sensor model for a given noise seed (picklable: it is sent to
+            the worker processes).
         seed: the draw's seed; batch b's sensors get seeds from (seed, b).
         t_end, force_limit, timestep: as for :func:`.loop.run_mujoco` and the plants.
         theta_ref: [rad].
@@ -141,29 +209,27 @@ def run(intervals: list[dict], n: int, *, base_effects, motion, make_controller:
         The ``monte_carlo`` entry of metrics.json.
     """
     plants = draw(intervals, n, seed)
-    ctrl0 = make_controller()
+    chunks = [plants[start:start + CHUNK] for start in range(0, n, CHUNK)]
+    nproc = workers(len(chunks))
+    shared = Batch(tuple(base_effects), motion, controller, make_sensor, seed, t_end, force_limit, timestep,
+                   theta_ref, gyro_bandwidth_hz, None if nproc == 1 else 0)
+    jobs = [(shared, b, chunk) for b, chunk in enumerate(chunks)]
     per = []
-    for b, start in enumerate(range(0, n, CHUNK)):
-        chunk = plants[start:start + CHUNK]
+
+    def done(b: int, entries: list[dict]) -> None:
+        per.extend(entries)
         if progress:
-            progress(f"monte carlo: plants {start + 1} to {start + len(chunk)} of {n}")
-        models = base_model.variants(PAPER, base_effects, chunk, timestep=timestep)
-        chunk_seed = int(np.random.SeedSequence([seed, b]).generate_state(1)[0])
-        r = loop.run_mujoco(models, motion, make_controller(), t_end=t_end, force_limit=force_limit,
-                            sensor=make_sensor(chunk_seed))
-        for i, effs in enumerate(chunk):
-            args = (r.t, r.psi_dot[i], r.phi[i], r.phi_dot[i], r.force[i], r.saturated[i], theta_ref, motion.period)
-            m = metrics.metrics(*args, whole=False).get("steady") or metrics.metrics(*args)
-            entry = {"effects": [str(e) for e in effs], "failure": r.failure[i], **{k: m.get(k) for k in SUMMARY_KEYS}}
-            if ctrl0.name != "hold":
-                try:
-                    mg = margins.margins(margins.loop(ctrl0, plant_linearization(base_effects + effs, theta_ref),
-                                                      gyro_bandwidth_hz))
-                    entry.update(linear_stable=mg.stable, **{k: getattr(mg, k) for k in MARGIN_KEYS})
-                except (InputError, LoopClosureError) as exc:
-                    entry.update(linear_stable=None, margins_error=str(exc))
-            entry["unstable"] = entry["failure"] is not None or entry.get("linear_stable") is False
-            per.append(entry)
+            start = b * CHUNK
+            progress(f"monte carlo: plants {start + 1} to {start + len(entries)} of {n} done")
+
+    if nproc == 1:
+        for job in jobs:
+            done(job[1], _run_batch(job))
+    else:
+        # spawn, not fork: a forked child would inherit the parent's BLAS and MuJoCo threads' locks.
+        with multiprocessing.get_context("spawn").Pool(nproc, initializer=_worker_start) as pool:
+            for (_, b, _), entries in zip(jobs, pool.imap(_run_batch, jobs)):
+                done(b, entries)
     good = [e for e in per if not e["unstable"]]
     return {"n": n, "seed": seed, "chunk": CHUNK,
             "intervals": [{"name": e["name"], "where": e["where"],
@@ -172,5 +238,5 @@ def run(intervals: list[dict], n: int, *, base_effects, motion, make_controller:
             "unstable": sum(e["unstable"] for e in per), "share_unstable": sum(e["unstable"] for e in per) / n,
             "window": "steady (docs/stabilize.md §4), or the whole run where it has none",
             "summary": summary(good, SUMMARY_KEYS),
-            "margins": summary(good, MARGIN_KEYS, LOWER_IS_WORSE) if ctrl0.name != "hold" else {},
+            "margins": summary(good, MARGIN_KEYS, LOWER_IS_WORSE) if controller.name != "hold" else {},
             "plants": per}
