@@ -189,11 +189,9 @@ def test_base_rate_feedforward_improves_rejection(plant):
     assert ff < fb / 3
 
 
-def test_feedforward_needs_a_feedback_law_and_the_analytic_model():
+def test_feedforward_needs_a_feedback_law():
     with pytest.raises(InputError, match="hold has no feedforward"):
         controllers.make("hold", 0.0, RATE, feedforward=True)
-    with pytest.raises(InputError, match="analytic design model"):
-        controllers.make("lqr", 0.0, RATE, ss=linearize(0.0), feedforward=True)
 
 
 def test_a_long_run_reports_its_progress(plant, monkeypatch):

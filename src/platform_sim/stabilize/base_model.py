@@ -251,14 +251,19 @@ def actuator_index(model: mujoco.MjModel) -> dict[str, int]:
     return {n: int(model.actuator(n).id) for n in names}
 
 
-def initial_state(model: mujoco.MjModel, motion: Disturbance, theta0: float, p: Params = PAPER) -> np.ndarray:
+def initial_state(model: mujoco.MjModel, motion: Disturbance, theta0: float, p: Params = PAPER,
+                  force: float = 0.0) -> np.ndarray:
     """Full physics state at t = 0: the loop closed at θ0, at rest relative to the base,
-    the base on its prescribed motion (ψ(0), ψ̇(0), z(0), ż(0))."""
+    the base on its prescribed motion (ψ(0), ψ̇(0), z(0), ż(0)), and an actuator lag's
+    state at the command ``force`` [N] the motor has been given (it has been holding the
+    platform, §9: at rest)."""
     data = simulation.assemble(model, theta0, p)
     st = motion.state(np.array([0.0]))
     for joint, q, v in (("base_z", st.z, st.dz), ("base_pitch", st.psi, st.dpsi)):
         data.joint(joint).qpos = float(q[0])
         data.joint(joint).qvel = float(v[0])
+    if model.na:
+        data.act[int(model.actuator_actadr[model.actuator("motor").id])] = force
     mujoco.mj_forward(model, data)
     state = np.empty(mujoco.mj_stateSize(model, simulation.FULL))
     mujoco.mj_getState(model, data, state, simulation.FULL)

@@ -263,7 +263,10 @@ def _design(s: Settings, theta_ref: float, sensor) -> Design:
 
 
 def _controller(s: Settings, theta_ref: float, design: Design) -> controllers.Controller:
-    return controllers.make(s.controller, theta_ref, s.control_rate, analytic.Model(), ss=design.ss,
+    model = analytic.Model()
+    if s.base_imu and design.model is not None and s.controller != "hold":
+        model = design_model.analytic_model(design.model, theta_ref)  # the feedforward's gains
+    return controllers.make(s.controller, theta_ref, s.control_rate, model, ss=design.ss,
                             feedforward=s.base_imu, friction=design.friction, **s.gains)
 
 
@@ -285,8 +288,9 @@ def metrics_json(res: Result) -> dict:
             "delay_periods": 1, "feedforward": c.feedforward, "design_model": s.model or "nominal analytic model",
             **{k: _jsonable(v) for k, v in c.gains.items()}}
     if "K" in c.gains:
-        ctrl["K_state"] = ["phi - phi_ref [rad]", "phi_dot [rad/s]", "integral of phi - phi_ref [rad s]",
-                           "previous dF [N]"]
+        ctrl["K_state"] = ["phi - phi_ref [rad]", "phi_dot [rad/s]",
+                           *(["the actuator lag's state (the law's estimate) - F* [N]"] if c.lag else []),
+                           "integral of phi - phi_ref [rad s]", "previous dF [N]"]
     d = res.design
     design = {"model": s.model or "nominal analytic model",
               "left_out": [lo._asdict() for lo in (d.model.left_out if d.model else ())],

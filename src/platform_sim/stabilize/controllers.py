@@ -65,6 +65,10 @@ class Controller:
             (:mod:`.design_model`), switched by the sign of the relative rate θ̇, which
             the friction opposes: φ̇ − ψ̇ from the gyros (``source`` "base_imu"), or the
             direction of the encoder's last count change ("encoder"); or None.
+        lag: with a design model that has an actuator lag (:mod:`.design_model`), the
+            lag's state per period, (α, β): a_{k+1} = α a_k + β d_k, d_k the command
+            applied during period k; the law propagates its own estimate of it from its
+            commands (nothing measures it). None: no lag.
     """
 
     name: str
@@ -74,6 +78,7 @@ class Controller:
     gains: dict = field(default_factory=dict)
     feedforward: dict | None = None
     friction: dict | None = None
+    lag: tuple[float, float] | None = None
 
     def start(self, nbatch: int | None) -> None:
         """Resets the law's memory for a batch of nbatch plants (None: one plant, whose
@@ -81,6 +86,7 @@ class Controller:
         zero = 0.0 if nbatch is None else np.zeros(nbatch)
         self._integral = zero  # ∫(φ − φ_ref) dt up to the last sample [rad s]
         self._prev = zero  # δF applied after the last sample [N]
+        self._lag_state = zero  # the law's estimate of the lag's state δa [N] (with a lag)
         self._pending = (zero, zero)
         self._last_dpsi = None
         self._last_enc, self._dir = None, zero
@@ -133,10 +139,17 @@ class Controller:
         where it was not clipped (anti-windup)."""
         e, raw = self._pending
         self._integral = self._integral + (F == raw) * (e / self.rate)
+        if self.lag is not None:
+            self._lag_state = self.lag[0] * self._lag_state + self.lag[1] * self._prev
         self._prev = F - self.F_star
 
     def _delta(self, e, s: Sample):
         return 0.0 * e
+
+    def law(self) -> tuple[float, float, float, float, float]:
+        """The feedback law as δF = −(k_e e + k_φ̇ φ̇ + k_a â + k_i ∫e + k_p δF_prev), â the
+        law's estimate of the lag's state: (k_e, k_φ̇, k_a, k_i, k_p) (zeros for hold)."""
+        return (0.0,) * 5
 
 
 class Hold(Controller):
@@ -145,12 +158,16 @@ class Hold(Controller):
 
 class LQR(Controller):
     def _delta(self, e, s):
-        k0, k1, k2, k3 = self._k
-        return -(k0 * e + k1 * s.dphi + k2 * self._integral + k3 * self._prev)
+        k0, k1, ka, k2, k3 = self._k
+        return -(k0 * e + k1 * s.dphi + ka * self._lag_state + k2 * self._integral + k3 * self._prev)
 
     def start(self, nbatch):
         super().start(nbatch)
-        self._k = tuple(float(x) for x in self.gains["K"])  # Python floats: the loop is hot
+        self._k = self.law()  # Python floats: the loop is hot
+
+    def law(self):
+        K = [float(x) for x in self.gains["K"]]  # on ξ of loop_matrices: (e, φ̇[, δa], ∫e, δF_prev)
+        return (K[0], K[1], K[2] if len(K) == 5 else 0.0, K[-2], K[-1])
 
 
 class PID(Controller):
@@ -160,6 +177,10 @@ class PID(Controller):
     def start(self, nbatch):
         super().start(nbatch)
         self._kp, self._ki, self._kd = (float(self.gains[k]) for k in ("kp", "ki", "kd"))
+
+    def law(self):
+        g = self.gains
+        return (float(g["kp"]), float(g["kd"]), 0.0, float(g["ki"]), 0.0)
 
 
 LQR_WEIGHTS = {"q_angle": 1.0 / math.radians(0.01) ** 2, "q_rate": 1.0 / math.radians(0.05) ** 2,
@@ -213,29 +234,33 @@ def expm_small(M: np.ndarray) -> np.ndarray:
 
 
 def discrete_plant(ss: StateSpace, rate: float) -> tuple[np.ndarray, np.ndarray]:
-    """(Ad, Bd): the ZOH discretization of (A, B) at the control rate."""
-    Ts = 1.0 / rate
-    aug = np.zeros((3, 3))
-    aug[:2, :2], aug[:2, 2:] = ss.A, ss.B
-    E = expm_small(aug * Ts)
-    return E[:2, :2], E[:2, 2:]
+    """(Ad, Bd): the ZOH discretization of (A, B) at the control rate (n states: 2, or 3
+    with an actuator lag)."""
+    n = ss.A.shape[0]
+    aug = np.zeros((n + 1, n + 1))
+    aug[:n, :n], aug[:n, n:] = ss.A, ss.B
+    E = expm_small(aug / rate)
+    return E[:n, :n], E[:n, n:]
 
 
 def loop_matrices(ss: StateSpace, rate: float) -> tuple[np.ndarray, np.ndarray]:
     """(Φ, Γ) of the sampled plant with the integrator and the one-period delay.
 
-    State ξ_k = (φ_k − φ_ref, φ̇_k, ∫e at k, δF_{k−1}); input δF_k, applied from t_{k+1}.
+    State ξ_k = (φ_k − φ_ref, φ̇_k[, δa_k], ∫e at k, δF_{k−1}) (δa: an actuator lag's
+    state, where the plant has one); input δF_k, applied from t_{k+1}.
     """
     Ad, Bd = discrete_plant(ss, rate)
-    Phi = np.zeros((4, 4))
-    Phi[:2, :2], Phi[:2, 3] = Ad, Bd[:, 0]
-    Phi[2, 0], Phi[2, 2] = 1.0 / rate, 1.0
-    Gam = np.array([[0.0], [0.0], [0.0], [1.0]])
+    n = Ad.shape[0]
+    Phi = np.zeros((n + 2, n + 2))
+    Phi[:n, :n], Phi[:n, n + 1] = Ad, Bd[:, 0]
+    Phi[n, 0], Phi[n, n] = 1.0 / rate, 1.0
+    Gam = np.zeros((n + 2, 1))
+    Gam[n + 1, 0] = 1.0
     return Phi, Gam
 
 
 def design_lqr(ss: StateSpace, rate: float, weights: dict) -> np.ndarray:
-    """The LQR gain K, shape (4,), on ξ of :func:`loop_matrices`.
+    """The LQR gain K, shape (n + 2,), on ξ of :func:`loop_matrices`.
 
     The cost is Σ_k ξ_kᵀ Q ξ_k + r δF_k² + r_delta (δF_k − δF_{k−1})², the last term on
     the command's change over a period (ξ's last entry is δF_{k−1}: a cross term of the
@@ -251,13 +276,16 @@ def design_lqr(ss: StateSpace, rate: float, weights: dict) -> np.ndarray:
             weights' ratios only, and these span more than a double holds).
     """
     Phi, Gam = loop_matrices(ss, rate)
-    q = np.array([weights["q_angle"], weights["q_rate"], weights["q_integral"], 0.0])
+    n = Phi.shape[0] - 2  # the plant's states (a lag's state has no weight of its own)
+    q = np.zeros(n + 2)
+    q[0], q[1], q[n] = weights["q_angle"], weights["q_rate"], weights["q_integral"]
     rd = weights["r_delta"]  # on (δF_k − δF_{k−1})² [1/N²]
     scale = max(q.max(), weights["r"], rd)  # the gain depends on the ratios only
     Q = np.diag(q / scale)
-    Q[3, 3] += rd / scale
+    Q[-1, -1] += rd / scale
     R = np.array([[(weights["r"] + rd) / scale]])
-    N = np.array([[0.0], [0.0], [0.0], [-rd / scale]])  # the cross term 2 ξᵀ N δF
+    N = np.zeros((n + 2, 1))
+    N[-1, 0] = -rd / scale  # the cross term 2 ξᵀ N δF
     try:
         with np.errstate(all="ignore"):
             P = solve_discrete_are(Phi, Gam, Q, R, s=N)
@@ -266,7 +294,7 @@ def design_lqr(ss: StateSpace, rate: float, weights: dict) -> np.ndarray:
     except (np.linalg.LinAlgError, ValueError):
         ok = False
     if not ok:
-        w = np.array([*q[:3], weights["r"], rd])
+        w = np.array([*q, weights["r"], rd])
         spread = w[w > 0].max() / w[w > 0].min()
         raise InputError(f"controller lqr: no stabilizing gain for these weights (their ratios span {spread:.3g}; "
                          "keep them within about 1e12 of each other)")
@@ -301,7 +329,8 @@ def make(name: str, theta_ref: float, rate: float, model: analytic.Model = analy
         ss: a linearization about θ_ref to design on instead of ``model``'s (for
             example :func:`.design_model.linearize_model` of an MJCF file).
         feedforward: add base-rate feedforward (``lqr``, ``pid``; needs a base IMU in
-            the samples), with gains from ``model``.
+            the samples), with gains from ``model`` (with ``ss``, the analytic model of
+            the same plant: :func:`.design_model.analytic_model`).
         friction: the dry-friction feedforward (see :class:`Controller`), or None.
         overrides: LQR weights (``q_angle``, ``q_rate``, ``q_integral``, ``r``, ``r_delta``) or PID
             gains (``kp`` [N/rad], ``ki`` [N/(rad s)], ``kd`` [N s/rad]).
@@ -315,14 +344,16 @@ def make(name: str, theta_ref: float, rate: float, model: analytic.Model = analy
         raise InputError(f"control rate must be a positive number of Hz, got {rate!r}")
     if feedforward and name == "hold":
         raise InputError("controller hold has no feedforward (it uses no sensor)")
-    if feedforward and ss is not None:
-        raise InputError("base-rate feedforward needs the analytic design model (not a given linearization)")
     ss = linearize(theta_ref, model) if ss is None else ss
     if friction is not None and (name == "hold" or friction.get("source") not in FRICTION_SOURCES):
         raise InputError("friction feedforward needs a feedback law and a rate source "
                          f"({', '.join(FRICTION_SOURCES)})")
+    lag = None
+    if ss.A.shape[0] == 3:  # an actuator lag: its state per period, from the discretization
+        Ad, Bd = discrete_plant(ss, rate)
+        lag = (float(Ad[2, 2]), float(Bd[2, 0]))
     base = dict(name=name, theta_ref=theta_ref, rate=rate, F_star=float(ss.F_star),
-                feedforward=feedforward_gains(theta_ref, model) if feedforward else None, friction=friction)
+                feedforward=feedforward_gains(theta_ref, model) if feedforward else None, friction=friction, lag=lag)
     known = {"lqr": LQR_WEIGHTS, "pid": ("kp", "ki", "kd"), "hold": ()}[name]
     for k, v in overrides.items():
         if k not in known:
@@ -337,7 +368,7 @@ def make(name: str, theta_ref: float, rate: float, model: analytic.Model = analy
             raise InputError("controller lqr: r must be > 0")
         K = design_lqr(ss, rate, w)
         return LQR(**base, gains={**w, "K": K})
-    b = float(ss.B[1, 0])  # δφ̈ per δF [rad/(N s²)]
+    b = float(ss.B[1, 0] if lag is None else ss.A[1, 2])  # δφ̈ per δF (or per δa) [rad/(N s²)]
     wn = 2 * math.pi * PID_BANDWIDTH_HZ
     g = {"kp": wn**2 / b, "kd": 2 * 0.7 * wn / b, "ki": wn**3 / (5 * b)}
     g.update(overrides)
@@ -345,16 +376,13 @@ def make(name: str, theta_ref: float, rate: float, model: analytic.Model = analy
 
 
 def closed_loop_poles(ctrl: Controller, ss: StateSpace) -> np.ndarray:
-    """The discrete closed-loop poles of the linear loop (LQR and PID), |z| < 1 if stable."""
+    """The discrete closed-loop poles of the linear loop (LQR and PID) on its design
+    plant ``ss`` (the law's estimate of a lag's state is then exact), |z| < 1 if stable."""
     Phi, Gam = loop_matrices(ss, ctrl.rate)
-    return np.linalg.eigvals(Phi - Gam @ feedback_row(ctrl)[None, :])
+    return np.linalg.eigvals(Phi - Gam @ feedback_row(ctrl, ss.A.shape[0])[None, :])
 
 
-def feedback_row(ctrl: Controller) -> np.ndarray:
-    """The law as δF_k = −k ξ_k on ξ of :func:`loop_matrices`, shape (4,)."""
-    if isinstance(ctrl, LQR):
-        return np.asarray(ctrl.gains["K"], dtype=float)
-    if isinstance(ctrl, PID):
-        g = ctrl.gains
-        return np.array([g["kp"], g["kd"], g["ki"], 0.0])
-    return np.zeros(4)
+def feedback_row(ctrl: Controller, n: int = 2) -> np.ndarray:
+    """The law as δF_k = −k ξ_k on ξ of :func:`loop_matrices` of an n-state plant."""
+    ke, kw, ka, ki, kp = ctrl.law()
+    return np.array([ke, kw, *([ka] if n == 3 else []), ki, kp])

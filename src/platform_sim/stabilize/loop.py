@@ -213,14 +213,14 @@ def run_mujoco(
     Ts = nsub * dt
     idx = base_model.actuator_index(m0)
     theta0 = controller.theta_ref if theta0 is None else theta0
-    state = np.stack([base_model.initial_state(m, motion, theta0, p) for m, p in zip(model_list, plist)])
+    F0 = float(np.clip(controller.F_star, -force_limit, force_limit))
+    state = np.stack([base_model.initial_state(m, motion, theta0, p, force=F0) for m, p in zip(model_list, plist)])
     scalar = nbatch == 1  # one plant: the laws run on Python floats (see the module's docstring)
     controller.start(None if scalar else nbatch)
     sensor = sensor or sensors.Ideal()
     psi0 = float(motion.state(np.array([0.0])).psi[0])
     sensor.start(None if scalar else nbatch, _full(nbatch, float(theta0 + psi0), scalar), _full(nbatch, psi0, scalar),
                  controller.rate)
-    F0 = float(np.clip(controller.F_star, -force_limit, force_limit))
     F, sat = _full(nbatch, F0, scalar), _full(nbatch, abs(controller.F_star) > force_limit, scalar)
     if nthread is None:
         nthread = 0 if scalar else min(nbatch, os.cpu_count() or 1)

@@ -113,27 +113,35 @@ def loop(ctrl: controllers.Controller, ss: StateSpace, gyro_bandwidth_hz: float 
     first-order filter of that bandwidth [Hz] on φ̇ (None: the true rate, as with the
     ``ideal`` sensor).
 
-    The state is (φ − φ_ref, φ̇, ∫e, d, p[, f]): d is the command the actuator applies in
-    the current period (the last one it received: the plant's delay), p the law's own
-    memory of its last command (the LQR feeds it back; the actuator's gain does not act on
-    it), f the gyro filter's last output. Closed (the actuator receiving the law's
-    command) this is the loop of :func:`.controllers.loop_matrices`.
+    The state is (φ − φ_ref, φ̇[, δa], ∫e, d, p[, â][, f]): δa the plant's actuator lag
+    (where it has one), d the command the actuator applies in the current period (the
+    last one it received: the plant's delay), p the law's own memory of its last command
+    (the LQR feeds it back; the actuator's gain does not act on it), â the law's estimate
+    of a lag's state, which it propagates from p (where its design model has a lag), f
+    the gyro filter's last output. Closed (the actuator receiving the law's command) on
+    its design plant, this is the loop of :func:`.controllers.loop_matrices`.
     """
-    Phi, Gam = controllers.loop_matrices(ss, ctrl.rate)  # (e, φ̇, ∫e, d), the command into d
-    k = controllers.feedback_row(ctrl)  # on (e, φ̇, ∫e, the last command)
-    n = Phi.shape[0] + 1 + (gyro_bandwidth_hz is not None)
-    P = np.zeros((n, n))
-    P[:4, :4] = Phi
-    ka = np.zeros(n)
-    ka[:3], ka[4] = k[:3], k[3]
+    Phi, Gam = controllers.loop_matrices(ss, ctrl.rate)  # (x, ∫e, d), the command into d
+    m = Phi.shape[0]
+    ke, kw, ka, ki, kp = ctrl.law()
+    ip = m  # p
+    ia = m + 1 if ctrl.lag is not None else None  # â
+    size = m + 1 + (ia is not None) + (gyro_bandwidth_hz is not None)
+    P = np.zeros((size, size))
+    P[:m, :m] = Phi
+    k = np.zeros(size)
+    k[0], k[1], k[m - 2], k[ip] = ke, kw, ki, kp
+    if ia is not None:
+        k[ia] = ka
+        P[ia, ia], P[ia, ip] = ctrl.lag  # â_{k+1} = α â_k + β p_k
     if gyro_bandwidth_hz is not None:
         a = math.exp(-2 * math.pi * gyro_bandwidth_hz / ctrl.rate)
-        P[5, 1], P[5, 5] = 1 - a, a  # f_k = a f_{k−1} + (1 − a) φ̇_k
-        ka[1], ka[5] = k[1] * (1 - a), k[1] * a
-    P[4] = -ka  # p_{k+1} = u_k = −ka·state: the law's own memory
-    G = np.zeros((n, 1))
-    G[:4] = Gam
-    return Loop(P, G, ka, ctrl.rate)
+        P[-1, 1], P[-1, -1] = 1 - a, a  # f_k = a f_{k−1} + (1 − a) φ̇_k
+        k[1], k[-1] = kw * (1 - a), kw * a
+    P[ip] = -k  # p_{k+1} = u_k = −k·state: the law's own memory
+    G = np.zeros((size, 1))
+    G[:m] = Gam
+    return Loop(P, G, k, ctrl.rate)
 
 
 class Margins(NamedTuple):

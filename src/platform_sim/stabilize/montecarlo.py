@@ -102,7 +102,7 @@ def plant_linearization(effects, theta_ref: float):
     """The linearization of a plant's smooth effects about θ_ref (its dry friction left
     out, as the design does): analytic where the analytic model carries every effect,
     else MuJoCo-numeric (:func:`.design_model.linearize_model`)."""
-    smooth = [e for e in effects if e.name not in design_model.DRY_FRICTION]
+    smooth = [e for e in effects if not design_model.is_dry_friction(e.kind)]
     try:
         return linearize(theta_ref, effects_mod.on_analytic(analytic.Model(), smooth))
     except InputError:

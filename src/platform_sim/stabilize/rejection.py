@@ -37,27 +37,34 @@ from .disturbances import PitchSine
 
 
 def predicted_attenuation(ctrl: controllers.Controller, freqs_hz, model: analytic.Model = analytic.Model()) -> np.ndarray:
-    """The linear closed-loop rate attenuation at each frequency [Hz], shape like freqs_hz."""
+    """The linear closed-loop rate attenuation at each frequency [Hz], shape like freqs_hz:
+    the law (its own states included, :func:`.margins.loop`) on the linearized plant."""
+    from .margins import loop
+
     ss = linearize(ctrl.theta_ref, model)
     bt = moving_base.base_terms(ctrl.theta_ref, model)
     M, k, c = ss.M, ss.stiffness, ss.c_eff
     p = model.effective_params
-    Phi, Gam = controllers.loop_matrices(ss, ctrl.rate)
-    Acl = Phi - Gam @ controllers.feedback_row(ctrl)[None, :]
+    lp = loop(ctrl, ss)
+    Acl = lp.Phi - lp.Gam @ lp.k[None, :]
+    n = ss.A.shape[0]
+    ip = n + 2  # the law's memory of its command: a feedforward enters it as it enters the actuator
+    u_in = lp.Gam[:, 0].copy()
+    u_in[ip] = 1.0
     T = 1.0 / ctrl.rate
     out = []
     for f in np.atleast_1d(np.asarray(freqs_hz, dtype=float)):
         w = 2 * math.pi * f
         w_hat = (k - p.g * float(bt.mx)) / M + 1j * w * c / M - w**2 * (1 - float(bt.N) / M)  # per unit A
-        aug = np.zeros((3, 3), dtype=complex)
-        aug[:2, :2], aug[1, 2], aug[2, 2] = ss.A, w_hat, 1j * w
-        Wd = np.zeros(4, dtype=complex)
-        Wd[:2] = controllers.expm_small(aug * T)[:2, 2]
+        aug = np.zeros((n + 1, n + 1), dtype=complex)
+        aug[:n, :n], aug[1, n], aug[n, n] = ss.A, w_hat, 1j * w
+        Wd = np.zeros(Acl.shape[0], dtype=complex)
+        Wd[:n] = controllers.expm_small(aug * T)[:n, n]
         if ctrl.feedforward is not None:
             g = ctrl.feedforward
             U = -(g["psi"] + g["dpsi"] * 1j * w + g["ddpsi"] * 1j * w * (1 - np.exp(-1j * w * T)) / T)
-            Wd = Wd + Gam[:, 0] * U
-        X = np.linalg.solve(np.exp(1j * w * T) * np.eye(4) - Acl, Wd)
+            Wd = Wd + u_in * U
+        X = np.linalg.solve(np.exp(1j * w * T) * np.eye(Acl.shape[0]) - Acl, Wd)
         out.append(abs(X[1]) / w)
     return np.asarray(out).reshape(np.shape(freqs_hz))
 

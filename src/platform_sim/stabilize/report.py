@@ -17,6 +17,7 @@ import numpy as np  # noqa: E402
 from .. import kinematics  # noqa: E402
 from ..linearize import THETA_RANGE  # noqa: E402
 from ..params import PAPER  # noqa: E402
+from . import design_model  # noqa: E402
 from . import margins as margins_mod  # noqa: E402
 from . import metrics as metrics_mod  # noqa: E402
 
@@ -199,22 +200,28 @@ def _design_lines(res) -> list[str]:
     else:
         out.append(f"Designed on `{s.model}`, linearized about θ_ref with MuJoCo"
                    + (f" (it carries: {', '.join(f'`{e}`' for e in d.model.effects)})." if d.model.effects else "."))
+        if d.ss is not None and d.ss.A.shape[0] == 3:
+            out.append("- The file's actuator lag is a state of the design model (the law propagates its estimate of "
+                       "it from its own commands).")
         for lo in d.model.left_out:
-            out.append(f"- Left out of the linear design: `{lo.what}` at `{lo.where}` (dry friction has no derivative "
-                       "at rest)" + (f", sliding level {lo.level:.4g}, balanced by {lo.force:.4g} N of motor force."
-                                     if lo.force else "."))
+            out.append(f"- Left out of the linear design: `{lo.what}`" + (f" at `{lo.where}`" if lo.where else "")
+                       + f" ({lo.why})" + (f", sliding level {lo.level:.4g}, balanced by {lo.force:.4g} N of motor force."
+                                           if lo.force else "."))
         if d.friction:
             src = {"base_imu": "the gyros' φ̇ − ψ̇ (base IMU)", "encoder": "the encoder's last count change"}
             out.append(f"- Compensated by a feedforward of ±{d.friction['force']:.4g} N, switched by the sign of the "
                        f"relative rate θ̇ from {src[d.friction['source']]}.")
-        elif d.model.left_out:
-            out.append("- Not compensated" + (" (`--no-friction-compensation`)." if not s.friction_compensation else "."))
+        elif any(lo.why == design_model.DRY for lo in d.model.left_out):
+            out.append("- Not compensated" + (" (`--no-friction-compensation`)." if not s.friction_compensation else
+                                              " (no constant sliding level)." if s.controller != "hold" else " (hold)."))
         carried = {e.partition(":")[0] for e in s.effects}
-        missing = [lo for lo in d.model.left_out if lo.what.partition(":")[0] not in carried]
-        out.append("- The plant (`--effect`) " + ("carries what was left out: the figures below are how the plant "
-                                                   "with it performs." if not missing else
-                                                   "does not carry " + ", ".join(f"`{lo.what}`" for lo in missing)
-                                                   + ": add it with `--effect` to see how the plant with it performs."))
+        physical = [lo for lo in d.model.left_out if lo.why in (design_model.DRY, design_model.STOP)]
+        missing = [lo for lo in physical if lo.what.partition(":")[0] not in carried]
+        if physical:
+            out.append("- The plant (`--effect`) " + ("carries what was left out: the figures below are how the plant "
+                                                       "with it performs." if not missing else
+                                                       "does not carry " + ", ".join(f"`{lo.what}`" for lo in missing)
+                                                       + ": add it with `--effect` to see how the plant with it performs."))
     m = d.margins
     if m is not None:
         out += ["", f"Stability margins of the design (loop broken at the motor command, discrete at {res.controller.rate:g} Hz "
