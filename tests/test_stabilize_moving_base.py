@@ -150,6 +150,32 @@ def test_impulse_jump_conserves_the_coupled_momentum():
     assert moving_base.impulse_jump(0.1, 0.3, three) == pytest.approx(-N * 0.3 / M, rel=1e-12)
 
 
+@pytest.mark.parametrize("dpsi, dz", [(0.3, 0.0), (0.0, 0.05), (0.2, -0.04)])
+def test_impulse_jump_is_the_limit_of_a_short_steep_pulse(dpsi, dz):
+    """The jump equals the change of θ̇ that the moving-base equation (ddtheta) integrates
+    across a 1 µs pulse of ψ̈ and z̈ with those areas (to 1e-4: the pulse's finite width),
+    at a tilted, pitched base: a jump of ż jumps θ̇ too, as an impulse of gravity would."""
+    from scipy.integrate import solve_ivp
+
+    from platform_sim.stabilize.disturbances import BaseState
+
+    model = analytic.Model(base_tilt=0.05)
+    theta, psi, width = 0.1, 0.02, 1e-6
+
+    def end(a, b):
+        def rhs(t, y):
+            pulse = math.pi / (2 * width) * math.sin(math.pi * t / width)  # unit area over (0, width)
+            base = BaseState(psi=psi, dpsi=a * (1 - math.cos(math.pi * t / width)) / 2, ddpsi=a * pulse,
+                             z=0.0, dz=0.0, ddz=b * pulse)
+            return [y[1], float(moving_base.ddtheta(y[0], y[1], 0.0, base, model))]
+
+        return solve_ivp(rhs, (0, width), [theta, 0.0], method="DOP853", rtol=1e-12, atol=1e-14).y[1, -1]
+
+    jump = moving_base.impulse_jump(theta, dpsi, model, psi, dz)
+    assert abs(jump) > 1e-3
+    assert end(dpsi, dz) - end(0.0, 0.0) == pytest.approx(jump, rel=1e-4)  # less what gravity does in 1 µs
+
+
 # --- the symbolic derivation --------------------------------------------------------------
 
 sp = pytest.importorskip("sympy", reason="sympy (the 'derive' extra) is needed for the symbolic derivation")

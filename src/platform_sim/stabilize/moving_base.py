@@ -28,6 +28,7 @@ The camera's inertial angle is φ = θ + ψ.
 
 from __future__ import annotations
 
+import math
 from typing import Callable, NamedTuple, Sequence, Union
 
 import numpy as np
@@ -125,14 +126,22 @@ def rhs(t: float, y: Sequence[float], model: analytic.Model, motion: Disturbance
     return np.array([dtheta, float(ddtheta(theta, dtheta, F, motion.state(t), model))])
 
 
-def impulse_jump(theta: float, dpsi_jump: float, model: analytic.Model) -> float:
-    """The jump of θ̇ [rad/s] when ψ̇ jumps by ``dpsi_jump`` [rad/s] (an impact).
+def impulse_jump(theta: float, dpsi_jump: float, model: analytic.Model, psi: float = 0.0,
+                 dz_jump: float = 0.0) -> float:
+    """The jump of θ̇ [rad/s] when the base's rates jump (an impact): ψ̇ by ``dpsi_jump``
+    [rad/s] and ż by ``dz_jump`` [m/s], at base pitch ``psi`` [rad].
 
-    Integrating M θ̈ = −N ψ̈ + (bounded terms) across the impulse gives M Δθ̇ = −N Δψ̇;
-    a jump of ż only moves O and leaves θ̇ unchanged (the bounded terms do not jump θ̇).
+    Across the impulse only the terms in ψ̈ and z̈ of the moving-base equation are
+    unbounded (θ, ψ, θ̇ and ψ̇ stay finite). Integrating it across gives
+
+        M Δθ̇ = −N Δψ̇ − Δż (sin ψ' Σ m x' + cos ψ' Σ m y'),   ψ' = ψ + the base tilt:
+
+    a jump of ż acts like an impulse of gravity on the mechanism, and jumps θ̇ too.
     """
     T = analytic.terms(theta, model)
-    return float(-base_terms(theta, model).N * dpsi_jump / T.M)
+    B = base_terms(theta, model)
+    tilt = psi + model.base_tilt
+    return float(-(B.N * dpsi_jump + dz_jump * (math.sin(tilt) * B.mx + math.cos(tilt) * B.my)) / T.M)
 
 
 class Trajectory(NamedTuple):
@@ -190,7 +199,7 @@ def simulate(
     for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:])):
         for imp in inside:
             if abs(imp.t - a) <= eps:
-                y[1] += impulse_jump(y[0], imp.dpsi, model)
+                y[1] += impulse_jump(y[0], imp.dpsi, model, float(motion.state(np.array([imp.t])).psi[0]), imp.dz)
         sel = (t_eval >= a) & ((t_eval < b) if k < len(cuts) - 2 else (t_eval <= b))
         if b > a:
             res = solve_ivp(rhs, (a, b), y, method="DOP853", args=(model, motion, force), rtol=rtol, atol=atol,
