@@ -23,13 +23,17 @@ def plant():
     return base_model.build_model(PAPER)
 
 
-@pytest.mark.parametrize("name, specs", [
-    ("hold", ["pitch_sine:amp_deg=1,freq_hz=7", "bounce_sine:amp_mm=2,freq_hz=5"]),
-    ("lqr", ["pitch_sine:amp_deg=1,freq_hz=2"]),
-    ("lqr", ["bounce_sine:amp_mm=2,freq_hz=5"]),
-    ("pid", ["pitch_sine:amp_deg=1,freq_hz=7", "bounce_sine:amp_mm=2,freq_hz=5"]),
-])
-@pytest.mark.parametrize("sensor", ["ideal", "default"])
+CROSS = [("hold", ["pitch_sine:amp_deg=1,freq_hz=7", "bounce_sine:amp_mm=2,freq_hz=5"]),
+         ("lqr", ["pitch_sine:amp_deg=1,freq_hz=2"]),
+         ("lqr", ["bounce_sine:amp_mm=2,freq_hz=5"]),
+         ("pid", ["pitch_sine:amp_deg=1,freq_hz=7", "bounce_sine:amp_mm=2,freq_hz=5"])]
+DEFAULT_CROSS = {("lqr", "default", 1), ("pid", "ideal", 3)}
+"""The cases of the default suite (both laws, both sensors, pitch and bounce); the rest are slow."""
+
+
+@pytest.mark.parametrize("name, specs, sensor", [
+    pytest.param(name, specs, sensor, marks=() if (name, sensor, i) in DEFAULT_CROSS else pytest.mark.slow)
+    for sensor in ("ideal", "default") for i, (name, specs) in enumerate(CROSS)])
 def test_closed_loop_mujoco_matches_analytic(plant, name, specs, sensor):
     """With feedback (and unsaturated), MuJoCo and the analytic model agree to 1e-4° in θ
     and φ over 0.5 s, sample by sample, with the same discrete controller (and, with the
@@ -47,7 +51,7 @@ def test_closed_loop_mujoco_matches_analytic(plant, name, specs, sensor):
     np.testing.assert_allclose(run.force, ref.force, rtol=0, atol=1e-5)
 
 
-@pytest.mark.parametrize("step, tol_deg", [(1e-4, 1e-4), (1e-3, 1e-3)])
+@pytest.mark.parametrize("step, tol_deg", [pytest.param(1e-4, 1e-4, marks=pytest.mark.slow), (1e-3, 1e-3)])
 def test_closed_loop_with_footfalls_matches_analytic(step, tol_deg):
     """The gait's footfalls jump ψ̇: MuJoCo applies each as an impulse to the state
     (base_model.impulse_state), the analytic model as M Δθ̇ = −N Δψ̇, and in both a sample
