@@ -49,8 +49,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "gyro with noise, bias and bandwidth, and the relative encoder")
     parser.add_argument("--model", metavar="FILE.xml",
                         help="design the controller on this MJCF model (e.g. platform_updated.xml from diagnose) "
-                             "instead of the nominal model; its dry friction is left out of the linear design and "
-                             "compensated; the plant stays the one of --effect")
+                             "instead of the nominal model: its smooth effects and an actuator lag enter the "
+                             "linearization, its dry friction is left out of it and compensated, an end stop out of "
+                             "reach is left out; the plant stays the one of --effect")
     parser.add_argument("--no-friction-compensation", action="store_true",
                         help="with --model: do not compensate the dry friction the linear design leaves out")
     parser.add_argument("--gyro-rate", type=_number, metavar="HZ",

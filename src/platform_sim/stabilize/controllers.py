@@ -13,7 +13,8 @@ over a batch of plants: every array has shape (nbatch,).
   control rate and augmented with the integral of the angle error and the delayed
   command. The gain comes from ``scipy.linalg.solve_discrete_are``, with a weight on the
   command's change from one period to the next (:func:`design_lqr`). The command is
-  F* + δF with δF = −K (φ − φ_ref, φ̇, ∫(φ − φ_ref), δF_prev).
+  F* + δF with δF = −K (φ − φ_ref, φ̇[, â], ∫(φ − φ_ref), δF_prev), â the law's estimate
+  of an actuator lag's state where the design model has one (:mod:`.design_model`).
 - ``pid``: δF = −(k_p e + k_i ∫e + k_d φ̇), e = φ − φ_ref, with the derivative on the
   measured rate. The default gains place a 20 Hz, ζ = 0.7 PD on the plant's input gain
   S'/M, with the integral corner at a fifth of that.
@@ -194,7 +195,7 @@ a gait impact's rate jump as fast as the force limit allows (docs/stabilize.md �
 change weight keeps the law from answering each sample by undoing its last command
 (see :func:`design_lqr`): at 1 kHz it moves the crossover from 81 to 61 Hz and buys two
 extra periods of delay, GM 8.3 dB, PM 47° and |S|max 1.87 (with the gyro's filter;
-without the change weight: no extra period, 7.8 dB, 47°, 1.90). The gait blur rises by
+without the change weight: no extra period, 7.7 dB, 46°, 1.93). The gait blur rises by
 a tenth; the integral weight, three times the earlier 1/(0.01° · 10 ms)², pays the 2 Hz
 attenuation back (docs/stabilize.md §3, "Stability margins")."""
 FRICTION_RATE_BAND = math.radians(0.3)

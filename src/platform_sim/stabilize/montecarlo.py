@@ -4,9 +4,9 @@
 value and standard error. Each of the N plants draws every parameter from a normal
 distribution of that mean and standard deviation, clipped to the parameter's physical
 bounds. The plants run under one controller, the run's own, in batches of
-:data:`CHUNK` plants (one rollout per control period for a batch), each batch with its
-own noise seed drawn from the run's seed: the batch size is a constant, so the plants'
-results do not depend on the machine. Effects that act on a measurement (sensor effects)
+:data:`CHUNK` plants (one rollout per control period for a batch; the batches in worker
+processes, one per core), each batch with its own noise seed drawn from the run's seed:
+the batch size is a constant, so the plants' results do not depend on the machine. Effects that act on a measurement (sensor effects)
 are not part of the plant and are skipped.
 
 Each plant gets the metrics of :mod:`.metrics` and the margins of the controller on the
@@ -184,12 +184,12 @@ def run(intervals: list[dict], n: int, *, base_effects, motion, controller, make
         gyro_bandwidth_hz: float | None, progress: Callable[[str], None] | None = None) -> dict:
     """Runs n plants drawn from the intervals (see the module's docstring).
 
-    The batches run in worker processes, one per core (:func:`workers`), each batch in ``mujoco.rollout`` on its process's one thread.
-    Threads alone would leave a core idle while the per-period Python work of a batch
-    runs between its rollout calls, a sixth of the work (docs/stabilize.md §5). With one
-    process the batches run here, each in rollout's threads. Each batch's noise seed
-    comes from (seed, batch index): the results do not depend on the number of
-    processes.
+    The batches run in worker processes, one per core (:func:`workers`), each batch in
+    ``mujoco.rollout`` on its process's one thread. Threads alone would leave a core
+    idle while the per-period Python work of a batch runs between its rollout calls, a
+    sixth of the work (docs/stabilize.md §5). With one process the batches run here,
+    each in rollout's threads. Each batch's noise seed comes from (seed, batch index):
+    the results do not depend on the number of processes.
 
     Args:
         intervals: from :func:`read_intervals`.
