@@ -43,11 +43,28 @@ def cli(capsys):
 
 
 @pytest.fixture(scope="session")
-def validate_metrics(tmp_path_factory):
-    """``platform-sim validate``'s metrics.json, from one run shared by the session."""
+def validate_run(tmp_path_factory):
+    """One ``platform-sim validate`` shared by the session (``quote_sources.ValidateRun``:
+    its folder, metrics.json, what it printed, and its ``validation.Report``)."""
     import quote_sources
 
-    return quote_sources.run_validate(tmp_path_factory.mktemp("validate"))
+    return quote_sources.validate_run(tmp_path_factory.mktemp("validate"))
+
+
+@pytest.fixture(scope="session")
+def validate_metrics(validate_run):
+    """``platform-sim validate``'s metrics.json, from the session's run."""
+    return validate_run.metrics
+
+
+@pytest.fixture
+def validation_as_run(monkeypatch, validate_run):
+    """``validation.run`` answering the session's report at once (for tests of what the
+    command does with a report: its writing, its exit code, a signal while it writes)."""
+    from platform_sim import validation
+
+    monkeypatch.setattr(validation, "run", lambda *args, **kwargs: validate_run.report)
+    return validate_run.report
 
 
 @pytest.fixture(scope="session")

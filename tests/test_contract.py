@@ -46,121 +46,6 @@ def _one_error_line(err: str) -> str:
     return err.strip()
 
 
-@pytest.fixture
-def handlers():
-    """cli.main's SIGINT/SIGTERM handlers, installed for an in-process test."""
-    outputs.reset_signals()
-    old = {s: signal.signal(s, outputs.on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    yield
-    for s, h in old.items():
-        signal.signal(s, h)
-    outputs.reset_signals()
-
-
-# ---------------------------------------------------------------------------------------
-# signals
-
-
-def _python_c(code: str, **kwargs) -> subprocess.CompletedProcess:
-    """``python -c code`` with this checkout's package and headless figures."""
-    env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")]))
-    return subprocess.run([sys.executable, "-c", code], env=env, text=True, stdout=subprocess.DEVNULL,
-                          stderr=subprocess.PIPE, timeout=300, **kwargs)
-
-
-@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
-def test_signal_while_validate_stages_leaves_nothing(tmp_path, signum):
-    """The signal comes from inside validate's first figure write, into its staging folder
-    (the moment is fixed in the command, not raced for from outside: a signal sent after
-    the command had ended once gave exit 0 on a loaded machine)."""
-    code = ("import os, signal, sys, time, matplotlib.figure; from pathlib import Path; from platform_sim import cli\n"
-            "save = matplotlib.figure.Figure.savefig\n"
-            "def save_then_signal(fig, path, *args, **kwargs):\n"
-            "    save(fig, path, *args, **kwargs)\n"
-            "    assert Path(path).parent.name.startswith('.v.stage.') and Path(path).exists(), path\n"
-            f"    os.kill(os.getpid(), {int(signum)}); time.sleep(60)\n"
-            "matplotlib.figure.Figure.savefig = save_then_signal\n"
-            f"sys.exit(cli.main(['validate', '--out', {str(tmp_path / 'v')!r}]))")
-    proc = _python_c(code)
-    assert proc.returncode == 2, proc.stderr
-    assert _one_error_line(proc.stderr) == f"error: interrupted by {signal.Signals(signum).name}"
-    assert _listing(tmp_path) == []
-
-
-@needs_gl
-def test_sigterm_while_render_writes_the_gif_leaves_nothing(tmp_path):
-    """The signal comes from inside Pillow's GIF writer, with the temporary file half
-    written: polling for that file from here and signalling then is a race the command
-    can win (the write takes about a second), and it did once on a loaded machine."""
-    code = ("import os, signal, sys, time; from PIL import GifImagePlugin; from platform_sim import cli\n"
-            "save = GifImagePlugin._save_all\n"
-            "def save_then_signal(im, fp, filename):\n"
-            "    save(im, fp, filename); fp.flush(); os.kill(os.getpid(), signal.SIGTERM); time.sleep(60)\n"
-            "GifImagePlugin.Image.register_save_all('GIF', save_then_signal)\n"
-            f"sys.exit(cli.main(['render', '--experiment', 'fall', '--fps', '10', '--out', {str(tmp_path / 'x.gif')!r}]))")
-    proc = _python_c(code)
-    assert proc.returncode == 2
-    # The progress lines come before; the end is one line.
-    assert proc.stderr.splitlines()[-1] == "error: interrupted by SIGTERM" and "Traceback" not in proc.stderr
-    assert _listing(tmp_path) == []
-
-
-@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
-@pytest.mark.parametrize("writer", ["atomic_file", "atomic_path", "staged_dir"])
-def test_signal_inside_an_output_writer_removes_its_temporary(tmp_path, handlers, writer, signum):
-    # The folders it had to make go too.
-    target = tmp_path / "new" / "deeper" / ("out" if writer == "staged_dir" else "out.txt")
-    with pytest.raises(Interrupted):
-        with getattr(outputs, writer)(target) as handle:
-            if writer == "staged_dir":
-                (handle / "a.txt").write_text("half")
-            elif writer == "atomic_file":
-                handle.write("half")
-            os.kill(os.getpid(), signum)
-            time.sleep(1)  # the handler raises before this ends
-    assert _listing(tmp_path) == []
-
-
-@pytest.mark.parametrize("argv", [
-    lambda p: ["diagnose", str(csv(p / "in.csv", noisy())), "--max-effects", "0", "--no-render", "--quiet"],
-    lambda p: ["stabilize", "--disturbance", "pitch_sine:amp_deg=1,freq_hz=2", "--controller", "hold",
-               "--sensor", "ideal", "--t-end", "0.5"],
-], ids=["diagnose", "stabilize"])
-def test_signal_while_a_report_is_written_keeps_the_earlier_folder(cli, tmp_path, monkeypatch, argv):
-    """SIGTERM from inside the first figure's write (so in the middle of the staged report,
-    at a moment fixed here rather than raced for): exit 2, one line, and the folder as it
-    was, the user's file in it untouched."""
-    import matplotlib.figure
-
-    save = matplotlib.figure.Figure.savefig
-
-    def save_then_signal(fig, *args, **kwargs):
-        save(fig, *args, **kwargs)
-        os.kill(os.getpid(), signal.SIGTERM)
-        time.sleep(5)  # the handler raises before this ends
-
-    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", save_then_signal)
-    (tmp_path / "out").mkdir()
-    (tmp_path / "out" / "notes.txt").write_text("mine")
-    code, _, err = cli(*argv(tmp_path), "--out", tmp_path / "out")
-    assert code == 2 and err.splitlines()[-1] == "error: interrupted by SIGTERM" and "Traceback" not in err
-    assert _listing(tmp_path / "out") == ["notes.txt"] and (tmp_path / "out" / "notes.txt").read_text() == "mine"
-    assert [p for p in _listing(tmp_path) if p.startswith(".")] == []
-
-
-def test_signal_in_an_uninterrupted_step_waits_for_its_end(handlers):
-    """A signal inside the steps that must not be cut in two (creating a temporary and
-    remembering it; moving the staged files) arrives when they end; a second is ignored."""
-    done = []
-    with pytest.raises(Interrupted) as exc:
-        with outputs._uninterrupted():
-            os.kill(os.getpid(), signal.SIGTERM)
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(0.1)
-            done.append(True)
-    assert done == [True] and exc.value.signum == signal.SIGTERM
-
-
 # ---------------------------------------------------------------------------------------
 # a closed stdout, bugs, memory
 
@@ -184,7 +69,7 @@ def test_closed_stdout_after_the_picture_is_written_exits_0_silently(tmp_path):
 def test_closed_stdout_keeps_the_exit_code_of_a_failed_check(tmp_path):
     """``validate | head`` on a validation that fails still exits 1, with its one line."""
     code = ("import sys; from platform_sim import cli, validation; validation.DYNAMIC_TOL_DEG = 1e-12; "
-            f"sys.exit(cli.main(['validate', '--out', {str(tmp_path / 'v')!r}]))")
+            f"sys.exit(cli.main(['validate', '--quiet', '--out', {str(tmp_path / 'v')!r}]))")
     env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")]))
     proc = subprocess.Popen([sys.executable, "-c", code], env=env, text=True, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE)

@@ -79,7 +79,6 @@ BAD = [
     (_rows().replace("0.005,0.05,0.2", "0.005,0.05,inf"), "{p}:7: column 'force' (3): 'inf' is not a finite number"),
     (_rows().replace("0.005,0.05", "0.004,0.05"), "{p}:7: column 't' (1): time not increasing: 0.004 s after 0.004 s"),
     (_rows().replace("0.005,0.05", "0.003,0.05"), "{p}:7: column 't' (1): time not increasing: 0.003 s after 0.004 s"),
-    (_rows(row=lambda k: f"{k / 1000 + 0.5},0,0"), "{p}:2: column 't' (1): time must start at 0, got 0.5 s"),
     (_rows(n=9), "{p}:10: column 't' (1): only 9 samples, need at least 10"),
     (_rows(n=0), "{p}:1: column 't' (1): only 0 samples, need at least 10"),
     (_rows(row=lambda k: f"{k / 1000},{-13 + k},0"),
@@ -96,6 +95,20 @@ def test_bad_input_names_file_line_and_column(tmp_path, text, message):
     with pytest.raises(InputError) as info:
         data.read_csv(path)
     assert str(info.value) == message.format(p=path) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("t0", [5.0, -2.5, 1e-3])
+def test_a_log_that_does_not_start_at_0_is_read_from_its_first_sample(tmp_path, t0):
+    """CONVENTIONS §6: a run cut from a longer recording is read with its first sample as
+    t = 0, and the shift is kept and said."""
+    path = _write(tmp_path, _rows(row=lambda k: f"{t0 + k / 1000!r},{k / 100},{k / 10}"))
+    m = data.read_csv(path)
+    assert m.t[0] == 0 and m.t_offset == t0
+    np.testing.assert_allclose(m.t, np.arange(m.n) / 1000, rtol=0, atol=1e-12)  # the spacing is kept
+    np.testing.assert_array_equal(m.theta, np.arange(m.n) / 100)
+    assert m.time_note == f"{path}: its time starts at {t0:g} s; read with that first sample as t = 0"
+    data.check(m)  # what diagnose checks it with
+    assert data.read_csv(_write(tmp_path, _rows(), "zero.csv")).time_note is None
 
 
 def test_binary_file_is_bad_input(tmp_path):

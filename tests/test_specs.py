@@ -72,7 +72,7 @@ def test_read_columns(tmp_path, content, message):
 
 
 def test_read_columns_names_a_file_it_cannot_read(tmp_path):
-    with pytest.raises(InputError, match="cannot read the table file"):
+    with pytest.raises(InputError, match="cannot read: no such table file"):
         read_columns(tmp_path / "missing.csv", ("t",))
-    with pytest.raises(InputError, match="cannot read the table file"):
+    with pytest.raises(InputError, match="is a folder, not a table file"):
         read_columns(tmp_path, ("t",))

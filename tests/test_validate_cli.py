@@ -2,20 +2,18 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
 
-from platform_sim import validation
+from platform_sim import experiments
 
 
 @pytest.fixture(scope="module")
-def validated(tmp_path_factory):
-    from platform_sim.cli import main
-
-    out = tmp_path_factory.mktemp("validate")
-    code = main(["validate", "--out", str(out)])
-    return code, out
+def validated(validate_run):
+    """(exit code, folder) of the session's validate run (it raises unless it exited 0)."""
+    return 0, validate_run.folder
 
 
 def test_validate_passes_and_writes_everything(validated):
@@ -44,6 +42,7 @@ def test_report_embeds_every_figure(validated):
         assert f"({png.name})" in text
 
 
+@pytest.mark.slow  # a second full validate; the determinism contract is tested on simulate and diagnose
 def test_same_inputs_same_metrics(tmp_path, validated):
     from platform_sim.cli import main
 
@@ -54,12 +53,45 @@ def test_same_inputs_same_metrics(tmp_path, validated):
     assert a == b
 
 
-def test_failed_agreement_exits_1(cli, tmp_path, monkeypatch):
-    monkeypatch.setattr(validation, "DYNAMIC_TOL_DEG", 1e-12)
-    code, out, err = cli("validate", "--out", tmp_path / "v")
-    assert code == 1
+def test_failed_agreement_exits_1(cli, tmp_path, monkeypatch, validation_as_run):
+    """Exit 1 with the report written; ``--quiet`` leaves stderr empty."""
+    monkeypatch.setenv("MUJOCO_GL", "disable")  # no mechanism pictures: faster, and not what is tested
+    worst = validation_as_run.comparisons[0]
+    failing = dataclasses.replace(worst, tolerance_deg=worst.max_abs_dev_deg / 2)
+    monkeypatch.setattr(validation_as_run, "comparisons", [failing, *validation_as_run.comparisons[1:]])
+    code, out, err = cli("validate", "--quiet", "--out", tmp_path / "v")
+    assert code == 1 and err == ""
     assert "FAIL" in out
     assert json.loads((tmp_path / "v" / "metrics.json").read_text())["pass"] is False
+
+
+def test_progress_lines_name_each_step_on_stderr(validate_run):
+    """Issue 18 item 5: validate takes seconds to minutes; it says what it does on stderr
+    (one line per experiment and per step), nothing of it on stdout."""
+    lines = validate_run.stderr.splitlines()
+    n = len([r for r in validate_run.metrics["experiments"] if r["name"] != "kinematics"])
+    assert [ln for ln in lines if ln.startswith("validate: experiment ")] == [
+        f"validate: experiment {k}/{n}: {e.name}, MuJoCo and analytic"
+        for k, e in enumerate(experiments.standard_experiments(), 1)]
+    assert lines[-1].startswith("validate: writing ") or lines[-1].startswith("validate: no mechanism pictures: ")
+    assert "validate:" not in validate_run.stdout
+
+
+def test_without_gl_validate_skips_the_pictures_with_a_note(cli, tmp_path, monkeypatch, validation_as_run):
+    """Finding 13 (``MUJOCO_GL=osmesa`` on a machine without OSMesa): no traceback, the
+    pictures are skipped with one line, and the exit code is the checks' own."""
+    from platform_sim import render
+
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    ok, _ = render.available()
+    if ok:
+        pytest.skip("OSMesa is installed here: the pictures are made")
+    code, out, err = cli("validate", "--out", tmp_path / "v")
+    assert code == 0 and "Traceback" not in err and "Exception ignored" not in err
+    (note,) = [ln for ln in err.splitlines() if "mechanism pictures" in ln]
+    assert note.startswith("validate: no mechanism pictures: offscreen rendering is unavailable with MUJOCO_GL=osmesa")
+    assert not list((tmp_path / "v").glob("mechanism_*.png"))
+    assert "Not rendered: offscreen rendering is unavailable" in (tmp_path / "v" / "report.md").read_text()
 
 
 def test_unknown_option_exits_2_with_one_line(cli, tmp_path):

@@ -30,16 +30,16 @@ from quotes import ROOT, block, bound, exact, figure, sci, sig, write  # noqa: E
 DEMO = ROOT / "validation" / "data"
 
 
-def _cli(*argv: str) -> tuple[int, str]:
-    """``platform-sim ARGV`` in this process: (exit code, stdout)."""
+def _cli(*argv: str) -> tuple[int, str, str]:
+    """``platform-sim ARGV`` in this process: (exit code, stdout, stderr)."""
     from platform_sim.cli import main
 
-    out = io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         code = main([str(a) for a in argv])
     if code != 0:
-        raise RuntimeError(f"platform-sim {' '.join(map(str, argv))} exited {code}")
-    return code, out.getvalue()
+        raise RuntimeError(f"platform-sim {' '.join(map(str, argv))} exited {code}: {err.getvalue().strip()}")
+    return code, out.getvalue(), err.getvalue()
 
 
 def _module(path: Path, name: str):
@@ -56,9 +56,37 @@ def _module(path: Path, name: str):
 # platform-sim validate (README "Accuracy")
 
 
+class ValidateRun(NamedTuple):
+    """One ``platform-sim validate --out folder``: what it wrote and printed, and the
+    ``validation.Report`` it wrote out (for tests that rewrite it without rerunning it)."""
+
+    folder: Path
+    metrics: dict
+    stdout: str
+    stderr: str
+    report: Any
+
+
+def validate_run(tmp: Path) -> ValidateRun:
+    from platform_sim import validation
+
+    kept = []
+    run = validation.run
+
+    def keep(*args, **kwargs):
+        kept.append(run(*args, **kwargs))
+        return kept[-1]
+
+    validation.run = keep
+    try:
+        _, out, err = _cli("validate", "--out", tmp / "validate")
+    finally:
+        validation.run = run
+    return ValidateRun(tmp / "validate", json.loads((tmp / "validate" / "metrics.json").read_text()), out, err, kept[0])
+
+
 def run_validate(tmp: Path) -> dict:
-    _cli("validate", "--out", tmp / "validate")
-    return json.loads((tmp / "validate" / "metrics.json").read_text())
+    return validate_run(tmp).metrics
 
 
 def _worst(rows: list[dict]) -> dict:

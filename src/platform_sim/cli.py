@@ -13,8 +13,13 @@ How each way a command ends reaches the user (:func:`main`):
   ``error: ...`` on stderr, exit 2.
 - a check that failed (:class:`~platform_sim.errors.CheckFailed`): one line
   ``check failed: ...``, exit 1.
-- SIGINT (Ctrl-C) or SIGTERM: the command unwinds, removing its staged outputs, and
-  ends with one line ``error: interrupted by SIGTERM``, exit 2.
+- SIGINT (Ctrl-C) or SIGTERM, at any moment (see :mod:`platform_sim.outputs`): the command
+  unwinds, removing its staged outputs, and ends with one line ``error: interrupted by
+  SIGTERM``, exit 2. A signal during the imports is raised when they are done; one whose
+  exception a library swallowed still ends the command at the next safe point, before
+  any output is committed.
+- ``MUJOCO_GL`` naming something MuJoCo cannot load: one line, exit 2, for every command
+  (``--version`` and ``--help`` load nothing and still work).
 - any other exception is a bug in platform-sim, not bad input: one line
   ``internal error: TYPE: message (please report ...)``, exit 1, and no traceback
   unless ``PLATFORM_SIM_TRACEBACK=1`` is set, which re-raises it.
@@ -71,29 +76,65 @@ def _command_module(name: str):
     return importlib.import_module(COMMANDS[name][0])
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(commands=None) -> argparse.ArgumentParser:
+    """The parser of ``platform-sim``.
+
+    Args:
+        commands: the subcommands whose options are added (None: all of them). The
+            others are listed (for ``--help`` and the choice of a command) without
+            importing their modules.
+    """
     parser = _Parser(prog="platform-sim", description="Simulate, validate and diagnose the linear-motor stabilized platform.",
                      epilog="Reference (geometry, units, CSV format, effects, exit codes): docs/conventions.md and docs/effects.md in the repository; 'platform-sim effects' lists the effect vocabulary.")
     parser.add_argument("--version", action="version", version=f"platform-sim {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name, (module, help_text) in COMMANDS.items():
-        _command_module(name).add_arguments(sub.add_parser(name, help=help_text, description=help_text))
+        sp = sub.add_parser(name, help=help_text, description=help_text)
+        if commands is None or name in commands:
+            _command_module(name).add_arguments(sp)
     return parser
 
 
-def _run(argv: list[str] | None) -> int:
+def _command_of(argv: list[str]) -> str | None:
+    """The subcommand ``argv`` runs, or None where the top level answers first (``--help``,
+    ``--version``, or an error): then no command's module is loaded."""
+    for arg in argv:
+        if arg.startswith("-"):
+            return None  # the top level has only --help and --version
+        return arg if arg in COMMANDS else None
+    return None
+
+
+def _load_mujoco() -> None:
+    """Imports MuJoCo, which fails at import when ``MUJOCO_GL`` names no backend it knows:
+    that is the user's setting, so one line (exit 2), not an internal error."""
     try:
-        parser = build_parser()
-    except (ImportError, AttributeError) as exc:
-        # `import mujoco` fails like this when MUJOCO_GL names a missing GL backend.
-        raise InputError(f"cannot load MuJoCo (MUJOCO_GL={os.environ.get('MUJOCO_GL', '')!r}): {exc}") from None
+        import mujoco  # noqa: F401
+    except Exception as exc:
+        gl = os.environ.get("MUJOCO_GL")
+        setting = f" with MUJOCO_GL={gl!r}" if gl is not None else ""
+        hint = ": unset MUJOCO_GL or set it to egl, osmesa or glfw" if gl is not None else ""
+        raise InputError(f"cannot load MuJoCo{setting} ({type(exc).__name__}: {_one_line(str(exc))}){hint}") from None
+
+
+def _run(argv: list[str] | None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    name = _command_of(argv)
+    # The imports take seconds and run code of other libraries, which may swallow an
+    # exception raised inside them (see outputs): a signal during them is held and raised
+    # when they are done.
+    with outputs.holding_signals():
+        if name is not None:
+            _load_mujoco()
+        parser = build_parser(() if name is None else (name,))
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help and --version print, then exit
         code = exc.code if isinstance(exc.code, int) else 0
     else:
         code = _command_module(args.command).run(args)
+    outputs.checkpoint()  # a signal whose exception was swallowed is not a success
     return code
 
 

@@ -10,7 +10,10 @@ One file holds one experiment; a data set is a list of files or a folder of them
 
 Every bad input raises :class:`~platform_sim.errors.InputError` with one line that names
 the file, the line and the column, e.g. ``fall.csv:14: column 'theta': 'abc' is not a
-number``. Writing goes through :func:`~platform_sim.outputs.atomic_file` and uses the
+number``. Files are opened by :mod:`platform_sim.inputs` (regular files only, within
+``MAX_FILE_BYTES``, line by line). A log whose time does not start at 0 (cut from a longer
+recording) is read with its first sample as t = 0; ``Measurement.t_offset`` keeps the
+shift and :attr:`Measurement.time_note` says it. Writing goes through :func:`~platform_sim.outputs.atomic_file` and uses the
 shortest exact representation of each float, so that reading a written file gives the
 same numbers back, bit for bit.
 """
@@ -27,6 +30,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
+from . import inputs
 from .errors import InputError
 from .outputs import atomic_file
 
@@ -37,7 +41,8 @@ MIN_SAMPLES = 10
 THETA_MAX = 2 * math.pi
 """|θ| above which a ``theta`` column must be in degrees, not radians [rad]."""
 T0_TOL = 1e-9
-"""How far from 0 the first time stamp may be [s] ("starting at 0")."""
+"""How far from 0 the first time stamp of a Measurement may be [s] ("starting at 0"); a
+file's time is shifted to start at 0 exactly."""
 MAX_FILE_BYTES = 256 * 2**20
 """Largest measurement file read [bytes] (256 MiB, ~8 million rows of t,theta,force):
 a larger one is refused before it is read, instead of running out of memory."""
@@ -58,6 +63,8 @@ class Measurement:
         metadata: the file's ``# key: value`` lines (``name``, ``gravity`` [m/s²],
             ``notes``, ...), as strings.
         path: the file it was read from, or None.
+        t_offset: the time of the file's first sample [s]: ``t`` was shifted by it to
+            start at 0 (0 when the file's time starts at 0).
     """
 
     t: np.ndarray
@@ -66,6 +73,7 @@ class Measurement:
     S: np.ndarray | None = None
     metadata: dict[str, str] = field(default_factory=dict)
     path: Path | None = None
+    t_offset: float = 0.0
 
     def __post_init__(self) -> None:
         self.t = np.asarray(self.t, dtype=float)
@@ -91,6 +99,14 @@ class Measurement:
         """The ``gravity`` metadata [m/s²], or None if absent."""
         value = self.metadata.get("gravity")
         return None if value is None else float(value)
+
+    @property
+    def time_note(self) -> str | None:
+        """One sentence saying that the time was shifted (:attr:`t_offset`), or None."""
+        if self.t_offset == 0:
+            return None
+        return (f"{self.path if self.path is not None else self.name}: its time starts at {self.t_offset:.9g} s; "
+                "read with that first sample as t = 0")
 
     @property
     def n(self) -> int:
@@ -169,12 +185,14 @@ def read_csv(path: str | os.PathLike, max_samples: int | None = None) -> Measure
             ``MAX_FILE_BYTES``); reading stops at the first sample too many.
 
     Returns:
-        The :class:`Measurement`, θ in radians (``theta_deg`` is converted).
+        The :class:`Measurement`, θ in radians (``theta_deg`` is converted), its time
+        shifted to start at 0 (``t_offset``).
 
     Raises:
         InputError: one line naming file, line and column: an unreadable or empty file,
-            no header, a missing, empty or repeated column, a row with the wrong number
-            of fields, a non-number, NaN or inf, time not starting at 0 or not strictly
+            a folder, device, FIFO or socket, a line longer than ``inputs.MAX_LINE``, no
+            header, a missing, empty or repeated column, a row with the wrong number
+            of fields, a non-number, NaN or inf, time not strictly
             increasing, fewer than ``MIN_SAMPLES`` samples (or more than max_samples),
             |θ| > 2π in ``theta`` (degrees?) or > 360 in ``theta_deg``, a ``gravity``
             that is not a number, or a file larger than ``MAX_FILE_BYTES``.
@@ -182,20 +200,10 @@ def read_csv(path: str | os.PathLike, max_samples: int | None = None) -> Measure
     path = Path(path)
     where = _Where(path)
     try:
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES and path.is_file():
-            raise where.error(None, f"{size / 2**20:.0f} MiB, larger than the {MAX_FILE_BYTES / 2**20:.0f} MiB "
-                                    "a measurement file may have")
-        with open(path, encoding="utf-8-sig") as fh:
-            return _parse(fh, path, where, max_samples)
-    except UnicodeDecodeError as exc:
-        raise where.error(None, f"not a text file ({exc.reason})") from None
-    except IsADirectoryError:
-        raise where.error(None, "is a folder, not a CSV file") from None
+        lines = inputs.text_lines(path, "measurement", MAX_FILE_BYTES)
+        return _parse((text for _, text in lines), path, where, max_samples)
     except MemoryError:
         raise where.error(None, "too large to read into memory") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
 
 
 def _parse(lines: Iterable[str], path: Path, where: _Where, max_samples: int | None) -> Measurement:
@@ -240,8 +248,6 @@ def _parse(lines: Iterable[str], path: Path, where: _Where, max_samples: int | N
         for c in wanted:
             v = _parse_number(fields[idx[c]], where, lineno, c, idx[c] + 1)
             if c == "t":
-                if prev_t is None and abs(v) > T0_TOL:
-                    raise where.error(lineno, f"time must start at 0, got {v:g} s", c, idx[c] + 1)
                 if prev_t is not None and not v > prev_t:
                     raise where.error(lineno, f"time not increasing: {v:.9g} s after {prev_t:.9g} s", c, idx[c] + 1)
                 prev_t = v
@@ -264,13 +270,16 @@ def _parse(lines: Iterable[str], path: Path, where: _Where, max_samples: int | N
     theta = np.asarray(values[theta_col])
     if theta_col == "theta_deg":
         theta = np.radians(theta)
+    t = np.asarray(values["t"])
+    t_offset = float(t[0]) if abs(t[0]) > T0_TOL else 0.0
     return Measurement(
-        t=np.asarray(values["t"]),
+        t=t - t_offset if t_offset else t,
         theta=theta,
         force=np.asarray(values["force"]) if "force" in values else None,
         S=np.asarray(values["S"]) if "S" in values else None,
         metadata=metadata,
         path=path,
+        t_offset=t_offset,
     )
 
 
@@ -292,7 +301,9 @@ def read_dataset(paths: str | os.PathLike | Iterable[str | os.PathLike], max_sam
     files: list[Path] = []
     for p in map(Path, paths):
         if p.is_dir():
-            found = sorted(q for q in p.iterdir() if q.suffix.lower() == ".csv" and q.is_file())
+            # Every *.csv entry, so that one that is no regular file (a FIFO, a link to a
+            # device) is refused by read_csv rather than skipped without a word.
+            found = sorted(q for q in p.iterdir() if q.suffix.lower() == ".csv")
             if not found:
                 raise InputError(f"{p}: folder has no .csv files")
             files.extend(found)

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -102,11 +102,14 @@ class CaseResult(NamedTuple):
         return self.dev_deg <= self.tolerance_deg
 
 
-def run() -> list[CaseResult]:
-    """Every case of :data:`CASES` on every standard experiment."""
+def run(progress: Callable[[str], None] | None = None) -> list[CaseResult]:
+    """Every case of :data:`CASES` on every standard experiment; ``progress`` is called
+    with one line before each case (``effects --check`` prints them)."""
     names = [e.name for e in experiments.standard_experiments()]
     out = []
-    for (name, _), spec in CASES.items():
+    for k, ((name, _), spec) in enumerate(CASES.items(), 1):
+        if progress is not None:
+            progress(f"effect {k}/{len(CASES)}: {spec}")
         rows = [agreement(spec, e) for e in names]
         cls = effects.REGISTRY[name].crossval.tolerance
         out.append(CaseResult(spec, max(r.dev_deg for r in rows), max(r.size_deg for r in rows), cls.tol_deg, cls.key))

@@ -16,6 +16,11 @@ THETA_LIMIT = math.radians(13.0)
 """The mechanism limit, where the standard runs start [rad]."""
 THETA_STOP = math.radians(25.0)
 """|θ| at which a run without an end time stops (paper §5.3) [rad]."""
+THETA_REACH = math.pi / 2
+"""|θ| beyond which a pose is none of the mechanism's [rad]: the platform would lie past
+vertical on its column (the loop's closed form is periodic in θ and would accept it). A
+free run may swing past THETA_STOP (a fall from −13° without friction reaches +31°), never
+past this."""
 PUSH_FORCE = 0.2
 """The constant force of the push/pull experiments [N] (the paper gives none; §3.5)."""
 

@@ -25,8 +25,10 @@ if not os.environ.get("MUJOCO_GL"):  # before anything below can touch MuJoCo's 
     os.environ["MUJOCO_GL"] = "egl"
 
 import contextlib
+import gc
 import importlib
 import math
+import sys
 import warnings
 from functools import lru_cache
 from pathlib import Path
@@ -109,22 +111,34 @@ def _gl_context():
     """
     backend = gl_backend()
     if backend not in _CONTEXT:
+        failure = None
+        # A context whose constructor failed is freed with the exception's traceback, and
+        # mujoco.osmesa's __del__ then fails too (it reads an attribute the constructor
+        # never set): Python would print that as "Exception ignored" with a traceback,
+        # at exit. It is freed here, inside this block, with that report silenced.
+        unraisable, sys.unraisablehook = sys.unraisablehook, lambda report: None
         try:
-            with warnings.catch_warnings():  # GLFW warns on stderr before it fails
-                warnings.simplefilter("ignore")
-                module = importlib.import_module(_BACKEND_MODULES[backend])
-                ctx = module.GLContext(64, 64)  # OSMesa allocates this; EGL ignores it
-                if not getattr(ctx, "_context", True):  # GLFW without a display: a NULL window
-                    raise RuntimeError("no window could be created (no display)")
-                ctx.make_current()
-                # The probe: MuJoCo's own GL set-up on an empty model.
-                mujoco.MjrContext(mujoco.MjModel.from_xml_string("<mujoco/>"),
-                                  mujoco.mjtFontScale.mjFONTSCALE_100).free()
-            _CONTEXT[backend] = ctx
-        except Exception as exc:  # a GL stack that fails raises anything: ImportError, AttributeError, ...
-            _CONTEXT[backend] = RenderUnavailable(
-                f"offscreen rendering is unavailable with MUJOCO_GL={backend} ({_one_line(exc)})"
-            )
+            try:
+                with warnings.catch_warnings():  # GLFW warns on stderr before it fails
+                    warnings.simplefilter("ignore")
+                    module = importlib.import_module(_BACKEND_MODULES[backend])
+                    ctx = module.GLContext(64, 64)  # OSMesa allocates this; EGL ignores it
+                    if not getattr(ctx, "_context", True):  # GLFW without a display: a NULL window
+                        raise RuntimeError("no window could be created (no display)")
+                    ctx.make_current()
+                    # The probe: MuJoCo's own GL set-up on an empty model.
+                    mujoco.MjrContext(mujoco.MjModel.from_xml_string("<mujoco/>"),
+                                      mujoco.mjtFontScale.mjFONTSCALE_100).free()
+                _CONTEXT[backend] = ctx
+            except Exception as exc:  # a GL stack that fails raises anything: ImportError, AttributeError, ...
+                failure = f"offscreen rendering is unavailable with MUJOCO_GL={backend} ({_one_line(exc)})"
+                ctx = None
+            if failure is not None:
+                gc.collect()  # the failed context, if a reference cycle still holds it
+        finally:
+            sys.unraisablehook = unraisable
+        if failure is not None:
+            _CONTEXT[backend] = RenderUnavailable(failure)
     ctx = _CONTEXT[backend]
     if isinstance(ctx, RenderUnavailable):
         raise ctx

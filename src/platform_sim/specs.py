@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import math
 import os
+from array import array
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
+from . import inputs
 from .errors import InputError
 
 
@@ -56,6 +58,10 @@ def read_columns(path: str | os.PathLike, required: Sequence[str], optional: Seq
     header line, then rows of numbers; ``#`` lines and blank lines are skipped, other
     columns are ignored, ``t`` (when asked for) must strictly increase.
 
+    Read line by line through :mod:`platform_sim.inputs` (a regular file of at most
+    ``data.MAX_FILE_BYTES``), the values kept as packed doubles: the memory is about
+    8 bytes per value read, well below the file's size.
+
     Args:
         path: the CSV file.
         required: columns it must have.
@@ -68,35 +74,33 @@ def read_columns(path: str | os.PathLike, required: Sequence[str], optional: Seq
 
     Raises:
         InputError: one line naming the file, and the line and column where it applies:
-            an unreadable, too large or empty file, a missing column, a row with the
-            wrong number of cells, a value that is not a finite number, t not starting
-            at 0 (with ``t_from_zero``) or not increasing.
+            an unreadable, too large or empty file, a folder, device, FIFO or socket, a
+            missing column, a row with the wrong number of cells, a value that is not a
+            finite number, t not starting at 0 (with ``t_from_zero``) or not increasing.
     """
     from .data import MAX_FILE_BYTES  # the measurement files' limit holds for any table
 
     path = Path(path)
-    try:
-        if path.stat().st_size > MAX_FILE_BYTES:
-            raise InputError(f"{path}: larger than the {MAX_FILE_BYTES / 2**20:.0f} MiB a {what} file may have")
-        lines = path.read_text(encoding="utf-8-sig").splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read the {what} file: {getattr(exc, 'strerror', None) or exc}") from None
-    rows = [(n, ln) for n, ln in enumerate(lines, 1) if ln.strip() and not ln.lstrip().startswith("#")]
-    if not rows:
-        raise InputError(f"{path}: empty {what} file (needs a header line with {', '.join(required)})")
-    header_line, header = rows[0]
-    cols = [c.strip() for c in header.split(",")]
-    for need in required:
-        if need not in cols:
-            raise InputError(f"{path}:{header_line}: missing column {need!r} (the header has: {','.join(cols)})")
-    want = [c for c in (*required, *optional) if c in cols]
-    values: dict[str, list[float]] = {c: [] for c in want}
-    for n, ln in rows[1:]:
+    header: list[str] | None = None
+    header_line = 0
+    values: dict[str, array] = {}
+    index: dict[str, int] = {}
+    for n, ln in inputs.text_lines(path, what, MAX_FILE_BYTES):
+        if not ln.strip() or ln.lstrip().startswith("#"):
+            continue
         cells = [c.strip() for c in ln.split(",")]
-        if len(cells) != len(cols):
-            raise InputError(f"{path}:{n}: {len(cells)} cells, the header has {len(cols)}")
-        for c in want:
-            text = cells[cols.index(c)]
+        if header is None:
+            header, header_line = cells, n
+            for need in required:
+                if need not in header:
+                    raise InputError(f"{path}:{header_line}: missing column {need!r} (the header has: {','.join(header)})")
+            index = {c: header.index(c) for c in (*required, *optional) if c in header}
+            values = {c: array("d") for c in index}
+            continue
+        if len(cells) != len(header):
+            raise InputError(f"{path}:{n}: {len(cells)} cells, the header has {len(header)}")
+        for c, i in index.items():
+            text = cells[i]
             try:
                 v = float(text)
             except ValueError:
@@ -108,6 +112,8 @@ def read_columns(path: str | os.PathLike, required: Sequence[str], optional: Seq
             if c == "t" and values["t"] and not v > values["t"][-1]:
                 raise InputError(f"{path}:{n}: column t: time not strictly increasing ({v:g} after {values['t'][-1]:g})")
             values[c].append(v)
-    if not values[want[0]]:
+    if header is None:
+        raise InputError(f"{path}: empty {what} file (needs a header line with {', '.join(required)})")
+    if not values[next(iter(values))]:
         raise InputError(f"{path}: no data rows after the header")
-    return {c: np.array(v) for c, v in values.items()}
+    return {c: np.frombuffer(v, dtype=float) for c, v in values.items()}  # no copy of the doubles

@@ -18,7 +18,7 @@ from .data import Measurement
 from .errors import InputError
 from .experiments import Experiment
 from .params import PAPER, Params
-from .reference import THETA_STOP
+from .reference import THETA_REACH, THETA_STOP
 from .sensor import Sensor
 from .trace import Trace
 
@@ -93,6 +93,7 @@ def make_measurement(model: str, theta0: float, force: float | Callable = 0.0, *
     p = exp.params(base)
     run = run_model(model, exp, base, effects)
     t_last = min(float(run.t[-1]), T_MAX if t_end is None else float(t_end))
+    check_reach(run, t_last)
     t_s = sensor.times(t_last)
     theta = sensor.read(np.atleast_2d(run.sol(t_s))[0], effects)
     meta = {"name": name, "gravity": repr(float(p.g))}
@@ -102,12 +103,29 @@ def make_measurement(model: str, theta0: float, force: float | Callable = 0.0, *
     return Measurement(t_s, theta, f_s, metadata=meta)
 
 
+def check_reach(run: Trace, t_last: float) -> None:
+    """Raises InputError if the run's true θ goes beyond the mechanism's reach
+    (``reference.THETA_REACH``, past vertical) up to ``t_last`` [s]: such a pose is none
+    of the mechanism's, so no such run is written as a measurement (``diagnose`` would
+    refuse it)."""
+    t, theta = np.asarray(run.t), np.asarray(run.theta)
+    over = (t <= t_last) & ~(np.abs(theta) <= THETA_REACH)
+    if np.any(over):
+        i = int(np.argmax(over))
+        raise InputError(f"the run leaves the mechanism's reach |theta| <= {math.degrees(THETA_REACH):g} deg at "
+                         f"t = {t[i]:.4g} s (theta = {math.degrees(theta[i]):.4g} deg, past vertical): end it "
+                         f"earlier with --t-end, or leave --t-end out to stop at {math.degrees(THETA_STOP):g} deg")
+
+
 def check_arguments(model: str, theta0: float, force: float | Callable, t_end: float | None, effects: Sequence) -> None:
     """Raises InputError for arguments no run can honour."""
     if model not in MODELS:
         raise InputError(f"unknown model {model!r} (one of {', '.join(MODELS)})")
     if not math.isfinite(theta0):
         raise InputError(f"--theta0-deg must be a finite angle, got {math.degrees(theta0)!r}")
+    if abs(theta0) > THETA_REACH:
+        raise InputError(f"--theta0-deg {math.degrees(theta0):g}: no pose of the mechanism "
+                         f"(|theta| <= {math.degrees(THETA_REACH):g} deg: the platform would lie past vertical)")
     kinematics.check_closes(theta0, PAPER)
     if t_end is None and abs(theta0) >= THETA_STOP:
         raise InputError(

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Callable
 
 import mujoco
 import numpy as np
@@ -313,11 +314,22 @@ def approximations(p: Params, traces: dict) -> list[Comparison]:
     return rows
 
 
-def run(p: Params = PAPER) -> Report:
-    """Runs the whole cross-validation."""
+def run(p: Params = PAPER, progress: Callable[[str], None] | None = None) -> Report:
+    """Runs the whole cross-validation.
+
+    Args:
+        p: the parameters.
+        progress: called with one line before each step (``validate`` prints them).
+    """
+    say = progress or (lambda line: None)
     start = time.perf_counter()
     traces: dict = {}
-    comparisons = [_compare(exp, p, traces) for exp in experiments.standard_experiments()]
+    standard = experiments.standard_experiments()
+    comparisons = []
+    for k, exp in enumerate(standard, 1):
+        say(f"experiment {k}/{len(standard)}: {exp.name}, MuJoCo and analytic")
+        comparisons.append(_compare(exp, p, traces))
+    say("the paper's approximations, the kinematic sweep, the reference values and the energy")
     report = Report(
         comparisons=comparisons,
         informational=approximations(p, traces),

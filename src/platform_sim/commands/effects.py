@@ -13,6 +13,7 @@ import json
 
 from .. import vocabulary
 from ..errors import CheckFailed, InputError
+from . import progress
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -21,13 +22,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     form.add_argument("--markdown", action="store_true", help="print the table of docs/effects.md")
     parser.add_argument("--check", action="store_true",
                         help="cross-validate every effect, MuJoCo against analytic, on the standard experiments")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr during --check")
 
 
 def run(args: argparse.Namespace) -> int:
     if args.check and args.markdown:
         raise InputError("platform-sim effects: --check prints its own table; use it alone or with --json")
     if args.check:
-        return _check(args.json)
+        return _check(args.json, args.quiet)
     if args.json:
         print(json.dumps(vocabulary.describe(), indent=2))
     elif args.markdown:
@@ -37,10 +39,10 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check(as_json: bool) -> int:
+def _check(as_json: bool, quiet: bool = False) -> int:
     from .. import effect_crossval as crossval
 
-    results = crossval.run()
+    results = crossval.run(progress("effects --check", quiet))
     summary = crossval.summary(results)
     if as_json:
         print(json.dumps({"cases": [{**r._asdict(), "pass": r.passed} for r in results], "summary": summary}, indent=2))

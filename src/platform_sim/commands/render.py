@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import effects as effects_mod
-from .. import experiments, render
+from .. import experiments, outputs, render
 from ..reference import THETA_STOP
 from ..errors import InputError
 from ..outputs import check_out_file
@@ -78,6 +78,7 @@ def _run_of(name: str, effects: list):
 
 def _progress(done: int, total: int) -> None:
     """Frames rendered so far on stderr: one updated line on a terminal, else every 10 %."""
+    outputs.checkpoint()
     if sys.stderr.isatty():
         print(f"\rrendering frame {done}/{total}", end="\n" if done == total else "", file=sys.stderr, flush=True)
     elif done == total or done % max(1, math.ceil(total / 10)) == 0:
@@ -110,10 +111,10 @@ def run(args) -> int:
     render.check_available()
     t, theta, shown = _run_of(args.experiment, effects)
     tf, thf = render.playback_samples(t, theta, args.fps, args.slowdown, max_frames=MAX_FRAMES)
-    progress = None if args.quiet else _progress
+    progress = (lambda done, total: outputs.checkpoint()) if args.quiet else _progress
     frames = render.render_run(tf, thf, effects=shown, width=args.width, height=args.height, labels=labels,
                                progress=progress)
-    if progress:
+    if not args.quiet:
         print(f"writing {out}", file=sys.stderr, flush=True)
     render.save_animation(frames, out, args.fps)
     print(f"wrote {out} ({len(frames)} frames at {args.fps:g} fps, {t[-1] - t[0]:.3f} s of run "

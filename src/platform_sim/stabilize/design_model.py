@@ -39,9 +39,9 @@ def load(path: str | Path) -> mujoco.MjModel:
     Raises:
         InputError: unreadable or invalid file, or a model the design cannot use.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such model file")
+    from ..inputs import MAX_MODEL_BYTES, check_file  # a regular file of bounded size, or one line
+
+    path = check_file(path, "model", MAX_MODEL_BYTES)
     try:
         model = mujoco.MjModel.from_xml_path(str(path))
     except ValueError as exc:
