@@ -1,5 +1,6 @@
 """The command-line contract (docs/conventions.md §8) on every path of validate, simulate, render
-and linearize: bad input, signals, a closed stdout, devices as ``--out``, bugs.
+and linearize: bad input, a closed stdout, devices and links as ``--out``, ``MUJOCO_GL``,
+bugs (signals: test_signals.py).
 
 Each case ends with exit 0 or 2 (1 for a bug: see ``platform_sim.cli``), at most one line
 on stderr, no traceback, and nothing left behind: no output, no hidden ``.stage`` folder
@@ -11,19 +12,16 @@ from __future__ import annotations
 import argparse
 import importlib.metadata
 import os
-import signal
 import stat
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
-from test_diagnose_contract import csv, noisy
 
 import platform_sim
 from platform_sim import cli, experiments, outputs, render
-from platform_sim.errors import InputError, Interrupted
+from platform_sim.errors import InputError
 
 SRC = Path(platform_sim.__file__).resolve().parents[1]
 GL_OK, GL_REASON = render.available()
@@ -35,8 +33,9 @@ def _listing(folder: Path) -> list[str]:
     return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
 
 
-def _popen(*argv, **kwargs) -> subprocess.Popen:
-    env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")]))
+def _popen(*argv, env_extra=None, **kwargs) -> subprocess.Popen:
+    env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")]),
+               **(env_extra or {}))
     return subprocess.Popen([sys.executable, "-m", "platform_sim", *map(str, argv)], env=env, text=True,
                             stderr=subprocess.PIPE, **kwargs)
 
@@ -67,16 +66,21 @@ def test_closed_stdout_after_the_picture_is_written_exits_0_silently(tmp_path):
 
 
 def test_closed_stdout_keeps_the_exit_code_of_a_failed_check(tmp_path):
-    """``validate | head`` on a validation that fails still exits 1, with its one line."""
-    code = ("import sys; from platform_sim import cli, validation; validation.DYNAMIC_TOL_DEG = 1e-12; "
-            f"sys.exit(cli.main(['validate', '--quiet', '--out', {str(tmp_path / 'v')!r}]))")
+    """``validate | head`` on a validation that fails still exits 1, with its one line: a
+    command that prints a long table to a reader who has gone, then fails its check."""
+    code = ("import sys; from platform_sim import cli; from platform_sim.errors import CheckFailed\n"
+            "import platform_sim.commands.linearize as command\n"
+            "def run(args):\n"
+            "    print('| a row of the table |\\n' * 100000)\n"
+            "    raise CheckFailed('2 of 11 agreements are out of tolerance')\n"
+            "command.run = run\n"
+            "sys.exit(cli.main(['linearize', '--theta-deg', '0']))")
     env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")]))
     proc = subprocess.Popen([sys.executable, "-c", code], env=env, text=True, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE)
     proc.stdout.close()
     _, err = proc.communicate(timeout=300)
-    assert (proc.returncode, err) == (1, "")
-    assert (tmp_path / "v" / "metrics.json").is_file()
+    assert (proc.returncode, err) == (1, "check failed: 2 of 11 agreements are out of tolerance\n")
 
 
 @pytest.mark.parametrize("exc,code,line", [
@@ -158,6 +162,67 @@ def test_writers_never_replace_a_device(tmp_path, fifo):
             (stage / "b.txt").write_text("b")
     assert _listing(tmp_path) == ["fifo", "out", "out/b.txt"]
     _still_devices(fifo)
+
+
+def test_out_dev_stdout_redirected_to_a_file_is_refused(tmp_path):
+    """Finding 8: ``simulate --out /dev/stdout > f.csv`` as root replaced the /dev/stdout
+    link by a regular file. /dev/stdout then resolves to f.csv, a regular file; the path
+    as written is in /dev: refused, the link and f.csv as they were."""
+    assert os.path.islink("/dev/stdout")
+    with open(tmp_path / "f.csv", "w") as f:
+        proc = _popen("simulate", "--model", "analytic", "--theta0-deg", "-13", "--out", "/dev/stdout", stdout=f)
+        _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 2
+    assert _one_error_line(err) == "error: --out '/dev/stdout': is under /dev, not a place for results"
+    assert os.path.islink("/dev/stdout") and (tmp_path / "f.csv").read_text() == ""
+
+
+def test_a_symbolic_link_is_never_replaced(cli, tmp_path):
+    """An output that is a link would replace the link, not write where it points: it is
+    refused, as a name of a staged folder's output that is a link (nothing moves)."""
+    target = tmp_path / "elsewhere.csv"
+    target.write_text("theirs")
+    (tmp_path / "link.csv").symlink_to(target)
+    code, _, err = cli("simulate", "--model", "analytic", "--theta0-deg", "-13", "--out", tmp_path / "link.csv")
+    assert code == 2 and _one_error_line(err) == (
+        f"error: --out {str(tmp_path / 'link.csv')!r} is a symbolic link (to {str(target)!r}); it is never "
+        "replaced: give the file it points to")
+    folder = tmp_path / "out"
+    folder.mkdir()
+    (folder / "b.txt").symlink_to(target)
+    with pytest.raises(InputError, match="b.txt' is a symbolic link"):
+        with outputs.staged_dir(folder) as stage:
+            (stage / "a.txt").write_text("a")
+            (stage / "b.txt").write_text("b")
+    assert _listing(tmp_path) == ["elsewhere.csv", "link.csv", "out", "out/b.txt"]
+    assert (folder / "b.txt").is_symlink() and target.read_text() == "theirs"
+
+
+# ---------------------------------------------------------------------------------------
+# MUJOCO_GL
+
+
+def test_mujoco_gl_that_mujoco_cannot_load_is_one_line_and_version_needs_none(tmp_path):
+    """Findings 12 and 13: ``MUJOCO_GL=bogus`` gave an 18-line traceback for any command,
+    ``--version`` included; a GL backend whose library is missing printed Python's
+    'Exception ignored' traceback at exit."""
+    env = {"MUJOCO_GL": "bogus"}
+    for argv in (["--version"], ["--help"]):
+        proc = _popen(*argv, stdout=subprocess.PIPE, env_extra=env)
+        out, err = proc.communicate(timeout=120)
+        assert proc.returncode == 0 and err == "" and out.startswith(("platform-sim ", "usage: platform-sim")), err
+    proc = _popen("linearize", "--theta-deg", "0", stdout=subprocess.PIPE, env_extra=env)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 2 and _one_error_line(err).startswith(
+        "error: cannot load MuJoCo with MUJOCO_GL='bogus' (RuntimeError: invalid value for environment variable "
+        "MUJOCO_GL: bogus): unset MUJOCO_GL or set it to")
+    proc = _popen("render", "--theta-deg", "3", "--out", tmp_path / "x.png", stdout=subprocess.PIPE,
+                  env_extra={"MUJOCO_GL": "osmesa"})
+    _, err = proc.communicate(timeout=120)
+    if proc.returncode == 0:
+        pytest.skip("OSMesa is installed here")
+    assert proc.returncode == 2 and _one_error_line(err).startswith(
+        "error: offscreen rendering is unavailable with MUJOCO_GL=osmesa (")
 
 
 # ---------------------------------------------------------------------------------------

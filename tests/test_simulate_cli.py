@@ -152,6 +152,11 @@ def test_sensor_bias_shifts_theta0(cli, tmp_path):
      "(-5.72958, 5.72958) deg"),
     (["--theta0-deg", "30"], "error: --theta0-deg 30: the run ends at |theta| = 25 deg; start inside it or give --t-end"),
     (["--theta0-deg", "nan"], "error: --theta0-deg must be a finite angle, got nan"),
+    # Finding 17: a 300° pose was written (the loop's closed form is periodic in θ).
+    (["--model", "analytic", "--theta0-deg", "300", "--t-end", "0.1"],
+     "error: --theta0-deg 300: no pose of the mechanism (|theta| <= 90 deg: the platform would lie past vertical)"),
+    (["--theta0-deg", "-13", "--force", "0.2", "--t-end", "0.5"],
+     "error: the run leaves the mechanism's reach |theta| <= 90 deg at t = 0.22..."),  # (theta = 90.0x deg, ...)
     (["--theta0-deg", "0", "--t-end", "-1"], "error: --t-end must be > 0 and <= 60 s, got -1.0"),
     (["--theta0-deg", "0", "--rate", "0"], "error: sample rate must be > 0 and <= 10000 Hz, got 0.0"),
     (["--theta0-deg", "0", "--noise-deg", "-0.1"], "error: sensor noise must be a finite number >= 0 deg, got -0.1"),
