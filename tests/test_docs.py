@@ -1,16 +1,24 @@
 """docs/ against the code it describes: the vocabulary table, the parameter table, the
-command list, and every link of README and docs/ (cheap: no runs). The figures they quote
+command list, every link of README and docs/, and README's Python snippets (run as
+written). The figures they quote
 are checked by tests/test_quotes.py."""
 
 from __future__ import annotations
 
 import math
+import os
 import re
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
+import platform_sim
 from docs_text import DOCS, README, ROOT, between, read, section, table_rows
 from platform_sim import Params, cli, data, kinematics, vocabulary
+
+SRC = Path(platform_sim.__file__).resolve().parents[1]
 
 CONVENTIONS = DOCS / "conventions.md"
 EFFECTS = DOCS / "effects.md"
@@ -43,6 +51,18 @@ def test_contract_lists_every_command():
         assert f"`platform-sim {name}" in readme_commands, name
 
 
+@pytest.mark.parametrize("name", [c for c in cli.COMMANDS if c != "stabilize"])  # stabilize's are in §9
+def test_contract_synopses_name_every_option(name):
+    """§8's synopsis of a command names each of its options (they lacked ``--time-budget``
+    and ``effects --check``)."""
+    contract = section(read(CONVENTIONS), "## 8. Command-line contract")
+    synopses = " ".join(b for b in re.split(r"\n(?=- )", contract) if b.startswith(f"- `platform-sim {name}"))
+    parser = cli.build_parser([name])
+    sub = next(a for a in parser._actions if a.dest == "command").choices[name]
+    options = {o for a in sub._actions for o in a.option_strings if o.startswith("--") and o != "--help"}
+    assert options and {o for o in options if not re.search(rf"{o}(?![\w-])", synopses)} == set()
+
+
 def test_help_points_to_the_docs():
     out = cli.build_parser().format_help()
     assert "docs/conventions.md" in out and "docs/effects.md" in out
@@ -70,6 +90,19 @@ def test_relative_links_resolve(path):
         if anchor and dest.suffix == ".md":
             anchors = {_slug(h) for h in re.findall(r"^#+ (.+)$", read(dest), flags=re.M)}
             assert anchor in anchors, f"{path.name}: {target}"
+
+
+PYTHON_SNIPPETS = re.findall(r"^```python\n(.*?)^```", read(README), flags=re.M | re.S)
+
+
+@pytest.mark.parametrize("snippet", PYTHON_SNIPPETS, ids=lambda s: s.splitlines()[-1][:40])
+def test_every_python_snippet_of_readme_runs_as_written(tmp_path, snippet):
+    """Issue 18 item 6: the runner snippet failed as written (NameError: math) and its last
+    line printed nothing. Each snippet runs alone, as a script, and prints its result."""
+    env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.run([sys.executable, "-c", snippet], cwd=tmp_path, env=env, text=True, capture_output=True,
+                          timeout=300)
+    assert (proc.returncode, proc.stderr) == (0, "") and proc.stdout.strip(), proc.stderr
 
 
 def test_geometry_table_names_the_joints_and_their_damping():

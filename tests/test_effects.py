@@ -42,7 +42,7 @@ def test_cases_cover_the_catalogue():
 def test_effects_check_covers_every_kind(cli):
     """``platform-sim effects --check`` runs every case of the registry with its kind's
     tolerance class, and says so in its JSON (the runs are the cache this file shares)."""
-    code, out, err = cli("effects", "--check", "--json")
+    code, out, err = cli("effects", "--check", "--json", "--quiet")
     doc = json.loads(out)
     assert code == 0 and err == "" and [c["spec"] for c in doc["cases"]] == list(CASES.values())
     for (name, _), case in zip(CASES, doc["cases"]):
@@ -50,6 +50,12 @@ def test_effects_check_covers_every_kind(cli):
         assert (case["tolerance_class"], case["tolerance_deg"], case["pass"]) == (cls.key, cls.tol_deg, True)
     assert set(doc["summary"]) == {"smooth_max_dev_deg", "dry_friction_max_dev_deg", "end_stop_max_dev_deg",
                                    "min_size_deg", "max_size_deg"}
+
+
+def test_effects_check_says_each_case_on_stderr(effects_check):
+    """Issue 18 item 5: the check takes a minute; it names each case as it starts it."""
+    lines = effects_check[2].splitlines()
+    assert lines == [f"effects --check: effect {k}/{len(CASES)}: {spec}" for k, spec in enumerate(CASES.values(), 1)]
 
 
 @pytest.mark.parametrize("exp_name", EXPERIMENTS)

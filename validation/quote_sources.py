@@ -144,14 +144,15 @@ def collect_validate(metrics: dict) -> dict[str, dict]:
 # platform-sim effects --check (README "Effects", docs/effects.md)
 
 
-def run_effects_check(tmp: Path) -> tuple[dict, str]:
-    """(``effects --check --json``, ``effects --check``'s text): the cross-validation runs
-    once, cached by ``effect_crossval.agreement``."""
-    return json.loads(_cli("effects", "--check", "--json")[1]), _cli("effects", "--check")[1]
+def run_effects_check(tmp: Path) -> tuple[dict, str, str]:
+    """(``effects --check --json``, ``effects --check``'s text, the first one's progress on
+    stderr): the cross-validation runs once, cached by ``effect_crossval.agreement``."""
+    _, as_json, progress = _cli("effects", "--check", "--json")
+    return json.loads(as_json), _cli("effects", "--check")[1], progress
 
 
-def collect_effects_check(output: tuple[dict, str]) -> dict[str, dict]:
-    checked, printed = output
+def collect_effects_check(output: tuple[dict, str, str]) -> dict[str, dict]:
+    checked, printed, _ = output
     s = checked["summary"]
     return {
         "smooth_max": figure(s["smooth_max_dev_deg"], sig(s["smooth_max_dev_deg"], 2), "rel:0.05"),

@@ -2,8 +2,9 @@
 
 Everything listed comes from :data:`platform_sim.effects.REGISTRY` through
 :mod:`platform_sim.vocabulary`; see docs/effects.md. ``--check`` runs every effect of the
-registry in MuJoCo against the analytic model on the standard experiments
-(:mod:`platform_sim.effect_crossval`) and exits 1 if one disagrees beyond its tolerance.
+registry, each at every joint it takes, in MuJoCo against the analytic model on the
+standard experiments (:mod:`platform_sim.effect_crossval`), naming each case on stderr
+as it starts (not with ``--quiet``), and exits 1 if one disagrees beyond its tolerance.
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     form.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     form.add_argument("--markdown", action="store_true", help="print the table of docs/effects.md")
     parser.add_argument("--check", action="store_true",
-                        help="cross-validate every effect, MuJoCo against analytic, on the standard experiments")
+                        help="cross-validate every effect of the registry (§7, §7b), each at every joint it "
+                             "takes, MuJoCo against analytic, on the standard experiments")
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr during --check")
 
 

@@ -6,7 +6,8 @@
         [--name NAME] [--hide-effects] --out FILE.csv
 
 The platform starts at rest at θ0 with the force F held from t = 0. Without --t-end the
-run ends at |θ| = 25° (or at T_MAX = 5 s). The true θ is sampled by the sensor (:mod:`sensor`)
+run ends at |θ| = 25° (or at ``synthesis.T_MAX`` = 5 s); a start or a pose beyond the
+mechanism's reach (|θ| > 90°, past vertical) is refused. The true θ is sampled by the sensor (:mod:`sensor`)
 and written in the format of docs/conventions.md §6, with the metadata ``name``, ``gravity``
 and ``notes`` (the full command line, and the effects). ``--hide-effects`` keeps the
 command line and effects out of the file, for blind test data. ``--force-profile`` replaces
@@ -26,7 +27,7 @@ from ..data import MIN_SAMPLES, write_csv
 from ..errors import InputError
 from ..outputs import check_out_file
 from ..sensor import Sensor
-from ..synthesis import MODELS, make_measurement
+from ..synthesis import MODELS, T_END_MAX, T_MAX, make_measurement
 
 # tests/test_diagnose.py and validation/benchmarks/bench_diagnose.py still import
 # make_measurement from here; new code imports it from platform_sim.synthesis.
@@ -43,7 +44,9 @@ def add_arguments(parser) -> None:
                              "chirp:amp=A,f0_hz=F0,f1_hz=F1[,t1=T] | prbs:amp=A,period=P[,seed=S] "
                              "(each [,offset=F0]) | csv:FILE (columns t, force); updated at the sample times")
     parser.add_argument("--t-end", type=float, default=None, metavar="S",
-                        help="end time [s]; default: until |theta| = 25 deg")
+                        help=f"end time [s], at most {T_END_MAX:g}; default: until |theta| = 25 deg, or at "
+                             f"{T_MAX:g} s if it never gets there. A run whose platform would pass vertical "
+                             "(|theta| > 90 deg) is refused")
     parser.add_argument("--no-gravity", action="store_true", help="switch gravity off")
     parser.add_argument("--no-friction", action="store_true", help="switch the viscous friction of Table 1 off")
     parser.add_argument("--effect", action="append", default=[], metavar="SPEC",
