@@ -119,8 +119,8 @@ def test_a_signal_swallowed_during_the_imports_ends_the_command(tmp_path, signum
 
 
 @pytest.mark.parametrize("signum", SIGNALS)
-def test_a_signal_swallowed_during_the_work_ends_the_command_before_it_writes(cli, tmp_path, monkeypatch, swallow,
-                                                                             signum):
+def test_a_signal_swallowed_during_the_work_ends_the_command_before_it_writes(cli, tmp_path, monkeypatch,
+                                                                             swallow, signum):
     """The same swallow in the middle of the work (not during an import): the signal is
     remembered, the command stops at its next safe point, and nothing is committed."""
     import platform_sim.commands.simulate as simulate
@@ -213,7 +213,8 @@ def test_sigterm_while_render_writes_the_gif_leaves_nothing(tmp_path):
             "def save_then_signal(im, fp, filename):\n"
             "    save(im, fp, filename); fp.flush(); os.kill(os.getpid(), signal.SIGTERM); time.sleep(60)\n"
             "GifImagePlugin.Image.register_save_all('GIF', save_then_signal)\n"
-            f"sys.exit(cli.main(['render', '--experiment', 'fall', '--fps', '10', '--out', {str(tmp_path / 'x.gif')!r}]))")
+            f"sys.exit(cli.main(['render', '--experiment', 'fall', '--fps', '2', '--quiet', '--out', "
+            f"{str(tmp_path / 'x.gif')!r}]))")
     proc = _python_c(code)
     assert proc.returncode == 2 and _interrupted(proc.stderr, signal.SIGTERM)
     assert _listing(tmp_path) == []

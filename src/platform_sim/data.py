@@ -13,9 +13,9 @@ the file, the line and the column, e.g. ``fall.csv:14: column 'theta': 'abc' is 
 number``. Files are opened by :mod:`platform_sim.inputs` (regular files only, within
 ``MAX_FILE_BYTES``, line by line). A log whose time does not start at 0 (cut from a longer
 recording) is read with its first sample as t = 0; ``Measurement.t_offset`` keeps the
-shift and :attr:`Measurement.time_note` says it. Writing goes through :func:`~platform_sim.outputs.atomic_file` and uses the
-shortest exact representation of each float, so that reading a written file gives the
-same numbers back, bit for bit.
+shift and :attr:`Measurement.time_note` says it. Writing goes through
+:func:`~platform_sim.outputs.atomic_file` and uses the shortest exact representation of
+each float, so that reading a written file gives the same numbers back, bit for bit.
 """
 
 from __future__ import annotations

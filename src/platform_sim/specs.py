@@ -93,7 +93,8 @@ def read_columns(path: str | os.PathLike, required: Sequence[str], optional: Seq
             header, header_line = cells, n
             for need in required:
                 if need not in header:
-                    raise InputError(f"{path}:{header_line}: missing column {need!r} (the header has: {','.join(header)})")
+                    raise InputError(f"{path}:{header_line}: missing column {need!r} "
+                                     f"(the header has: {','.join(header)})")
             index = {c: header.index(c) for c in (*required, *optional) if c in header}
             values = {c: array("d") for c in index}
             continue
@@ -110,7 +111,8 @@ def read_columns(path: str | os.PathLike, required: Sequence[str], optional: Seq
             if c == "t" and t_from_zero and not values["t"] and v != 0.0:
                 raise InputError(f"{path}:{n}: column t: time must start at 0, got {v:g} s")
             if c == "t" and values["t"] and not v > values["t"][-1]:
-                raise InputError(f"{path}:{n}: column t: time not strictly increasing ({v:g} after {values['t'][-1]:g})")
+                raise InputError(f"{path}:{n}: column t: time not strictly increasing "
+                                 f"({v:g} after {values['t'][-1]:g})")
             values[c].append(v)
     if header is None:
         raise InputError(f"{path}: empty {what} file (needs a header line with {', '.join(required)})")
