@@ -63,6 +63,8 @@ def main() -> None:
     figures = json.loads(path.read_text())["figures"] if path.exists() else {}
     for name, r in results.items():
         figures[name] = quotes.figure(r, f"{r['wall_min']:g} min", "timing")
+        figures[f"{name}_cpu"] = quotes.figure(r["cpu_min"], f"{r['cpu_min']:g} min", "timing")
+        figures[f"{name}_load"] = quotes.figure(r["load"], f"{r['load']:g}", "timing")
     quotes.write(SOURCE, COMMAND, figures, load=min(r["load"] for r in results.values()))
     print(f"wrote {path}")
 
