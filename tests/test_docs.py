@@ -53,10 +53,10 @@ def test_contract_lists_every_command():
 
 @pytest.mark.parametrize("name", [c for c in cli.COMMANDS if c != "stabilize"])  # stabilize's are in §9
 def test_contract_synopses_name_every_option(name):
-    """§8's synopsis of a command names each of its options (they lacked ``--time-budget``
-    and ``effects --check``)."""
-    contract = section(read(CONVENTIONS), "## 8. Command-line contract")
-    synopses = " ".join(b for b in re.split(r"\n(?=- )", contract) if b.startswith(f"- `platform-sim {name}"))
+    """§8's synopsis of a command (with §10's for the spatial models) names each of its
+    options (they lacked ``--time-budget`` and ``effects --check``)."""
+    text = section(read(CONVENTIONS), "## 8. Command-line contract") + section(read(CONVENTIONS), "## 10.")
+    synopses = " ".join(b for b in re.split(r"\n(?= *- )", text) if b.lstrip().startswith(f"- `platform-sim {name}"))
     parser = cli.build_parser([name])
     sub = next(a for a in parser._actions if a.dest == "command").choices[name]
     options = {o for a in sub._actions for o in a.option_strings if o.startswith("--") and o != "--help"}

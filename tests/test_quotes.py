@@ -16,9 +16,10 @@ import pytest
 import quote_sources
 import quotes
 
-SHARED_RUNS = {"validate": "validate_metrics", "diagnose_demo": "demo_out", "effects_check": "effects_check"}
+SHARED_RUNS = {"validate": "validate_metrics", "diagnose_demo": "demo_out", "effects_check": "effects_check",
+               "validate_spatial": "spatial_validate", "crosscheck": "crosscheck_results"}
 """Sources whose command a session fixture already runs: the fixture's name."""
-NEEDS = {"derive": "sympy"}
+NEEDS = {"derive": "sympy", "crosscheck": "pinocchio"}
 
 
 def test_every_block_is_its_json_text_and_every_figure_is_quoted():

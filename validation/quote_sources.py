@@ -413,6 +413,82 @@ def collect_constants(_: None = None) -> dict[str, dict]:
 
 
 # ---------------------------------------------------------------------------------------
+# platform-sim validate --model spatial (README "The spatial platform", docs/spatial.md)
+
+
+def run_validate_spatial(tmp: Path) -> tuple[Path, dict, str]:
+    """(output folder, metrics.json, what the command printed)."""
+    out = tmp / "validate_spatial"
+    _, printed, _ = _cli("validate", "--model", "spatial", "--out", out)
+    return out, json.loads((out / "metrics.json").read_text()), printed
+
+
+def collect_validate_spatial(output: tuple[Path, dict, str]) -> dict[str, dict]:
+    from platform_sim.spatial import mjcf
+
+    m = output[1]
+    exps = {e["name"]: e for e in m["experiments"]}
+    dev = max(e["max_abs_dev_deg"] for e in exps.values())
+    gap = max(e["max_loop_gap_m"] for e in exps.values())
+    f = {
+        # Partly the solver's round-off (a few per cent of it moves with the step's warm
+        # start): a bound.
+        "max_abs_dev_deg": dict(bound(dev, 2e-7), text="≤ 2e-7°"),
+        "max_loop_gap_m": figure(gap, f"{sig(gap, 2)} m", "rel:0.05"),
+        "timestep_ms": figure(m["timestep_s"] * 1e3, f"{m['timestep_s'] * 1e3:g} ms", "eq"),
+        "solref_steps": figure(mjcf.SOLREF_STEPS, exact(mjcf.SOLREF_STEPS), "eq"),
+        "loop_regularization": figure(mjcf.LOOP_REGULARIZATION, sci(mjcf.LOOP_REGULARIZATION, 1), "eq"),
+        "symmetry_deg": dict(bound(m["symmetry"]["max_deg"], 1e-11), text="≤ 1e-11°"),
+        "energy_drift_analytic": bound(m["energy"]["analytic"]["relative_drift"], 1e-11),
+        "energy_drift_mujoco": bound(m["energy"]["mujoco"]["relative_drift"], 2e-8),
+        "ik_vs_mujoco": bound(m["kinematics"]["ik_vs_mujoco_closure_max"], 1e-14),
+        "kinematics_orientations": figure(m["kinematics"]["orientations"], str(m["kinematics"]["orientations"]), "eq"),
+    }
+    for name in ("push_leg0", "push_all", "fall_home", "yaw10_hold"):
+        t = exps[name]["t_end_s"]
+        f[f"{name}_t_end_s"] = figure(t, f"{t:.3f} s", "abs:5e-4")
+    refs = {r["quantity"]: r["got"] for r in m["reference_values"]}
+    f["cond_home"] = figure(refs["cond(J_S) at home"], f"{refs['cond(J_S) at home']:.3f}", "abs:5e-4")
+    for q, got in refs.items():
+        if q.startswith("worst 1/cond"):
+            beta = q.rsplit("beta = ", 1)[1].split()[0]
+            f[f"worst_inv_cond_beta{beta}"] = figure(got, f"{got:.3f}", "abs:5e-4")
+    g = refs["gravity's yaw moment at home [N m]"]
+    f["gravity_yaw_moment_Nm"] = figure(g, f"{sci(g, 5)} N m", "rel:1e-4")
+    fs = refs["F*, equal forces holding home [N]"]
+    f["F_star_N"] = figure(fs, f"{fs:.6f} N", "abs:5e-7")
+    st = m["stability"]
+    f["yaw_singularity_deg"] = figure(st["exact_yaw_singularity_deg"], f"{st['exact_yaw_singularity_deg']:.2f}°",
+                                      "abs:0.005")
+    f["yaw_eigenvalue_per_s"] = figure(st["yaw_eigenvalue_per_s"], f"+{st['yaw_eigenvalue_per_s']:.2f} 1/s", "abs:0.005")
+    tilt = max((z for z in st["eigenvalues"] if z[1] > 0), key=lambda z: z[0])
+    f["tilt_eigenvalue_per_s"] = figure(tilt, f"{sig(tilt[0], 3)} ± {tilt[1]:.2f}j 1/s", "abs:5e-4")
+    return f
+
+
+# ---------------------------------------------------------------------------------------
+# python -m platform_sim.crosscheck: Pinocchio, a third implementation (docs/spatial.md)
+
+
+def run_crosscheck(tmp: Path) -> dict:
+    """{mechanism: ``crosscheck.compare`` result} at 2000 closed states each."""
+    from platform_sim import crosscheck
+
+    return {m: crosscheck.compare(m, n=crosscheck.N_STATES) for m in ("planar", "spatial")}
+
+
+def collect_crosscheck(results: dict) -> dict[str, dict]:
+    """Round-off-level agreements as bounds, MuJoCo's softness as a value."""
+    (n,) = {r.n for r in results.values()}
+    out = {"states": figure(n, str(n), "eq")}
+    for name, r in results.items():
+        out[f"{name}_max_rel"] = bound(r.max_rel, 1e-11)
+        out[f"{name}_analytic_max_rel"] = bound(r.analytic_max_rel, 1e-13)
+        out[f"{name}_soft_max_rel"] = figure(r.soft_max_rel, sci(r.soft_max_rel, 2), "rel:0.05")
+    return out
+
+
+# ---------------------------------------------------------------------------------------
 
 
 class Source(NamedTuple):
@@ -432,6 +508,8 @@ SOURCES: dict[str, Source] = {
     "diagnose_demo": Source(run_diagnose_demo, collect_diagnose_demo, timed=True),
     "stabilize": Source(run_stabilize, collect_stabilize),
     "constants": Source(run_constants, collect_constants),
+    "validate_spatial": Source(run_validate_spatial, collect_validate_spatial),
+    "crosscheck": Source(run_crosscheck, collect_crosscheck),
 }
 
 
