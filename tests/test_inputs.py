@@ -1,6 +1,6 @@
 """Only regular files are read, each within a size bound (issue 18, findings 6 and 7):
 every reader of a user's file (a measurement CSV, a data set folder, a ``csv:`` force
-profile or disturbance, a ``--model`` MJCF) refuses a device, a FIFO, a folder or a
+profile or disturbance, a ``--model`` MJCF, a spatial run CSV) refuses a device, a FIFO, a folder or a
 socket at once, with one line naming the file, and reads a regular file line by line
 with its memory bounded by a few bytes per value."""
 
@@ -16,6 +16,7 @@ import pytest
 
 from platform_sim import data, force_profiles, inputs
 from platform_sim.errors import InputError
+from platform_sim.spatial import runfiles
 from platform_sim.stabilize import design_model, disturbances
 
 READERS = {
@@ -24,6 +25,7 @@ READERS = {
     "force profile": lambda p: force_profiles.parse(f"csv:{p}", hold=1e-3),
     "disturbance": disturbances.read_csv,
     "model": design_model.load,
+    "spatial run": runfiles.read_csv,
 }
 KINDS = {
     "/dev/zero": ("a link to /dev/zero", "a character device"),

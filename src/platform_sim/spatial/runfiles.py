@@ -56,13 +56,14 @@ def read_csv(path: str | os.PathLike) -> RunFile:
 
     Raises:
         InputError: a missing column, a non-number, time not increasing, or no rows
-            (one line naming the file and what is wrong).
+            (one line naming the file and what is wrong); a file that is no regular file
+            or is too large (:mod:`platform_sim.inputs`).
     """
+    from ..data import MAX_FILE_BYTES
+    from ..inputs import text_lines  # a regular file, within the bound, line by line
+
     path = Path(path)
-    try:
-        lines = path.read_text().splitlines()
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not a text file") from None
+    lines = [line for _, line in text_lines(path, "spatial run", MAX_FILE_BYTES)]
     meta, body = {}, []
     for line in lines:
         if line.startswith("#"):
