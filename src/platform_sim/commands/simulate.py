@@ -7,8 +7,8 @@
 
 The platform starts at rest at θ0 with the force F held from t = 0. Without --t-end the
 run ends at |θ| = 25° (or at ``synthesis.T_MAX`` = 5 s); a start or a pose beyond the
-mechanism's reach (|θ| > 90°, past vertical) is refused. The true θ is sampled by the sensor (:mod:`sensor`)
-and written in the format of docs/conventions.md §6, with the metadata ``name``, ``gravity``
+mechanism's reach (|θ| > 90°, past vertical) is refused. The true θ is sampled by the
+sensor (:mod:`sensor`) and written in the format of docs/conventions.md §6, with the metadata ``name``, ``gravity``
 and ``notes`` (the full command line, and the effects). ``--hide-effects`` keeps the
 command line and effects out of the file, for blind test data. ``--force-profile`` replaces
 the constant force by a step, square wave, chirp, PRBS or a CSV of (t, force)
