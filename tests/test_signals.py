@@ -135,6 +135,9 @@ def test_a_signal_swallowed_during_the_work_ends_the_command_before_it_writes(cl
     code, out, err = cli("simulate", "--model", "analytic", "--theta0-deg", "-13", "--out", tmp_path / "a.csv")
     assert code == 2 and _interrupted(err, signum) and out == ""
     assert _listing(tmp_path) == []
+    with outputs.atomic_file(tmp_path / "next.txt") as fh:  # the command's signal ended with it
+        fh.write("written")
+    assert (tmp_path / "next.txt").read_text() == "written"
 
 
 def test_after_a_swallowed_signal_the_next_one_raises(handlers, swallow):

@@ -224,6 +224,8 @@ def main(argv: list[str] | None = None) -> int:
         for s, h in handlers.items():
             if h is not None:  # None: a handler not set from Python, which cannot be put back
                 signal.signal(s, h)
+        if handlers:
+            outputs.reset_signals()  # this command's signal is not the next caller's (in-process use)
     if argv is None:
         sys.exit(code)
     return code
