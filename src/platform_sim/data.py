@@ -101,14 +101,6 @@ class Measurement:
         return None if value is None else float(value)
 
     @property
-    def time_note(self) -> str | None:
-        """One sentence saying that the time was shifted (:attr:`t_offset`), or None."""
-        if self.t_offset == 0:
-            return None
-        return (f"{self.path if self.path is not None else self.name}: its time starts at {self.t_offset:.9g} s; "
-                "read with that first sample as t = 0")
-
-    @property
     def n(self) -> int:
         return int(self.t.size)
 
@@ -126,6 +118,14 @@ class Measurement:
     def constant_force(self) -> float | None:
         """The force [N] if it is the same at every sample, else None."""
         return float(self.force[0]) if np.all(self.force == self.force[0]) else None
+
+    @property
+    def time_note(self) -> str | None:
+        """One sentence saying that the time was shifted (:attr:`t_offset`), or None."""
+        if self.t_offset == 0:
+            return None
+        return (f"{self.path if self.path is not None else self.name}: its time starts at {self.t_offset:.9g} s; "
+                "read with that first sample as t = 0")
 
 
 # ---------------------------------------------------------------------------------------

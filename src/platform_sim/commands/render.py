@@ -79,8 +79,6 @@ def _run_of(name: str, effects: list):
         if not path.is_file():
             raise InputError(f"--experiment {name!r}: {'not a regular file' if path.exists() else 'no such file'}")
         m = read_csv(path)
-        if m.time_note:
-            print(f"note: {m.time_note}", file=sys.stderr, flush=True)
         return np.asarray(m.t, dtype=float), np.asarray(m.theta, dtype=float), effects
     raise InputError(f"unknown experiment {name!r} (one of {', '.join(standard)}; or a measurement .csv file)")
 
