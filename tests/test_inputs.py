@@ -60,7 +60,11 @@ def _make(kind: str, path) -> list:
         path.mkdir()
     else:
         sock = socket.socket(socket.AF_UNIX)
-        sock.bind(str(path))
+        try:
+            sock.bind(str(path))
+        except OSError as exc:  # a temporary folder's path too long for a socket (macOS)
+            sock.close()
+            pytest.skip(f"no socket here: {exc}")
         return [sock]
     return []
 
