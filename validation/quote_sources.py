@@ -30,16 +30,16 @@ from quotes import ROOT, block, bound, exact, figure, sci, sig, write  # noqa: E
 DEMO = ROOT / "validation" / "data"
 
 
-def _cli(*argv: str) -> tuple[int, str]:
-    """``platform-sim ARGV`` in this process: (exit code, stdout)."""
+def _cli(*argv: str) -> tuple[int, str, str]:
+    """``platform-sim ARGV`` in this process: (exit code, stdout, stderr)."""
     from platform_sim.cli import main
 
-    out = io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         code = main([str(a) for a in argv])
     if code != 0:
-        raise RuntimeError(f"platform-sim {' '.join(map(str, argv))} exited {code}")
-    return code, out.getvalue()
+        raise RuntimeError(f"platform-sim {' '.join(map(str, argv))} exited {code}: {err.getvalue().strip()}")
+    return code, out.getvalue(), err.getvalue()
 
 
 def _module(path: Path, name: str):
@@ -56,9 +56,37 @@ def _module(path: Path, name: str):
 # platform-sim validate (README "Accuracy")
 
 
+class ValidateRun(NamedTuple):
+    """One ``platform-sim validate --out folder``: what it wrote and printed, and the
+    ``validation.Report`` it wrote out (for tests that rewrite it without rerunning it)."""
+
+    folder: Path
+    metrics: dict
+    stdout: str
+    stderr: str
+    report: Any
+
+
+def validate_run(tmp: Path) -> ValidateRun:
+    from platform_sim import validation
+
+    kept = []
+    run = validation.run
+
+    def keep(*args, **kwargs):
+        kept.append(run(*args, **kwargs))
+        return kept[-1]
+
+    validation.run = keep
+    try:
+        _, out, err = _cli("validate", "--out", tmp / "validate")
+    finally:
+        validation.run = run
+    return ValidateRun(tmp / "validate", json.loads((tmp / "validate" / "metrics.json").read_text()), out, err, kept[0])
+
+
 def run_validate(tmp: Path) -> dict:
-    _cli("validate", "--out", tmp / "validate")
-    return json.loads((tmp / "validate" / "metrics.json").read_text())
+    return validate_run(tmp).metrics
 
 
 def _worst(rows: list[dict]) -> dict:
@@ -116,14 +144,15 @@ def collect_validate(metrics: dict) -> dict[str, dict]:
 # platform-sim effects --check (README "Effects", docs/effects.md)
 
 
-def run_effects_check(tmp: Path) -> tuple[dict, str]:
-    """(``effects --check --json``, ``effects --check``'s text): the cross-validation runs
-    once, cached by ``effect_crossval.agreement``."""
-    return json.loads(_cli("effects", "--check", "--json")[1]), _cli("effects", "--check")[1]
+def run_effects_check(tmp: Path) -> tuple[dict, str, str]:
+    """(``effects --check --json``, ``effects --check``'s text, the first one's progress on
+    stderr): the cross-validation runs once, cached by ``effect_crossval.agreement``."""
+    _, as_json, progress = _cli("effects", "--check", "--json")
+    return json.loads(as_json), _cli("effects", "--check")[1], progress
 
 
-def collect_effects_check(output: tuple[dict, str]) -> dict[str, dict]:
-    checked, printed = output
+def collect_effects_check(output: tuple[dict, str, str]) -> dict[str, dict]:
+    checked, printed, _ = output
     s = checked["summary"]
     return {
         "smooth_max": figure(s["smooth_max_dev_deg"], sig(s["smooth_max_dev_deg"], 2), "rel:0.05"),
@@ -390,7 +419,7 @@ def collect_constants(_: None = None) -> dict[str, dict]:
 def run_validate_spatial(tmp: Path) -> tuple[Path, dict, str]:
     """(output folder, metrics.json, what the command printed)."""
     out = tmp / "validate_spatial"
-    _, printed = _cli("validate", "--model", "spatial", "--out", out)
+    _, printed, _ = _cli("validate", "--model", "spatial", "--out", out)
     return out, json.loads((out / "metrics.json").read_text()), printed
 
 
