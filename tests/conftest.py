@@ -43,11 +43,28 @@ def cli(capsys):
 
 
 @pytest.fixture(scope="session")
-def validate_metrics(tmp_path_factory):
-    """``platform-sim validate``'s metrics.json, from one run shared by the session."""
+def validate_run(tmp_path_factory):
+    """One ``platform-sim validate`` shared by the session (``quote_sources.ValidateRun``:
+    its folder, metrics.json, what it printed, and its ``validation.Report``)."""
     import quote_sources
 
-    return quote_sources.run_validate(tmp_path_factory.mktemp("validate"))
+    return quote_sources.validate_run(tmp_path_factory.mktemp("validate"))
+
+
+@pytest.fixture(scope="session")
+def validate_metrics(validate_run):
+    """``platform-sim validate``'s metrics.json, from the session's run."""
+    return validate_run.metrics
+
+
+@pytest.fixture
+def validation_as_run(monkeypatch, validate_run):
+    """``validation.run`` answering the session's report at once (for tests of what the
+    command does with a report: its writing, its exit code, a signal while it writes)."""
+    from platform_sim import validation
+
+    monkeypatch.setattr(validation, "run", lambda *args, **kwargs: validate_run.report)
+    return validate_run.report
 
 
 @pytest.fixture(scope="session")
@@ -89,3 +106,22 @@ def stabilize_chain(demo_out, tmp_path_factory):
     import quote_sources
 
     return quote_sources.run_stabilize_chain(tmp_path_factory.mktemp("stabilize_chain"), demo_out)
+
+
+@pytest.fixture(scope="session")
+def spatial_validate(tmp_path_factory):
+    """``platform-sim validate --model spatial``: (output folder, metrics.json, what it
+    printed), from one run shared by the session."""
+    import quote_sources
+
+    return quote_sources.run_validate_spatial(tmp_path_factory.mktemp("validate_spatial"))
+
+
+@pytest.fixture(scope="session")
+def crosscheck_results(tmp_path_factory):
+    """Pinocchio against MuJoCo and the analytic models at 2000 closed states of each
+    mechanism (``platform_sim.crosscheck.compare``); skipped without Pinocchio."""
+    pytest.importorskip("pinocchio", reason="Pinocchio (the 'crosscheck' extra: pip install -e '.[crosscheck]')")
+    import quote_sources
+
+    return quote_sources.run_crosscheck(tmp_path_factory.mktemp("crosscheck"))

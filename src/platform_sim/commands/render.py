@@ -2,6 +2,8 @@
 
     platform-sim render --theta-deg X --out FILE.png
     platform-sim render --experiment NAME|FILE.csv --out FILE.gif|FILE.mp4
+    platform-sim render --model spatial --orientation-deg ROLL,PITCH,YAW --out FILE.png
+    platform-sim render --model spatial --experiment NAME|FILE.csv --out FILE.gif|FILE.mp4
 
 Offscreen (``MUJOCO_GL=egl`` unless set otherwise); see :mod:`platform_sim.render`.
 """
@@ -15,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import effects as effects_mod
-from .. import experiments, render
+from .. import experiments, mechanism, outputs, render
 from ..reference import THETA_STOP
 from ..errors import InputError
 from ..outputs import check_out_file
@@ -28,9 +30,14 @@ def add_arguments(parser) -> None:
     what = parser.add_mutually_exclusive_group(required=True)
     what.add_argument("--theta-deg", type=float, metavar="X",
                       help=f"write a PNG of the mechanism assembled at θ = X° (|X| <= {math.degrees(THETA_STOP):g})")
+    what.add_argument("--orientation-deg", metavar="ROLL,PITCH,YAW",
+                      help="with --model spatial: write a PNG of the spatial platform at this orientation [deg]")
     what.add_argument("--experiment", metavar="NAME|CSV",
                       help="write an animation of a standard experiment (run on the MuJoCo model: "
                            f"{', '.join(_standard())}) or of a measurement CSV (its θ(t) replayed)")
+    parser.add_argument("--model", choices=mechanism.NAMES, default="planar",
+                        help="planar (default) or the spatial platform (docs/conventions.md §10; its standard "
+                             "experiments or run CSVs with --experiment)")
     parser.add_argument("--out", required=True, metavar="FILE",
                         help="output: .png with --theta-deg; .gif (or .mp4 with imageio-ffmpeg) with --experiment")
     parser.add_argument("--width", type=int, default=render.DEFAULT_WIDTH, help="image width [px] (default: %(default)s)")
@@ -78,6 +85,7 @@ def _run_of(name: str, effects: list):
 
 def _progress(done: int, total: int) -> None:
     """Frames rendered so far on stderr: one updated line on a terminal, else every 10 %."""
+    outputs.checkpoint()
     if sys.stderr.isatty():
         print(f"\rrendering frame {done}/{total}", end="\n" if done == total else "", file=sys.stderr, flush=True)
     elif done == total or done % max(1, math.ceil(total / 10)) == 0:
@@ -86,6 +94,10 @@ def _progress(done: int, total: int) -> None:
 
 def run(args) -> int:
     render.check_size(args.width, args.height)
+    if args.model == "spatial" or args.orientation_deg is not None:
+        from . import render_spatial
+
+        return render_spatial.run(args, _check_out, _progress, MAX_FRAMES)
     effects = [effects_mod.parse_effect(s) for s in args.effect]
     labels = not args.no_labels
     if args.theta_deg is not None:
@@ -110,10 +122,10 @@ def run(args) -> int:
     render.check_available()
     t, theta, shown = _run_of(args.experiment, effects)
     tf, thf = render.playback_samples(t, theta, args.fps, args.slowdown, max_frames=MAX_FRAMES)
-    progress = None if args.quiet else _progress
+    progress = (lambda done, total: outputs.checkpoint()) if args.quiet else _progress
     frames = render.render_run(tf, thf, effects=shown, width=args.width, height=args.height, labels=labels,
                                progress=progress)
-    if progress:
+    if not args.quiet:
         print(f"writing {out}", file=sys.stderr, flush=True)
     render.save_animation(frames, out, args.fps)
     print(f"wrote {out} ({len(frames)} frames at {args.fps:g} fps, {t[-1] - t[0]:.3f} s of run "

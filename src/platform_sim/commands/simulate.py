@@ -6,8 +6,9 @@
         [--name NAME] [--hide-effects] --out FILE.csv
 
 The platform starts at rest at θ0 with the force F held from t = 0. Without --t-end the
-run ends at |θ| = 25° (or at T_MAX = 5 s). The true θ is sampled by the sensor (:mod:`sensor`)
-and written in the format of docs/conventions.md §6, with the metadata ``name``, ``gravity``
+run ends at |θ| = 25° (or at ``synthesis.T_MAX`` = 5 s); a start or a pose beyond the
+mechanism's reach (|θ| > 90°, past vertical) is refused. The true θ is sampled by the
+sensor (:mod:`sensor`) and written in the format of docs/conventions.md §6, with the metadata ``name``, ``gravity``
 and ``notes`` (the full command line, and the effects). ``--hide-effects`` keeps the
 command line and effects out of the file, for blind test data. ``--force-profile`` replaces
 the constant force by a step, square wave, chirp, PRBS or a CSV of (t, force)
@@ -26,24 +27,29 @@ from ..data import MIN_SAMPLES, write_csv
 from ..errors import InputError
 from ..outputs import check_out_file
 from ..sensor import Sensor
-from ..synthesis import MODELS, make_measurement
+from ..synthesis import MODELS, T_END_MAX, T_MAX, make_measurement
+from ..spatial.runs import MODELS as SPATIAL_MODELS
+from . import simulate_spatial
 
 # tests/test_diagnose.py and validation/benchmarks/bench_diagnose.py still import
 # make_measurement from here; new code imports it from platform_sim.synthesis.
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--model", choices=MODELS, default="mujoco",
-                        help="mujoco (default), the analytic three-body or one-body model")
-    parser.add_argument("--theta0-deg", type=float, required=True, metavar="X",
-                        help="initial platform angle [deg]; the platform starts at rest")
+    parser.add_argument("--model", choices=(*MODELS, *SPATIAL_MODELS), default="mujoco",
+                        help="mujoco (default), the analytic three-body or one-body model; spatial or "
+                             "spatial-analytic: the three-legged platform (docs/conventions.md §10)")
+    parser.add_argument("--theta0-deg", type=float, default=None, metavar="X",
+                        help="initial platform angle [deg] (required with the planar models); the platform starts at rest")
     parser.add_argument("--force", type=float, default=0.0, metavar="N", help="constant motor force [N] (default 0)")
     parser.add_argument("--force-profile", default=None, metavar="SPEC",
                         help="a time-varying force instead: step:level=L,at=T | square:amp=A,freq_hz=F | "
                              "chirp:amp=A,f0_hz=F0,f1_hz=F1[,t1=T] | prbs:amp=A,period=P[,seed=S] "
                              "(each [,offset=F0]) | csv:FILE (columns t, force); updated at the sample times")
     parser.add_argument("--t-end", type=float, default=None, metavar="S",
-                        help="end time [s]; default: until |theta| = 25 deg")
+                        help=f"end time [s], at most {T_END_MAX:g}; default: until |theta| = 25 deg, or at "
+                             f"{T_MAX:g} s if it never gets there. A run whose platform would pass vertical "
+                             "(|theta| > 90 deg) is refused")
     parser.add_argument("--no-gravity", action="store_true", help="switch gravity off")
     parser.add_argument("--no-friction", action="store_true", help="switch the viscous friction of Table 1 off")
     parser.add_argument("--effect", action="append", default=[], metavar="SPEC",
@@ -57,6 +63,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--name", default=None, help="experiment name in the metadata (default: the file's stem)")
     parser.add_argument("--hide-effects", action="store_true",
                         help="leave the command line and effects out of the file's notes (blind data)")
+    simulate_spatial.add_arguments(parser)
     parser.add_argument("--out", required=True, metavar="FILE.csv", help="the measurement file to write")
 
 
@@ -80,6 +87,13 @@ def command_line(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.model in SPATIAL_MODELS:
+        return simulate_spatial.run(args)
+    if args.theta0_deg is None:
+        raise InputError("platform-sim simulate: the following arguments are required: --theta0-deg")
+    if args.leg_force or any((args.roll_deg, args.pitch_deg, args.yaw_deg)):
+        raise InputError("--leg-force, --roll-deg, --pitch-deg and --yaw-deg are options of the spatial models "
+                         "(--model spatial or spatial-analytic)")
     out = check_out_file(args.out, "--out")
     effects = [fx.parse_effect(spec) for spec in args.effect]
     if args.seed < 0:

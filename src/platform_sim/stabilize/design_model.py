@@ -131,9 +131,9 @@ def load(path: str | Path, theta_ref: float = 0.0, p: Params = PAPER) -> DesignM
         InputError: unreadable or invalid file, a model the design cannot use, or θ_ref
             outside its end stops.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such model file")
+    from ..inputs import MAX_MODEL_BYTES, check_file  # a regular file of bounded size, or one line
+
+    path = check_file(path, "model", MAX_MODEL_BYTES)
     try:
         spec = mujoco.MjSpec.from_file(str(path))
         model = spec.compile()
