@@ -92,6 +92,23 @@ def effects_check(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
+def stabilize_goals(tmp_path_factory):
+    """The goal runs of ``platform-sim stabilize`` (docs/stabilize.md §4): name → metrics.json."""
+    import quote_sources
+
+    return quote_sources.run_stabilize(tmp_path_factory.mktemp("stabilize"))
+
+
+@pytest.fixture(scope="session")
+def stabilize_chain(demo_out, tmp_path_factory):
+    """The chain diagnose → ``stabilize --model`` on the demo (issue 19, item 1): the folder
+    of its runs (``quote_sources.CHAIN_RUNS``), each with its outputs."""
+    import quote_sources
+
+    return quote_sources.run_stabilize_chain(tmp_path_factory.mktemp("stabilize_chain"), demo_out)
+
+
+@pytest.fixture(scope="session")
 def spatial_validate(tmp_path_factory):
     """``platform-sim validate --model spatial``: (output folder, metrics.json, what it
     printed), from one run shared by the session."""

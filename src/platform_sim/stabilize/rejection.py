@@ -27,9 +27,9 @@ import math
 from typing import NamedTuple, Sequence
 
 import numpy as np
-from scipy.linalg import expm
 
 from .. import analytic
+from ..errors import CheckFailed
 from ..linearize import linearize
 from ..params import PAPER
 from . import base_model, controllers, loop, moving_base, sensors
@@ -37,27 +37,34 @@ from .disturbances import PitchSine
 
 
 def predicted_attenuation(ctrl: controllers.Controller, freqs_hz, model: analytic.Model = analytic.Model()) -> np.ndarray:
-    """The linear closed-loop rate attenuation at each frequency [Hz], shape like freqs_hz."""
+    """The linear closed-loop rate attenuation at each frequency [Hz], shape like freqs_hz:
+    the law (its own states included, :func:`.margins.loop`) on the linearized plant."""
+    from .margins import loop
+
     ss = linearize(ctrl.theta_ref, model)
     bt = moving_base.base_terms(ctrl.theta_ref, model)
     M, k, c = ss.M, ss.stiffness, ss.c_eff
     p = model.effective_params
-    Phi, Gam = controllers.loop_matrices(ss, ctrl.rate)
-    Acl = Phi - Gam @ controllers.feedback_row(ctrl)[None, :]
+    lp = loop(ctrl, ss)
+    Acl = lp.Phi - lp.Gam @ lp.k[None, :]
+    n = ss.A.shape[0]
+    ip = n + 2  # the law's memory of its command: a feedforward enters it as it enters the actuator
+    u_in = lp.Gam[:, 0].copy()
+    u_in[ip] = 1.0
     T = 1.0 / ctrl.rate
     out = []
     for f in np.atleast_1d(np.asarray(freqs_hz, dtype=float)):
         w = 2 * math.pi * f
         w_hat = (k - p.g * float(bt.mx)) / M + 1j * w * c / M - w**2 * (1 - float(bt.N) / M)  # per unit A
-        aug = np.zeros((3, 3), dtype=complex)
-        aug[:2, :2], aug[1, 2], aug[2, 2] = ss.A, w_hat, 1j * w
-        Wd = np.zeros(4, dtype=complex)
-        Wd[:2] = expm(aug * T)[:2, 2]
+        aug = np.zeros((n + 1, n + 1), dtype=complex)
+        aug[:n, :n], aug[1, n], aug[n, n] = ss.A, w_hat, 1j * w
+        Wd = np.zeros(Acl.shape[0], dtype=complex)
+        Wd[:n] = controllers.expm_small(aug * T)[:n, n]
         if ctrl.feedforward is not None:
             g = ctrl.feedforward
             U = -(g["psi"] + g["dpsi"] * 1j * w + g["ddpsi"] * 1j * w * (1 - np.exp(-1j * w * T)) / T)
-            Wd = Wd + Gam[:, 0] * U
-        X = np.linalg.solve(np.exp(1j * w * T) * np.eye(4) - Acl, Wd)
+            Wd = Wd + u_in * U
+        X = np.linalg.solve(np.exp(1j * w * T) * np.eye(Acl.shape[0]) - Acl, Wd)
         out.append(abs(X[1]) / w)
     return np.asarray(out).reshape(np.shape(freqs_hz))
 
@@ -79,22 +86,32 @@ SWEEP_AMP = math.radians(0.1)
 
 def measure_sweep(name: str, theta_ref: float = 0.0, rate: float = 1000.0, freqs_hz: Sequence[float] = SWEEP_FREQS_HZ,
                   *, amp: float = SWEEP_AMP, periods: int = 4, settle_s: float = 0.3, force_limit: float = 2.0,
-                  gains: dict | None = None, ss=None, feedforward: bool = False) -> Sweep:
+                  gains: dict | None = None, ss=None, feedforward: bool = False, timestep: float | None = None,
+                  progress=None) -> Sweep:
     """Measures the attenuation at each frequency on the MuJoCo plant (ideal sensor).
 
     The plant is the nominal one; ``ss`` is the linearization the controller is designed
     on (default the nominal one); ``feedforward`` adds a base IMU (true ψ, ψ̇) and the
     base-rate feedforward. Each run lasts settle_s plus ``periods`` whole periods (at least 0.1 s); the
     attenuation is the camera's sampled rate RMS over the base's over those periods.
+    ``timestep`` is the plant's physics step [s] (None: the model's 0.1 ms);
+    ``progress(i, n, f)`` is called before the i-th of n frequencies f [Hz].
+
+    Raises:
+        CheckFailed: the plant failed at a frequency (the linear loop is unstable there).
     """
-    plant = base_model.build_model(PAPER)
+    plant = base_model.build_model(PAPER, timestep=timestep)
     measured, preds = [], []
-    for f in freqs_hz:
+    for i, f in enumerate(freqs_hz):
+        if progress:
+            progress(i + 1, len(freqs_hz), f)
         ctrl = controllers.make(name, theta_ref, rate, ss=ss, feedforward=feedforward, **(gains or {}))
         window = max(periods / f, 0.1)
         window = math.ceil(window * f) / f  # whole periods
         run = loop.run_mujoco(plant, PitchSine(amp, f), ctrl, t_end=settle_s + window, force_limit=force_limit,
                               sensor=sensors.Ideal(base_imu=feedforward))
+        if run.failure[0]:
+            raise CheckFailed(f"sweep at {f:g} Hz: {run.failure[0]}")
         late = run.t >= run.t[-1] + 1.0 / rate - window - 1e-9
         measured.append(float(np.sqrt(np.mean(run.phi_dot[0, late] ** 2)) / np.sqrt(np.mean(run.psi_dot[0, late] ** 2))))
         preds.append(float(predicted_attenuation(ctrl, f)))
