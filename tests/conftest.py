@@ -43,11 +43,28 @@ def cli(capsys):
 
 
 @pytest.fixture(scope="session")
-def validate_metrics(tmp_path_factory):
-    """``platform-sim validate``'s metrics.json, from one run shared by the session."""
+def validate_run(tmp_path_factory):
+    """One ``platform-sim validate`` shared by the session (``quote_sources.ValidateRun``:
+    its folder, metrics.json, what it printed, and its ``validation.Report``)."""
     import quote_sources
 
-    return quote_sources.run_validate(tmp_path_factory.mktemp("validate"))
+    return quote_sources.validate_run(tmp_path_factory.mktemp("validate"))
+
+
+@pytest.fixture(scope="session")
+def validate_metrics(validate_run):
+    """``platform-sim validate``'s metrics.json, from the session's run."""
+    return validate_run.metrics
+
+
+@pytest.fixture
+def validation_as_run(monkeypatch, validate_run):
+    """``validation.run`` answering the session's report at once (for tests of what the
+    command does with a report: its writing, its exit code, a signal while it writes)."""
+    from platform_sim import validation
+
+    monkeypatch.setattr(validation, "run", lambda *args, **kwargs: validate_run.report)
+    return validate_run.report
 
 
 @pytest.fixture(scope="session")
@@ -72,6 +89,23 @@ def effects_check(tmp_path_factory):
     import quote_sources
 
     return quote_sources.run_effects_check(tmp_path_factory.mktemp("effects_check"))
+
+
+@pytest.fixture(scope="session")
+def stabilize_goals(tmp_path_factory):
+    """The goal runs of ``platform-sim stabilize`` (docs/stabilize.md §4): name → metrics.json."""
+    import quote_sources
+
+    return quote_sources.run_stabilize(tmp_path_factory.mktemp("stabilize"))
+
+
+@pytest.fixture(scope="session")
+def stabilize_chain(demo_out, tmp_path_factory):
+    """The chain diagnose → ``stabilize --model`` on the demo (issue 19, item 1): the folder
+    of its runs (``quote_sources.CHAIN_RUNS``), each with its outputs."""
+    import quote_sources
+
+    return quote_sources.run_stabilize_chain(tmp_path_factory.mktemp("stabilize_chain"), demo_out)
 
 
 @pytest.fixture(scope="session")

@@ -252,7 +252,9 @@ def test_runs_with_different_gravity_are_each_diagnosed_with_their_own(cli, tmp_
     """Issue 18, finding 18: a run's ``# gravity:`` is part of that run's model in the
     fits and in the replay of platform_updated.xml (which once took the first run's and
     failed with exit 1 after the whole fit): a fall at 9.81 and one at 1.62 m/s², made by
-    the analytic model, leave the baseline at the noise, and the file replays both."""
+    the analytic model, leave the baseline at the noise, and the file replays both. The
+    report says what each run's model adds, and that the second log's time (from 5 s) was
+    shifted."""
     from platform_sim import data
     from platform_sim.sensor import Sensor
     from platform_sim.synthesis import make_measurement
@@ -262,7 +264,11 @@ def test_runs_with_different_gravity_are_each_diagnosed_with_their_own(cli, tmp_
     for k, g in enumerate((9.81, 1.62)):
         m = make_measurement("analytic", math.radians(-13.0), t_end=0.4, base=PAPER.replace(g=g),
                              sensor=Sensor.from_degrees(1000.0, ic.NOISE_DEG, 0.0, k), name=f"g{k}")
-        data.write_csv(folder / f"g{k}.csv", m)
+        if k == 1:  # and a log cut from a longer one: its time starts at 5 s
+            m = data.Measurement(m.t + 5.0, m.theta, m.force, metadata=m.metadata)
+        rows = "".join(f"{t!r},{th!r},{f!r}\n" for t, th, f in zip(m.t.tolist(), m.theta.tolist(), m.force.tolist()))
+        (folder / f"g{k}.csv").write_text("".join(f"# {key}: {v}\n" for key, v in m.metadata.items() if key != "notes")
+                                          + "t,theta,force\n" + rows)
     code, _, err = cli("diagnose", folder, "--out", tmp_path / "out", "--max-effects", "0", "--no-render", "--quiet")
     assert code == 0, err
     j = json.loads((tmp_path / "out" / "diagnosis.json").read_text())
@@ -270,3 +276,5 @@ def test_runs_with_different_gravity_are_each_diagnosed_with_their_own(cli, tmp_
     assert j["updated_model_replay"]["passed"] and j["updated_model_replay_max_abs_rad"] <= REPLAY_TOL
     assert all(r["rmse_before_deg"] <= 1.2 * ic.NOISE_DEG for r in j["runs"]), j["runs"]
     assert "platform_sim_runs" in (tmp_path / "out" / "platform_updated.xml").read_text()
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "- g1: gravity 1.62 m/s²" in report and "g1.csv: its time starts at 5 s" in report

@@ -3,8 +3,8 @@ analytic/DERIVATION.md is its JSON text, and every source the tests can rerun st
 its figures, each within the tolerance its ``check`` states.
 
 The sources share the session's runs of their commands (``validate_metrics``,
-``demo_out``, ``effects_check``); the others run here. Timings (the benchmarks) are not
-rerun: their files must say on which machine, when and at what load they were measured.
+``demo_out``, ``effects_check``, ``stabilize_goals``, ``stabilize_chain``); the others run
+here. Timings (the benchmarks) are not rerun: their files must say on which machine, when and at what load they were measured.
 ``.ci/run`` runs this file a second time under another OpenBLAS kernel.
 """
 
@@ -18,6 +18,7 @@ import quotes
 
 SHARED_RUNS = {"validate": "validate_metrics", "diagnose_demo": "demo_out", "effects_check": "effects_check",
                "validate_spatial": "spatial_validate", "crosscheck": "crosscheck_results",
+               "stabilize": "stabilize_goals", "stabilize_chain": "stabilize_chain",
                "load_friction": "load_friction_runs"}
 """Sources whose command a session fixture already runs: the fixture's name."""
 NEEDS = {"derive": "sympy", "crosscheck": "pinocchio"}

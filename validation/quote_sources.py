@@ -30,16 +30,16 @@ from quotes import ROOT, block, bound, exact, figure, sci, sig, write  # noqa: E
 DEMO = ROOT / "validation" / "data"
 
 
-def _cli(*argv: str) -> tuple[int, str]:
-    """``platform-sim ARGV`` in this process: (exit code, stdout)."""
+def _cli(*argv: str) -> tuple[int, str, str]:
+    """``platform-sim ARGV`` in this process: (exit code, stdout, stderr)."""
     from platform_sim.cli import main
 
-    out = io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         code = main([str(a) for a in argv])
     if code != 0:
-        raise RuntimeError(f"platform-sim {' '.join(map(str, argv))} exited {code}")
-    return code, out.getvalue()
+        raise RuntimeError(f"platform-sim {' '.join(map(str, argv))} exited {code}: {err.getvalue().strip()}")
+    return code, out.getvalue(), err.getvalue()
 
 
 def _module(path: Path, name: str):
@@ -56,9 +56,37 @@ def _module(path: Path, name: str):
 # platform-sim validate (README "Accuracy")
 
 
+class ValidateRun(NamedTuple):
+    """One ``platform-sim validate --out folder``: what it wrote and printed, and the
+    ``validation.Report`` it wrote out (for tests that rewrite it without rerunning it)."""
+
+    folder: Path
+    metrics: dict
+    stdout: str
+    stderr: str
+    report: Any
+
+
+def validate_run(tmp: Path) -> ValidateRun:
+    from platform_sim import validation
+
+    kept = []
+    run = validation.run
+
+    def keep(*args, **kwargs):
+        kept.append(run(*args, **kwargs))
+        return kept[-1]
+
+    validation.run = keep
+    try:
+        _, out, err = _cli("validate", "--out", tmp / "validate")
+    finally:
+        validation.run = run
+    return ValidateRun(tmp / "validate", json.loads((tmp / "validate" / "metrics.json").read_text()), out, err, kept[0])
+
+
 def run_validate(tmp: Path) -> dict:
-    _cli("validate", "--out", tmp / "validate")
-    return json.loads((tmp / "validate" / "metrics.json").read_text())
+    return validate_run(tmp).metrics
 
 
 def _worst(rows: list[dict]) -> dict:
@@ -116,14 +144,15 @@ def collect_validate(metrics: dict) -> dict[str, dict]:
 # platform-sim effects --check (README "Effects", docs/effects.md)
 
 
-def run_effects_check(tmp: Path) -> tuple[dict, str]:
-    """(``effects --check --json``, ``effects --check``'s text): the cross-validation runs
-    once, cached by ``effect_crossval.agreement``."""
-    return json.loads(_cli("effects", "--check", "--json")[1]), _cli("effects", "--check")[1]
+def run_effects_check(tmp: Path) -> tuple[dict, str, str]:
+    """(``effects --check --json``, ``effects --check``'s text, the first one's progress on
+    stderr): the cross-validation runs once, cached by ``effect_crossval.agreement``."""
+    _, as_json, progress = _cli("effects", "--check", "--json")
+    return json.loads(as_json), _cli("effects", "--check")[1], progress
 
 
-def collect_effects_check(output: tuple[dict, str]) -> dict[str, dict]:
-    checked, printed = output
+def collect_effects_check(output: tuple[dict, str, str]) -> dict[str, dict]:
+    checked, printed, _ = output
     s = checked["summary"]
     # The dry friction's worst case apart: the constant and Stribeck laws, and the load friction.
     dry = {c["spec"]: c["dev_deg"] for c in checked["cases"] if c["tolerance_class"] == "dry_friction"}
@@ -253,75 +282,163 @@ def collect_diagnose_demo(out: Path) -> dict[str, dict]:
 
 
 # ---------------------------------------------------------------------------------------
-# platform-sim stabilize (docs/stabilize.md §4 and §3, README "The stabilization bench")
+# platform-sim stabilize (docs/stabilize.md §3-4, README "The stabilization bench")
 
 PITCH = "pitch_sine:amp_deg=1,freq_hz=2"
+STABILIZE_T_END = 8.0
+"""Length of the goal runs [s]: doubling it moves each steady figure by < 2 %
+(tests/test_stabilize_goals.py)."""
 STABILIZE_RUNS = {
-    "pitch": ("--disturbance", PITCH, "--controller", "lqr"),
-    "hold": ("--disturbance", "gait", "--controller", "hold"),
-    "lqr": ("--disturbance", "gait", "--controller", "lqr"),
-    "lqr5k": ("--disturbance", "gait", "--controller", "lqr", "--control-rate", "5000"),
-    "pitch_acc": ("--disturbance", PITCH, "--controller", "lqr", "--accelerometer"),
-    "pitch_follow": ("--disturbance", PITCH, "--controller", "lqr", "--follow"),
+    "pitch": dict(disturbances=(PITCH,), controller="lqr"),
+    "pitch_pid": dict(disturbances=(PITCH,), controller="pid"),
+    "hold": dict(disturbances=("gait",), controller="hold"),
+    "lqr": dict(disturbances=("gait",), controller="lqr"),
+    "lqr5k": dict(disturbances=("gait",), controller="lqr", control_rate=5000.0),
+    "lqr0": dict(disturbances=("gait",), controller="lqr", gains={"r_delta": 0.0}),
+    "pitch_acc": dict(disturbances=(PITCH,), controller="lqr", accelerometer=True),
+    "pitch_follow": dict(disturbances=(PITCH,), controller="lqr", follow=True),
 }
-"""The runs the goal figures come from (default sensor model, 2 s)."""
-FOLLOW_MEAN_WINDOW = (9.0, 10.0)
-"""The window over which docs/stabilize.md quotes θ's mean in the closed loop [s]
-(``test_follow_mode_keeps_the_mechanism_centred_in_the_closed_loop``)."""
+"""The goal runs: name → ``stabilize.bench.Settings`` keywords (default sensors, 1 kHz
+unless given)."""
 
 
-def run_stabilize(tmp: Path) -> dict[str, dict]:
-    out = {}
-    for name, args in STABILIZE_RUNS.items():
-        _cli("stabilize", *args, "--out", tmp / name)
-        out[name] = json.loads((tmp / name / "metrics.json").read_text())
-    return out
+def run_stabilize(tmp: Path, t_end: float = STABILIZE_T_END) -> dict[str, dict]:
+    """The goal runs' metrics.json, each as ``platform-sim stabilize`` writes it (its
+    library call, without the figures)."""
+    from platform_sim.stabilize import bench
+
+    return {name: bench.metrics_json(bench.run(bench.Settings(t_end=t_end, **kw)))
+            for name, kw in STABILIZE_RUNS.items()}
 
 
 def collect_stabilize(runs: dict[str, dict]) -> dict[str, dict]:
+    from platform_sim.stabilize import rejection, sensors
+
+    st = {k: m["steady"] for k, m in runs.items()}
+    p = runs["pitch"]
+
+    def f(value: float, text: str, check: str = "rel:0.02") -> dict:
+        return figure(value, text, check)
+
+    hold, lqr = st["hold"]["blur_px_p95_any_phase"], st["lqr"]["blur_px_p95_any_phase"]
+    out = {
+        "pitch_attenuation": f(st["pitch"]["attenuation_rate"], f"{st['pitch']['attenuation_rate']:.4f}"),
+        "pitch_force_peak_n": f(p["force_peak_n"], f"{p['force_peak_n']:.2f} N", "rel:0.01"),
+        "pitch_saturated_percent": f(100 * p["saturated_fraction"], f"{100 * p['saturated_fraction']:g} %", "eq"),
+        "pitch_jitter_deg": f(st["pitch"]["platform_angle_jitter_rms_deg"],
+                              f"{st['pitch']['platform_angle_jitter_rms_deg']:.4f}°", "rel:0.05"),
+        "pitch_pid_jitter_deg": f(st["pitch_pid"]["platform_angle_jitter_rms_deg"],
+                                  f"{st['pitch_pid']['platform_angle_jitter_rms_deg']:.4f}°", "rel:0.05"),
+        "pitch_angle_rms_deg": f(st["pitch"]["platform_angle_rms_deg"], f"{st['pitch']['platform_angle_rms_deg']:.3f}°",
+                                 "rel:0.05"),
+        "hold_blur_px": f(hold, f"{hold:.1f} px"),
+        "lqr_blur_px": f(lqr, f"{lqr:.2f} px"),
+        "lqr_frames_blur_px": f(st["lqr"]["blur_px_p95"], f"{st['lqr']['blur_px_p95']:.2f} px"),
+        "hold_over_lqr": f(hold / lqr, f"{hold / lqr:.1f}×"),
+        "lqr_saturated_percent": f(100 * runs["lqr"]["saturated_fraction"],
+                                   f"{100 * runs['lqr']['saturated_fraction']:.1f} %", "abs:0.05"),
+        "lqr5k_blur_px": f(st["lqr5k"]["blur_px_p95_any_phase"], f"{st['lqr5k']['blur_px_p95_any_phase']:.2f} px"),
+        "lqr0_blur_px": f(st["lqr0"]["blur_px_p95_any_phase"], f"{st['lqr0']['blur_px_p95_any_phase']:.2f} px"),
+        "pitch_acc_jitter_deg": f(st["pitch_acc"]["platform_angle_jitter_rms_deg"],
+                                  f"{st['pitch_acc']['platform_angle_jitter_rms_deg']:.4f}°", "rel:0.05"),
+        "pitch_follow_attenuation": f(st["pitch_follow"]["attenuation_rate"],
+                                      f"{st['pitch_follow']['attenuation_rate']:.4f}", "rel:0.05"),
+    }
+    # The designs' margins at θ_ref = 0 (default sensors), and the LQR without its change weight.
+    for name, run in (("lqr", p), ("pid", runs["pitch_pid"]), ("lqr0", runs["lqr0"])):
+        m = run["design"]["margins"]
+        for key, value, text in (("gain_margin_db", m["gain_margin_db"], f"{m['gain_margin_db']:.1f} dB"),
+                                 ("phase_margin_deg", m["phase_margin_deg"], f"{m['phase_margin_deg']:.0f}°"),
+                                 ("delay_margin_ms", 1e3 * m["delay_margin_s"], f"{1e3 * m['delay_margin_s']:.2f} ms"),
+                                 ("s_max", m["s_max"], f"{m['s_max']:.2f}"),
+                                 ("crossover_hz", m["crossover_hz"], f"{m['crossover_hz']:.0f} Hz"),
+                                 ("phase_crossover_hz", m["phase_crossover_hz"], f"{m['phase_crossover_hz']:.0f} Hz")):
+            out[f"{name}_{key}"] = f(value, text, "rel:0.001")
+        out[f"{name}_extra_periods"] = f(m["extra_periods_tolerated"], str(m["extra_periods_tolerated"]), "eq")
+        if name != "pid":
+            pole = -run["controller"]["K"][3]  # the law's own pole: minus its gain on its last command
+            out[f"{name}_law_pole"] = f(pole, sig(pole, 2), "rel:0.001")
+            out[f"{name}_nyquist_gain"] = f(m["nyquist_gain"], sig(m["nyquist_gain"], 2), "rel:0.001")
+    for rate, label in ((1000.0, "1k"), (2000.0, "2k"), (5000.0, "5k")):
+        v = rejection.impact_blur_floor(rate)
+        out[f"floor_{label}_px"] = f(v, f"{v:.2f} px", "rel:0.001")
+    gyro, acc = sensors.Gyro(), sensors.Accelerometer()
+    bias = gyro.bias / sensors.DPS  # [°/s]
+    out["gyro_bias_dps"] = f(bias, f"{bias:g} °/s", "rel:1e-9")
+    tilt = math.degrees(math.atan(acc.bias_x / sensors.G0))
+    out["accel_bias_tilt_deg"] = f(tilt, f"{tilt:.3f}°", "rel:1e-6")
+    tau_acc, tau_follow = 1 / (2 * math.pi * acc.corner_hz), 1 / (2 * math.pi * sensors.FOLLOW_CORNER_HZ)
+    out["accel_drift_bound_deg"] = f(bias * tau_acc + tilt, f"{bias * tau_acc + tilt:.3f}°", "rel:1e-6")
+    out["follow_drift_bound_deg"] = f(bias * tau_follow, f"{bias * tau_follow:.3f}°", "rel:1e-6")
+    leak = 100 * sensors.FOLLOW_CORNER_HZ / 2.0
+    out["follow_leak_percent_2hz"] = f(leak, f"{leak:.1f} %", "rel:1e-6")
+    return out
+
+
+CHAIN_RUNS = {"compensated": [], "plain": ["--no-friction-compensation"], "nominal": None}
+"""The chain's stabilize runs on the demo's diagnosis: on its platform_updated.xml with and
+without the friction compensation, and on the nominal model (None: no --model)."""
+
+
+def run_stabilize_chain(tmp: Path, diagnosis: Path | None = None) -> Path:
+    """Issue 19's chain: ``diagnose validation/data`` (or its output ``diagnosis``), then
+    ``stabilize --model platform_updated.xml --effect <the friction found>`` under the 1°
+    2 Hz pitch, into ``tmp/chain/<name>`` for each of :data:`CHAIN_RUNS`; returns
+    ``tmp/chain``."""
+    diagnosis = diagnosis or run_diagnose_demo(tmp)
+    (found,) = json.loads((diagnosis / "diagnosis.json").read_text())["effects"]
+    for name, extra in CHAIN_RUNS.items():
+        model = [] if extra is None else ["--model", diagnosis / "platform_updated.xml", *extra]
+        _cli("stabilize", "--disturbance", PITCH, "--controller", "lqr", "--t-end", STABILIZE_T_END, "--quiet",
+             "--effect", found["spec"], *model, "--out", tmp / "chain" / name)
+    return tmp / "chain"
+
+
+def collect_stabilize_chain(chain: Path) -> dict[str, dict]:
+    runs = {name: json.loads((chain / name / "metrics.json").read_text()) for name in ("compensated", "plain")}
+    (left,) = runs["compensated"]["design"]["left_out"]
+    out = {"chain_level_mnm": figure(1e3 * left["level"], f"{1e3 * left['level']:.3f} mN m", "rel:0.01"),
+           "chain_force_n": figure(left["force"], f"{left['force']:.4f} N", "rel:0.01")}
+    for name, m in runs.items():
+        s = m["steady"]
+        out[f"chain_{name}_jitter_deg"] = figure(s["platform_angle_jitter_rms_deg"],
+                                                 f"{s['platform_angle_jitter_rms_deg']:.4f}°", "rel:0.05")
+        out[f"chain_{name}_attenuation"] = figure(s["attenuation_rate"], f"{s['attenuation_rate']:.4f}", "rel:0.02")
+    return out
+
+
+STEP_RUNS = {"pitch": (PITCH,), "gait": ("gait",)}
+STEP_KEYS = ("attenuation_rate", "platform_angle_jitter_rms_deg", "blur_px_p95_any_phase", "force_rms_n")
+STEP_T_END = 2.0
+FINE_STEP = 1e-4
+"""The mechanism's own step (models/platform.xml), the reference of the bench's coarser one."""
+STEP_BOUNDS = {"pitch_phi_max_dev_deg": 2e-5, "gait_phi_max_dev_deg": 1e-3, "pitch_figure_max_dev_percent": 0.2,
+               "gait_figure_max_dev_percent": 0.4}
+"""The bounds docs/stabilize.md §3 quotes for what the bench's physics step costs."""
+
+
+def run_stabilize_step(tmp: Path) -> dict[str, float]:
+    """What the bench's physics step (1 ms at 1 kHz) costs against the 0.1 ms step, LQR,
+    default sensors, 2 s: the largest difference of the camera angle [°], and of the
+    steady figures of STEP_KEYS [%]."""
     import numpy as np
 
-    from platform_sim.stabilize import disturbances, metrics, rejection, sensors
+    from platform_sim.stabilize import bench, loop
 
-    def f(value: float, digits: int, check: str = "rel:0.02") -> dict:
-        return figure(value, sig(value, digits), check)
-
-    pitch, steady = runs["pitch"], runs["pitch"]["steady"]
-    hold, lqr, fast = (runs[n]["blur_px_p95"] for n in ("hold", "lqr", "lqr5k"))
-    gait = disturbances.Gait()
-    # Footfalls every 1/(2 freq) s against frame starts every 1/fps s, over one second.
-    footfalls = np.arange(0, 1, 1 / (2 * gait.freq))
-    frames = np.arange(0, 1, 1 / metrics.CAMERA_FPS)
-    share = np.isclose(frames[:, None], footfalls[None, :], atol=1e-9).any(axis=1).mean()
-    bias = math.degrees(sensors.Gyro().bias)  # [°/s]
-    tau = 1 / (2 * math.pi * sensors.FOLLOW_CORNER_HZ)
-    t = np.arange(*FOLLOW_MEAN_WINDOW, 1e-3)
-    out = {
-        "pitch_attenuation": f(pitch["attenuation_rate"], 2),
-        "pitch_attenuation_steady": f(steady["attenuation_rate"], 2),
-        "pitch_force_peak": f(pitch["force_peak_n"], 2),
-        "pitch_saturated": figure(pitch["saturated_fraction"], "never saturated" if pitch["saturated_fraction"] == 0
-                                  else f"saturated {100 * pitch['saturated_fraction']:.1f} % of the time", "eq"),
-        "gait_hold_blur": f(hold, 3),
-        "gait_lqr_blur": f(lqr, 3),
-        "gait_ratio": f(hold / lqr, 2),
-        "gait_lqr5k_blur": f(fast, 2),
-        "gait_lqr_blur_max": f(runs["lqr"]["blur_px_max"], 2),
-        "accelerometer_without": f(steady["platform_angle_rms_deg"], 2),
-        "accelerometer_with": f(runs["pitch_acc"]["steady"]["platform_angle_rms_deg"], 2),
-        "follow_attenuation": f(runs["pitch_follow"]["steady"]["attenuation_rate"], 2),
-        "footfall_jump": f(gait.impact * 2 * math.pi * disturbances.IMPACT_FREQ, 3, "rel:1e-9"),
-        "footfall_share": figure(100 * share, f"{100 * share:.1f}", "rel:1e-9"),
-        "follow_bias_tau": f(bias * tau, 2, "rel:1e-9"),
-        "follow_drift_20s": f(bias * 20, 2, "rel:1e-9"),
-        "follow_leak_2hz": f(100 * sensors.FOLLOW_CORNER_HZ / 2.0, 2, "rel:1e-9"),
-        "follow_mean": f(-bias * tau * float(np.mean(1 - np.exp(-t / tau))), 2, "rel:1e-9"),
-        "nofollow_mean": f(-bias * float(t.mean()), 2, "rel:1e-9"),
-    }
-    for rate in (1000.0, 2000.0, 5000.0):
-        floor = rejection.impact_blur_floor(rate)
-        out[f"blur_floor_{rate / 1000:g}k"] = figure(floor, f"{floor:.2f}", "rel:1e-6")
+    out = {}
+    for name, dist in STEP_RUNS.items():
+        coarse, fine = (bench.run(bench.Settings(disturbances=dist, controller="lqr", t_end=STEP_T_END, physics_step=step))
+                        for step in (loop.physics_step(1000.0), FINE_STEP))
+        out[f"{name}_phi_max_dev_deg"] = float(np.degrees(np.abs(coarse.run.phi - fine.run.phi).max()))
+        out[f"{name}_figure_max_dev_percent"] = 100 * max(
+            abs(coarse.metrics["steady"][k] / fine.metrics["steady"][k] - 1) for k in STEP_KEYS)
     return out
+
+
+def collect_stabilize_step(dev: dict[str, float]) -> dict[str, dict]:
+    unit = {"deg": "°", "percent": " %"}
+    return {k: figure(v, f"≤ {exact(STEP_BOUNDS[k]) if 'percent' in k else sci(STEP_BOUNDS[k], 1)}{unit[k.rsplit('_', 1)[1]]}",
+                      f"le:{STEP_BOUNDS[k]:g}") for k, v in dev.items()}
 
 
 # ---------------------------------------------------------------------------------------
@@ -397,7 +514,7 @@ def collect_constants(_: None = None) -> dict[str, dict]:
 def run_validate_spatial(tmp: Path) -> tuple[Path, dict, str]:
     """(output folder, metrics.json, what the command printed)."""
     out = tmp / "validate_spatial"
-    _, printed = _cli("validate", "--model", "spatial", "--out", out)
+    _, printed, _ = _cli("validate", "--model", "spatial", "--out", out)
     return out, json.loads((out / "metrics.json").read_text()), printed
 
 
@@ -504,6 +621,8 @@ SOURCES: dict[str, Source] = {
     "derive": Source(run_derive, collect_derive),
     "diagnose_demo": Source(run_diagnose_demo, collect_diagnose_demo, timed=True),
     "stabilize": Source(run_stabilize, collect_stabilize),
+    "stabilize_chain": Source(run_stabilize_chain, collect_stabilize_chain),
+    "stabilize_step": Source(run_stabilize_step, collect_stabilize_step),
     "constants": Source(run_constants, collect_constants),
     "validate_spatial": Source(run_validate_spatial, collect_validate_spatial),
     "crosscheck": Source(run_crosscheck, collect_crosscheck),

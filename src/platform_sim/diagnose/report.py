@@ -239,6 +239,14 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
         ("run", "file", "samples", "duration [s]", "force [N]", "θ(0) measured [°]", "σ̂ [°]"), rows)
     out += ["", f"Noise: {d.noise.method}: σ̂ = {deg(d.sigma):.4f}°. The fourth (divided) difference of a smooth "
             "run sampled at 1 kHz is far below the noise, so it is noise with variance 70 σ².", ""]
+    # What each run's own model holds beyond the common one, and logs whose time was shifted.
+    own = [f"- {s.name}: known load{'s' if len(s.known) > 1 else ''} (`# payload:`) "
+           + "; ".join(f"`{e}`" for e in s.known) for s in d.series if s.known]
+    own += [f"- {s.name}: gravity {s.params.g:g} m/s² (`# gravity:`)" for s in d.series
+            if s.params.g != d.base_params.g]
+    own += [f"- {s.time_note}." for s in d.series if s.time_note]
+    if own:
+        out += ["Per run (part of that run's model under the effects fitted to all; the log's time):", *own, ""]
     out += _inputs_lines(d)
 
     out += ["## Where the model and the data disagree (baseline model)", "",

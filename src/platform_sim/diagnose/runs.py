@@ -14,6 +14,7 @@ from .. import data
 from ..errors import InputError
 from ..kinematics import LoopClosureError, check_closes
 from ..params import PAPER, Params
+from ..reference import THETA_REACH
 from .noise import run_sigma
 from .outliers import find_outliers
 from .start import AT_REST, StartSpeed, start_speed
@@ -32,9 +33,6 @@ finer timestep some hundred times, whatever the number of samples (20 samples sp
 over 95,000 s would be 1e8 steps a rollout)."""
 MAX_NAME = 100
 """Longest run name (characters): names become file names in the report."""
-THETA_REACH = math.pi / 2
-"""|θ| beyond which a sample is no pose of the mechanism [rad]: the platform would lie
-past vertical on its column (the loop's closed form is periodic in θ and would accept it)."""
 
 
 @dataclass
@@ -53,6 +51,8 @@ class Series:
         source: where it came from (file path), for messages.
         outliers: indices of the wild samples set aside (:mod:`.outliers`), increasing.
         start: what the first samples say about θ̇(0) (:mod:`.start`).
+        time_note: the sentence saying that the log's time was shifted to start at 0
+            (:attr:`platform_sim.data.Measurement.time_note`), or None.
     """
 
     name: str
@@ -64,6 +64,7 @@ class Series:
     outliers: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     start: StartSpeed = AT_REST
     known: tuple = ()
+    time_note: str | None = None
 
     @property
     def n(self) -> int:
@@ -90,7 +91,7 @@ class Series:
         """The samples with t ≤ t_max [s] (at least ``data.MIN_SAMPLES``)."""
         n = max(int(np.searchsorted(self.t, t_max, side="right")), min(data.MIN_SAMPLES, self.n))
         return Series(self.name, self.t[:n], self.theta[:n], self.force[:n], self.params, self.source,
-                      self.outliers[self.outliers < n], self.start, self.known)
+                      self.outliers[self.outliers < n], self.start, self.known, self.time_note)
 
 
 def _as_measurement(m, k: int) -> data.Measurement:
@@ -162,5 +163,5 @@ def prepare(measurements: Sequence, base: Params = PAPER) -> list[Series]:
                              f"mechanism ({exc})") from None
         wild = find_outliers(m.t, m.theta)
         start = start_speed(m.t, m.theta, m.force, wild, run_sigma(m.t, m.theta, wild))
-        out.append(Series(name, m.t, m.theta, m.force, p, src, wild, start, tuple(m.payloads)))
+        out.append(Series(name, m.t, m.theta, m.force, p, src, wild, start, tuple(m.payloads), m.time_note))
     return out
