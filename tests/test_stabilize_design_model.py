@@ -169,8 +169,9 @@ def test_every_effect_diagnose_writes_designs_on_stabilize_model(tmp_path, name,
     left = {lo.why: lo for lo in dm.left_out}
     if design_model.is_dry_friction(kind):
         lo = left[design_model.DRY]
-        sliding = effect.values.get("level", effect.values.get("kinetic"))
-        assert lo.what == str(effect) and lo.where == where and lo.level == pytest.approx(sliding, rel=1e-12)
+        sliding = effect.values.get("level", effect.values.get("kinetic"))  # None: a load-dependent level
+        assert lo.what == str(effect) and lo.where == where
+        assert lo.level is None if sliding is None else lo.level == pytest.approx(sliding, rel=1e-12)
         assert not dm.model.dof_frictionloss.any() and not dm.model.tendon_frictionloss.any()
         assert dm.model.nnumeric == 0
     elif name == "end_stop":

@@ -47,7 +47,7 @@ def updated_spec(d: Diagnosis) -> mujoco.MjSpec:
     spec.add_text(name="platform_sim_effects", data=text)
     own = [f"{s.name}: " + ", ".join([*(str(e) for e in s.known),
                                       *([f"gravity {s.params.g!r} m/s^2"] if s.params.g != d.base_params.g else [])])
-           for s in d.series if s.known or s.params.g != d.base_params.g]
+           for s in getattr(d, "series", ()) if s.known or s.params.g != d.base_params.g]  # (a model without runs)
     if own:
         # A run's known loads and its own gravity are part of that run's model only.
         spec.add_text(name="platform_sim_runs", data="added per run (replay): " + "; ".join(own))
