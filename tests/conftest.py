@@ -125,3 +125,13 @@ def crosscheck_results(tmp_path_factory):
     import quote_sources
 
     return quote_sources.run_crosscheck(tmp_path_factory.mktemp("crosscheck"))
+
+
+@pytest.fixture(scope="session")
+def load_friction_runs(tmp_path_factory):
+    """validation/load_friction.py's two cases (load against constant friction, with the
+    50 g load stated) diagnosed on the two frictions at every joint: name → (true effect,
+    diagnosis, work). Shared by tests/test_diagnose_load.py and tests/test_quotes.py."""
+    import quote_sources
+
+    return quote_sources.run_load_friction(tmp_path_factory.mktemp("load_friction"))

@@ -108,7 +108,8 @@ def test_effects_compose():
 def test_candidates_are_every_effect_at_every_joint():
     cands = effects.candidates()
     section_7 = [c for c in cands if effects.REGISTRY[c[0]].section == "7"]
-    assert len(cands) == len(set(cands)) == 25 and len(section_7) == 15
+    assert len(cands) == len(set(cands)) == 28 and len(section_7) == 15
+    assert [w for n, w in cands if n == "load_friction"] == ["column_pivot", "motor_pivot", "shaft_pin"]
     assert [w for n, w in cands if n == "coulomb_friction"] == list(effects.JOINTS)
     assert [w for n, w in cands if n == "end_stop"] == ["column_pivot"]
 
@@ -140,7 +141,7 @@ def test_slide_units_are_forces():
     ("stiction@column_pivot:level=1e-4",
      "bad effect 'stiction@column_pivot:level=1e-4': unknown effect 'stiction' (known: coulomb_friction, "
      "viscous_friction, payload, actuator_gain, actuator_offset, actuator_lag, sensor_bias, base_tilt, end_stop, "
-     "stribeck_friction, joint_stiffness, sensor_scale, sensor_delay)"),
+     "stribeck_friction, joint_stiffness, sensor_scale, sensor_delay, load_friction)"),
     ("coulomb_friction@column_pivot:lvl=1e-4",
      "bad effect 'coulomb_friction@column_pivot:lvl=1e-4': unknown parameter 'lvl' (known: level)"),
     ("payload:mass=0.01",

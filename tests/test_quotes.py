@@ -18,7 +18,8 @@ import quotes
 
 SHARED_RUNS = {"validate": "validate_metrics", "diagnose_demo": "demo_out", "effects_check": "effects_check",
                "validate_spatial": "spatial_validate", "crosscheck": "crosscheck_results",
-               "stabilize": "stabilize_goals", "stabilize_chain": "stabilize_chain"}
+               "stabilize": "stabilize_goals", "stabilize_chain": "stabilize_chain",
+               "load_friction": "load_friction_runs"}
 """Sources whose command a session fixture already runs: the fixture's name."""
 NEEDS = {"derive": "sympy", "crosscheck": "pinocchio"}
 

@@ -154,7 +154,13 @@ def run_effects_check(tmp: Path) -> tuple[dict, str, str]:
 def collect_effects_check(output: tuple[dict, str, str]) -> dict[str, dict]:
     checked, printed, _ = output
     s = checked["summary"]
+    # The dry friction's worst case apart: the constant and Stribeck laws, and the load friction.
+    dry = {c["spec"]: c["dev_deg"] for c in checked["cases"] if c["tolerance_class"] == "dry_friction"}
+    load = max(v for k, v in dry.items() if k.startswith("load_friction"))
+    rest = max(v for k, v in dry.items() if not k.startswith("load_friction"))
     return {
+        "coulomb_stribeck_max": figure(rest, sci(rest, 2), "rel:0.05"),
+        "load_friction_max": figure(load, sci(load, 2), "rel:0.05"),
         "smooth_max": figure(s["smooth_max_dev_deg"], sig(s["smooth_max_dev_deg"], 2), "rel:0.05"),
         "dry_friction_max": figure(s["dry_friction_max_dev_deg"], sig(s["dry_friction_max_dev_deg"], 2), "rel:0.05"),
         "end_stop_max": figure(s["end_stop_max_dev_deg"], sci(s["end_stop_max_dev_deg"], 2), "rel:0.05"),
@@ -216,7 +222,8 @@ ROUND_TIME = r"\(\d+\.\d s\)"
 REPORT_ROWS = {
     "disagreement_rows": ("## Where the model and the data disagree", 0, ("fall", "push")),
     "ranking_rows": ("### Round 1", 1, ("coulomb_friction@column_pivot", "stribeck_friction@column_pivot",
-                                        "coulomb_friction@shaft_pin", "viscous_friction@column_pivot")),
+                                        "coulomb_friction@shaft_pin", "load_friction@column_pivot",
+                                        "viscous_friction@column_pivot")),
     "after_rows": ("## RMSE before and after", 0, ("fall", "push")),
 }
 """The report.md rows docs/diagnose.md shows: (section heading, column, values in it)."""
@@ -445,7 +452,7 @@ DIAGNOSE_CONSTANTS = (
     "MIN_SAMPLES", "MAX_FILE_BYTES", "MAX_SAMPLES", "NOISE_FLOOR", "DEFAULT_TIME_BUDGET", "REPLAY_TOL",
     "QUANTUM_SHARE", "CLIP", "EVEN_RTOL", "MARGIN", "EXPLAINED_RATIO", "WHITE_LAGS", "WHITE_ALPHA", "MAX_DESIGNED",
     "THRESHOLD", "SIDE", "MAX_SHARE", "Z_MOVING", "FTOL", "NULL_EIGENVALUE", "FIT_DT_MAX", "DT_BIC_BUDGET",
-    "STAGE_A_ITERS", "SHORT_HORIZON", "POLISH_ITERS")
+    "STAGE_A_ITERS", "SHORT_HORIZON", "POLISH_ITERS", "MAX_RUNS", "MAX_SIMULATED_S", "MAX_NAME")
 PERCENT = ("MAX_SHARE",)
 """Shares docs/diagnose.md writes in per cent."""
 NUMBER_WORDS = {11: "eleven"}
@@ -588,6 +595,25 @@ class Source(NamedTuple):
     """Some texts carry the times the command printed: the file says where and when."""
 
 
+# ---------------------------------------------------------------------------------------
+# validation/load_friction.py --dry (docs/diagnose.md "Load against constant friction")
+
+
+def load_friction_cases():
+    """validation/load_friction.py, loaded once."""
+    return _module(ROOT / "validation" / "load_friction.py", "platform_sim_load_friction_cases")
+
+
+def run_load_friction(tmp: Path) -> dict:
+    """Both cases on the two frictions at every joint (``tests/conftest.py::load_friction_runs``)."""
+    return load_friction_cases().run_all(full=False)
+
+
+def collect_load_friction(runs: dict) -> dict[str, dict]:
+    lf = load_friction_cases()
+    return {k: v for name, (true, d, work) in runs.items() for k, v in lf.quotes(name, lf.outcome(true, d), work).items()}
+
+
 SOURCES: dict[str, Source] = {
     "validate": Source(run_validate, collect_validate),
     "effects_check": Source(run_effects_check, collect_effects_check),
@@ -600,6 +626,7 @@ SOURCES: dict[str, Source] = {
     "constants": Source(run_constants, collect_constants),
     "validate_spatial": Source(run_validate_spatial, collect_validate_spatial),
     "crosscheck": Source(run_crosscheck, collect_crosscheck),
+    "load_friction": Source(run_load_friction, collect_load_friction, timed=True),
 }
 
 

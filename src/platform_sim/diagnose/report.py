@@ -32,7 +32,6 @@ from .design import MAX_DESIGNED
 from .residuals import EXPLAINED_RATIO
 from .result import Diagnosis
 from .selection import SHORT_HORIZON
-from .updated_model import REPLAY_TOL, model_xml, replay_error
 
 OUR_FILES = ("diagnosis.json", "report.md", "platform_updated.xml", "candidates.png", "experiment_*.png",
              "mechanism_*.png") + discovery_report.FILE_PATTERNS
@@ -58,7 +57,8 @@ class Pictures(NamedTuple):
 
 
 def _safe(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name) or "run"
+    # runs.MAX_NAME bounds the name; the cap keeps a file name within any file system's.
+    return (re.sub(r"[^A-Za-z0-9_.-]+", "_", name) or "run")[:120]
 
 
 def experiment_figure(d: Diagnosis, k: int) -> Figure:
@@ -153,7 +153,7 @@ def _render(d: Diagnosis, folder: Path) -> Pictures:
         names = []
         for k, s in enumerate(d.series):
             name = f"mechanism_{_safe(s.name)}.png"
-            render.snapshot_pair(float(d.final.theta0[k]), float(d.after[k][-1]), folder / name, dyn,
+            render.snapshot_pair(float(d.final.theta0[k]), float(d.after[k][-1]), folder / name, [*s.known, *dyn],
                                  params=s.params, width=320, height=240,
                                  titles=(f"{s.name} start", f"{s.name} end"), times=(0.0, float(s.t[-1])))
             names.append(name)
@@ -187,7 +187,7 @@ def _checks_section(d: Diagnosis) -> list[str]:
             "registry's plausible range (`platform-sim effects`); `off_bounds`: no value at a fit bound; "
             "`consistent`: refitted leaving each run out, the parameters agree within their intervals or the "
             "left-out run is predicted at the noise.", ""]
-    extra = [f for f in d.failures() if not any(f.startswith(c.label() + ":") for c in d.all_checks())]
+    extra = [f.text for f in d.failures() if f.check is None]
     if extra:
         out += [f"Also not explained because {', and '.join(extra)}.", ""]
     return out
@@ -239,6 +239,14 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
         ("run", "file", "samples", "duration [s]", "force [N]", "θ(0) measured [°]", "σ̂ [°]"), rows)
     out += ["", f"Noise: {d.noise.method}: σ̂ = {deg(d.sigma):.4f}°. The fourth (divided) difference of a smooth "
             "run sampled at 1 kHz is far below the noise, so it is noise with variance 70 σ².", ""]
+    # What each run's own model holds beyond the common one, and logs whose time was shifted.
+    own = [f"- {s.name}: known load{'s' if len(s.known) > 1 else ''} (`# payload:`) "
+           + "; ".join(f"`{e}`" for e in s.known) for s in d.series if s.known]
+    own += [f"- {s.name}: gravity {s.params.g:g} m/s² (`# gravity:`)" for s in d.series
+            if s.params.g != d.base_params.g]
+    own += [f"- {s.time_note}." for s in d.series if s.time_note]
+    if own:
+        out += ["Per run (part of that run's model under the effects fitted to all; the log's time):", *own, ""]
     out += _inputs_lines(d)
 
     out += ["## Where the model and the data disagree (baseline model)", "",
@@ -349,9 +357,10 @@ def report_markdown(d: Diagnosis, j: dict, figs: dict[str, Figured], picture: Pi
         out += [f"(No picture of the mechanism: {why_not}.)", ""]
 
     out += ["## Updated model", "",
-            f"`platform_updated.xml`: the MJCF model with the effects found (timestep {d.fine_dt:g} s). Reloaded from "
-            f"the file and run on every measured run with the fitted θ(0), it reproduces the fitted runs to "
-            f"{replay_err:.2g} rad (tolerance {REPLAY_TOL:g} rad)."]
+            f"`platform_updated.xml`: the MJCF model with the effects found (timestep {d.fine_dt:g} s). Compiled from "
+            f"its text and run on every measured run with the fitted θ(0) (and the run's known loads and gravity, "
+            f"listed in its custom text `platform_sim_runs` where any differ), it reproduces the fitted runs to "
+            f"{replay_err:.2g} rad (tolerance {d.replay.tolerance_rad:g} rad)."]
     sensors = [e for e in d.effects if e.kind.is_sensor]
     if sensors:
         out.append("Sensor effects change the measurement, not the mechanism: "
@@ -397,22 +406,29 @@ def write(d: Diagnosis, out_dir: str | Path, *, render: bool = True) -> dict:
     """Writes diagnosis.json, report.md, the figures and platform_updated.xml into out_dir
     (staged: all or nothing), then removes an earlier diagnosis's files it did not write.
 
+    Nothing is simulated here: the updated MJCF and its replay are ``d.replay``, made by
+    ``diagnose`` (:func:`.updated_model.check`).
+
     Raises:
-        CheckFailed: the updated MJCF, reloaded, does not reproduce the fitted run.
+        CheckFailed: the updated MJCF does not reproduce the fitted run (``d.replay``);
+            then nothing is written.
+        ValueError: ``d`` has no replay (it was not made by ``diagnose``).
 
     Returns:
         The diagnosis.json content.
     """
+    rep = d.replay
+    if rep is None:
+        raise ValueError("report.write needs the diagnosis's replay check (diagnose() makes it)")
+    if not rep.passed:
+        raise CheckFailed(f"platform_updated.xml does not reproduce the fitted run: off by {rep.max_abs_rad:.3g} rad "
+                          f"(tolerance {rep.tolerance_rad:g} rad)")
+    err = rep.max_abs_rad
     j = d.to_json()
     figs = figures(d)
     out_dir = Path(out_dir)
     with staged_dir(out_dir) as stage:
-        (stage / "platform_updated.xml").write_text(model_xml(d))
-        err = replay_error(stage / "platform_updated.xml", d)
-        j["updated_model_replay_max_abs_rad"] = err
-        if not err <= REPLAY_TOL:
-            raise CheckFailed(f"platform_updated.xml does not reproduce the fitted run: off by {err:.3g} rad "
-                              f"(tolerance {REPLAY_TOL:g} rad)")
+        (stage / "platform_updated.xml").write_text(rep.xml)
         for name, fg in figs.items():
             fg.figure.savefig(stage / name, dpi=110)
         picture = _render(d, stage) if render else Pictures([], "not asked for (--no-render)")
