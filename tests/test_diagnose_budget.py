@@ -26,7 +26,7 @@ from platform_sim import experiments as ex
 from platform_sim.diagnose import budget as budget_mod
 from platform_sim.diagnose import design, report
 from platform_sim.diagnose.design import PROFILES, best_profile, tell_apart
-from platform_sim.diagnose.selection import SCREENED_REASON
+from platform_sim.diagnose.selection import BUDGET, SCREENED
 from platform_sim.errors import InputError
 from platform_sim.sensor import Sensor
 from platform_sim.synthesis import make_measurement
@@ -78,7 +78,7 @@ def test_dry_friction_at_the_motor_pivot_under_square_waves_and_a_chirp_is_found
     # by a budget (the issue's failure: the true one, scored on the coarse grid only, was
     # never fitted), and the pick is on the finer step it needs.
     (rd,) = d.rounds
-    assert all(nf["reason"].startswith(SCREENED_REASON) for nf in d.not_fitted)
+    assert all(nf["cause"] == SCREENED for nf in d.not_fitted)
     assert {nf["candidate"] for nf in d.not_fitted} == {str(r.cand) for r in rd.ranking if r.fit is None}
     true = next(r for r in rd.ranking if r.cand == rd.accepted.cand)
     assert true.settled and true.fit.dt < d.fit_dt
@@ -110,8 +110,8 @@ def test_a_budget_cut_stops_the_round_where_it_is_and_lists_what_was_not_fitted(
     (rd,) = d.rounds
     fitted = [r for r in rd.ranking if r.fit is not None]
     assert len(fitted) == 4
-    cut = [nf for nf in d.not_fitted if nf["reason"] == "time budget"]
-    screened = [nf for nf in d.not_fitted if nf["reason"].startswith(SCREENED_REASON)]
+    cut = [nf for nf in d.not_fitted if nf["cause"] == BUDGET and nf["reason"] == "time budget"]
+    screened = [nf for nf in d.not_fitted if nf["cause"] == SCREENED]
     assert len(cut) + len(screened) == len(rd.ranking) - 4 and all(nf["round"] == 1 for nf in cut) and cut
     # The cut candidates are those the screening ranked after the fourth fit (each
     # special case moved just before the candidate nesting it), but those it screened out.
@@ -312,14 +312,14 @@ def test_candidates_decided_by_their_special_case_or_the_screening_are_not_fits_
     not_fitted as decided by its special case (Stribeck friction whose Coulomb case does
     not help) or by the screening (its promise short of half the margin), and neither
     the verdict nor the round's line counts it as a fit not made."""
-    from platform_sim.diagnose.selection import MARGIN, NESTED_REASON
+    from platform_sim.diagnose.selection import MARGIN, NESTED, SCREENED
 
     j = json.loads((demo_out / "diagnosis.json").read_text())
     second = [nf for nf in j["not_fitted"] if nf["round"] == 2]
     assert len(second) == len(dg.catalogue()) - 1
-    assert all(nf["reason"].startswith((NESTED_REASON, SCREENED_REASON)) for nf in second)
+    assert all(nf["cause"] in (NESTED, SCREENED) for nf in second)
     for nf in second:
-        if nf["reason"].startswith(SCREENED_REASON):
+        if nf["cause"] == SCREENED:
             promise = float(nf["reason"].split("promise (dBIC ")[1].split(" ")[0])
             assert promise > -0.5 * MARGIN
     assert {r["scored_by"] for r in j["rounds"][1]["ranking"]} <= {"screen", "linear prediction"}

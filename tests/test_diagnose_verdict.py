@@ -12,7 +12,6 @@ from __future__ import annotations
 import itertools
 import json
 import math
-import re
 from functools import lru_cache
 from pathlib import Path
 
@@ -30,7 +29,7 @@ from platform_sim.diagnose.budget import Budget
 from platform_sim.diagnose.candidates import Candidate, candidate_bounds
 from platform_sim.diagnose.fit import Fit
 from platform_sim.diagnose.noise import NoiseEstimate
-from platform_sim.diagnose.selection import Found, Ranked, Round, Workflow
+from platform_sim.diagnose.selection import BUDGET, Found, Ranked, Round, Workflow
 from platform_sim.sensor import Sensor
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -240,14 +239,14 @@ def test_explained_needs_every_check_and_the_verdict_says_which_failed():
 
 
 @pytest.mark.parametrize("field, value, said", [
-    ("not_fitted", [{"candidate": "coulomb_friction@motor_pivot", "reason": "time budget"}],
+    ("not_fitted", [{"candidate": "coulomb_friction@motor_pivot", "reason": "time budget", "cause": BUDGET}],
      "the time budget left candidates unfitted where an effect was picked: coulomb_friction@motor_pivot"),
     ("budget_ran_out", "round 2", "the time budget ran out before the selection ended (round 2)"),
 ])
 def test_unfitted_candidates_and_a_cut_selection_are_never_explained(field, value, said):
     d = _diagnosis(**{field: value, "max_effects": 4})
     assert not d.explained and not d.complete
-    assert said in d.failures() and d.to_json()["explained"] is False and d.to_json()["complete"] is False
+    assert said in [f.text for f in d.failures()] and d.to_json()["explained"] is False and d.to_json()["complete"] is False
     assert d.verdict().startswith("Unfinished: the time budget ran out before the diagnosis was complete")
 
 
@@ -286,7 +285,8 @@ def test_a_cut_diagnosis_says_it_is_unfinished_and_gives_the_best_so_far(settled
 
 def test_a_whole_catalogue_left_unfitted_is_counted_not_listed_in_the_verdict():
     names = [str(c) for c in dg.catalogue()]
-    d = _diagnosis(not_fitted=[{"candidate": n, "reason": "time budget"} for n in names], max_effects=4)
+    d = _diagnosis(not_fitted=[{"candidate": n, "reason": "time budget", "cause": BUDGET} for n in names],
+                   max_effects=4)
     v = d.verdict()
     assert not d.explained
     assert f"{len(names)} candidate fits were not made" in v and f"and {len(names) - 4} more" in v
@@ -371,13 +371,6 @@ def test_demo_is_explained_with_every_check_passed(demo_out):
     assert all(c["passed"] and c["tested"] for c in j["checks"]), [c for c in j["checks"] if not c["passed"]]
     (e,) = j["effects"]
     assert (e["needed"], e["determined"], e["plausible"], e["at_bound"]) == (True, True, True, False)
-
-
-def test_docs_state_the_whiteness_test_as_coded():
-    text = (ROOT / "docs" / "diagnose.md").read_text(encoding="utf-8")
-    lags, alpha = re.search(r"Ljung–Box test over min\((\d+), n/5\) lags at a family-wise level of ([\d.e-]*\d)",
-                            text).groups()
-    assert float(alpha) == ck.WHITE_ALPHA and int(lags) == ck.WHITE_LAGS
 
 
 @lru_cache(maxsize=None)

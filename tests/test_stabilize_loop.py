@@ -23,13 +23,17 @@ def plant():
     return base_model.build_model(PAPER)
 
 
-@pytest.mark.parametrize("name, specs", [
-    ("hold", ["pitch_sine:amp_deg=1,freq_hz=7", "bounce_sine:amp_mm=2,freq_hz=5"]),
-    ("lqr", ["pitch_sine:amp_deg=1,freq_hz=2"]),
-    ("lqr", ["bounce_sine:amp_mm=2,freq_hz=5"]),
-    ("pid", ["pitch_sine:amp_deg=1,freq_hz=7", "bounce_sine:amp_mm=2,freq_hz=5"]),
-])
-@pytest.mark.parametrize("sensor", ["ideal", "default"])
+CROSS = [("hold", ["pitch_sine:amp_deg=1,freq_hz=7", "bounce_sine:amp_mm=2,freq_hz=5"]),
+         ("lqr", ["pitch_sine:amp_deg=1,freq_hz=2"]),
+         ("lqr", ["bounce_sine:amp_mm=2,freq_hz=5"]),
+         ("pid", ["pitch_sine:amp_deg=1,freq_hz=7", "bounce_sine:amp_mm=2,freq_hz=5"])]
+DEFAULT_CROSS = {("lqr", "default", 1), ("pid", "ideal", 3)}
+"""The cases of the default suite (both laws, both sensors, pitch and bounce); the rest are slow."""
+
+
+@pytest.mark.parametrize("name, specs, sensor", [
+    pytest.param(name, specs, sensor, marks=() if (name, sensor, i) in DEFAULT_CROSS else pytest.mark.slow)
+    for sensor in ("ideal", "default") for i, (name, specs) in enumerate(CROSS)])
 def test_closed_loop_mujoco_matches_analytic(plant, name, specs, sensor):
     """With feedback (and unsaturated), MuJoCo and the analytic model agree to 1e-4° in θ
     and φ over 0.5 s, sample by sample, with the same discrete controller (and, with the
@@ -45,6 +49,36 @@ def test_closed_loop_mujoco_matches_analytic(plant, name, specs, sensor):
     assert np.degrees(np.abs(run.theta - ref.theta)).max() <= 1e-4
     assert np.degrees(np.abs(run.phi - ref.phi)).max() <= 1e-4
     np.testing.assert_allclose(run.force, ref.force, rtol=0, atol=1e-5)
+
+
+@pytest.mark.parametrize("step, tol_deg", [pytest.param(1e-4, 1e-4, marks=pytest.mark.slow), (1e-3, 1e-3)])
+def test_closed_loop_with_footfalls_matches_analytic(step, tol_deg):
+    """The gait's footfalls jump ψ̇: MuJoCo applies each as an impulse to the state
+    (base_model.impulse_state), the analytic model as M Δθ̇ = −N Δψ̇, and in both a sample
+    at a footfall reads the state before its jump. With the LQR (saturating at the
+    footfalls under a 1 N limit) the camera's φ agrees over 0.6 s to 1e-4° on the mechanism's 0.1 ms step and
+    to 1e-3° on the bench's default 1 ms step (the step's cost, docs/stabilize.md §3); θ to
+    3e-3° there, where the base's ψ, tracked at 2 Hz, is off its prescribed motion by as
+    much and θ takes the difference."""
+    motion = parse_all(["gait"], 0.6)
+    run = loop.run_mujoco(base_model.build_model(PAPER, timestep=step), motion, controllers.make("lqr", 0.0, RATE),
+                          t_end=0.6, force_limit=1.0)
+    ref = loop.run_analytic(analytic.Model(), motion, controllers.make("lqr", 0.0, RATE), t_end=0.6, force_limit=1.0)
+    assert run.saturated.any() and run.failure == (None,)
+    assert np.degrees(np.abs(run.phi - ref.phi)).max() <= tol_deg
+    assert np.degrees(np.abs(run.theta - ref.theta)).max() <= 3 * tol_deg
+
+
+def test_physics_step_and_jumps():
+    """1 ms steps at 1 kHz (one a period), 0.2 ms at 5 kHz; the gait's footfalls at k/4 s
+    fall on samples, and a gait at 2.3 Hz has footfalls between samples, which the drive
+    realizes over two steps: the period then gets two."""
+    assert loop.physics_step(1000.0) == pytest.approx(1e-3)
+    assert loop.physics_step(5000.0) == pytest.approx(2e-4)
+    assert loop.physics_step(500.0) == pytest.approx(1e-3)
+    on, off = loop.jumps(parse_all(["gait"], 1.0), RATE, 1.0), loop.jumps(parse_all(["gait:freq_hz=2.3"], 1.0), RATE, 1.0)
+    assert sorted(on[0]) == [250, 500, 750] and not on[1]
+    assert off[1] and loop.physics_step(RATE, two_step_jumps=True) == pytest.approx(5e-4)
 
 
 @pytest.mark.parametrize("name", ["lqr", "pid"])
@@ -139,9 +173,10 @@ def test_sweep_matches_the_linear_closed_loop_prediction(name, freqs, ff):
 
 def test_base_rate_feedforward_improves_rejection(plant):
     """With a base IMU, the feedforward that cancels the linear model's disturbance term
-    roughly halves the camera's rate at 20 Hz, where feedback alone leaves a quarter
-    (0.1° pitch, ideal sensors; measured over the last 0.2 s of 0.5 s)."""
-    from platform_sim.stabilize import sensors
+    cuts the camera's rate at 20 Hz to less than a third of what feedback alone leaves
+    (0.1° pitch, ideal sensors; measured over the last 0.2 s of 0.5 s), each within 5 % of
+    the linear closed-loop prediction (rejection.predicted_attenuation)."""
+    from platform_sim.stabilize import rejection, sensors
     from platform_sim.stabilize.disturbances import PitchSine
 
     motion = PitchSine(0.1 * DEG, 20.0)
@@ -150,15 +185,40 @@ def test_base_rate_feedforward_improves_rejection(plant):
         ctrl = controllers.make("lqr", 0.0, RATE, feedforward=ff)
         run = loop.run_mujoco(plant, motion, ctrl, t_end=0.5, force_limit=2.0, sensor=sensors.make("ideal", base_imu=ff))
         late = run.t >= 0.3
-        return np.sqrt(np.mean(run.phi_dot[0, late] ** 2) / np.mean(run.psi_dot[0, late] ** 2))
+        measured = np.sqrt(np.mean(run.phi_dot[0, late] ** 2) / np.mean(run.psi_dot[0, late] ** 2))
+        return measured, float(rejection.predicted_attenuation(ctrl, 20.0))
 
-    fb, ff = attenuation(False), attenuation(True)
-    assert fb == pytest.approx(0.255, abs=0.01)  # the sweep's 20 Hz point
-    assert ff == pytest.approx(0.13, abs=0.01)  # docs/stabilize.md quotes 0.255 and 0.13
+    (fb, fb_lin), (ff, ff_lin) = attenuation(False), attenuation(True)
+    assert fb == pytest.approx(fb_lin, rel=0.05) and ff == pytest.approx(ff_lin, rel=0.05)
+    assert ff < fb / 3
 
 
-def test_feedforward_needs_a_feedback_law_and_the_analytic_model():
+def test_feedforward_needs_a_feedback_law():
     with pytest.raises(InputError, match="hold has no feedforward"):
         controllers.make("hold", 0.0, RATE, feedforward=True)
-    with pytest.raises(InputError, match="analytic design model"):
-        controllers.make("lqr", 0.0, RATE, ss=linearize(0.0), feedforward=True)
+
+
+def test_a_long_run_reports_its_progress(plant, monkeypatch):
+    """A run of more than PROGRESS_MIN_STEPS plant-steps calls progress at each tenth."""
+    monkeypatch.setattr(loop, "PROGRESS_MIN_STEPS", 10)
+    seen = []
+    loop.run_mujoco(plant, Sum(()), controllers.make("hold", 0.0, RATE), t_end=0.02, force_limit=2.0,
+                    progress=seen.append)
+    assert seen == pytest.approx([i / 10 for i in range(1, 11)])
+
+
+def test_the_bench_leaves_out_what_it_does_not_read():
+    """The bench's step computes no energies and no constraint islands
+    (base_model._lighten): a closed loop on the gait is bit for bit the one with them on."""
+    import mujoco
+
+    light = base_model.build_model(PAPER, timestep=1e-3)
+    full = base_model.build_model(PAPER, timestep=1e-3)
+    full.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+    full.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
+    assert not light.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+    assert "kinetic_energy" not in {light.sensor(i).name for i in range(light.nsensor)}
+    motion = parse_all(["gait"], 0.6)
+    a, b = (loop.run_mujoco(m, motion, controllers.make("lqr", 0.0, RATE), t_end=0.6, force_limit=2.0)
+            for m in (light, full))
+    assert np.array_equal(a.phi, b.phi) and np.array_equal(a.force, b.force)

@@ -10,9 +10,12 @@ One file holds one experiment; a data set is a list of files or a folder of them
 
 Every bad input raises :class:`~platform_sim.errors.InputError` with one line that names
 the file, the line and the column, e.g. ``fall.csv:14: column 'theta': 'abc' is not a
-number``. Writing goes through :func:`~platform_sim.outputs.atomic_file` and uses the
-shortest exact representation of each float, so that reading a written file gives the
-same numbers back, bit for bit.
+number``. Files are opened by :mod:`platform_sim.inputs` (regular files only, within
+``MAX_FILE_BYTES``, line by line). A log whose time does not start at 0 (cut from a longer
+recording) is read with its first sample as t = 0; ``Measurement.t_offset`` keeps the
+shift and :attr:`Measurement.time_note` says it. Writing goes through
+:func:`~platform_sim.outputs.atomic_file` and uses the shortest exact representation of
+each float, so that reading a written file gives the same numbers back, bit for bit.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
+from . import inputs
 from .errors import InputError
 from .outputs import atomic_file
 
@@ -37,7 +41,8 @@ MIN_SAMPLES = 10
 THETA_MAX = 2 * math.pi
 """|θ| above which a ``theta`` column must be in degrees, not radians [rad]."""
 T0_TOL = 1e-9
-"""How far from 0 the first time stamp may be [s] ("starting at 0")."""
+"""How far from 0 the first time stamp of a Measurement may be [s] ("starting at 0"); a
+file's time is shifted to start at 0 exactly."""
 MAX_FILE_BYTES = 256 * 2**20
 """Largest measurement file read [bytes] (256 MiB, ~8 million rows of t,theta,force):
 a larger one is refused before it is read, instead of running out of memory."""
@@ -56,8 +61,10 @@ class Measurement:
         force: commanded motor force [N], shape (n,); it holds from its sample to the next.
         S: measured shaft length [m], shape (n,), or None.
         metadata: the file's ``# key: value`` lines (``name``, ``gravity`` [m/s²],
-            ``notes``, ...), as strings.
+            ``notes``, ``payload``, ...), as strings.
         path: the file it was read from, or None.
+        t_offset: the time of the file's first sample [s]: ``t`` was shifted by it to
+            start at 0 (0 when the file's time starts at 0).
     """
 
     t: np.ndarray
@@ -66,6 +73,7 @@ class Measurement:
     S: np.ndarray | None = None
     metadata: dict[str, str] = field(default_factory=dict)
     path: Path | None = None
+    t_offset: float = 0.0
 
     def __post_init__(self) -> None:
         self.t = np.asarray(self.t, dtype=float)
@@ -93,6 +101,17 @@ class Measurement:
         return None if value is None else float(value)
 
     @property
+    def payloads(self) -> list:
+        """The known loads of the ``payload`` metadata (:func:`parse_payloads`), as
+        ``payload`` effects; [] if absent.
+
+        Raises:
+            InputError: a ``payload`` metadata that does not parse.
+        """
+        value = self.metadata.get("payload")
+        return [] if value is None else parse_payloads(value)
+
+    @property
     def n(self) -> int:
         return int(self.t.size)
 
@@ -110,6 +129,48 @@ class Measurement:
     def constant_force(self) -> float | None:
         """The force [N] if it is the same at every sample, else None."""
         return float(self.force[0]) if np.all(self.force == self.force[0]) else None
+
+    @property
+    def time_note(self) -> str | None:
+        """One sentence saying that the time was shifted (:attr:`t_offset`), or None."""
+        if self.t_offset == 0:
+            return None
+        return (f"{self.path if self.path is not None else self.name}: its time starts at {self.t_offset:.9g} s; "
+                "read with that first sample as t = 0")
+
+
+def parse_payloads(text: str) -> list:
+    """The known loads of a ``# payload:`` metadata (docs/conventions.md §6):
+    ``mass=M,x=X,y=Y`` [kg, m in the platform's frame], several separated by ``;``.
+
+    Returns:
+        ``payload`` effects (:mod:`platform_sim.effects`), in the order given.
+
+    Raises:
+        InputError: one line saying what is wrong (an empty load, a missing, unknown or
+            non-numeric parameter, a value out of the effect's bounds).
+    """
+    from . import effects  # not at import: reading a CSV needs no MuJoCo unless it states a load
+
+    parts = [part.strip() for part in text.split(";")]
+    if not any(parts):
+        raise InputError("metadata 'payload': empty (expected mass=M,x=X,y=Y[; ...])")
+    out = []
+    for k, part in enumerate(parts, start=1):
+        if not part:
+            raise InputError(f"metadata 'payload': load {k} is empty (expected mass=M,x=X,y=Y)")
+        try:
+            out.append(effects.parse_effect(f"payload:{part}"))
+        except InputError as exc:
+            why = str(exc).split(": ", 1)[-1].removeprefix("effect payload: ")
+            raise InputError(f"metadata 'payload': load {k} {part!r}: {why}") from None
+    return out
+
+
+def format_payloads(loads) -> str:
+    """The ``# payload:`` metadata of ``payload`` effects (read back by
+    :func:`parse_payloads` to the same values)."""
+    return "; ".join(",".join(f"{k}={float(v)!r}" for k, v in e.values.items()) for e in loads)
 
 
 # ---------------------------------------------------------------------------------------
@@ -169,33 +230,25 @@ def read_csv(path: str | os.PathLike, max_samples: int | None = None) -> Measure
             ``MAX_FILE_BYTES``); reading stops at the first sample too many.
 
     Returns:
-        The :class:`Measurement`, θ in radians (``theta_deg`` is converted).
+        The :class:`Measurement`, θ in radians (``theta_deg`` is converted), its time
+        shifted to start at 0 (``t_offset``).
 
     Raises:
         InputError: one line naming file, line and column: an unreadable or empty file,
-            no header, a missing, empty or repeated column, a row with the wrong number
-            of fields, a non-number, NaN or inf, time not starting at 0 or not strictly
+            a folder, device, FIFO or socket, a line longer than ``inputs.MAX_LINE``, no
+            header, a missing, empty or repeated column, a row with the wrong number
+            of fields, a non-number, NaN or inf, time not strictly
             increasing, fewer than ``MIN_SAMPLES`` samples (or more than max_samples),
             |θ| > 2π in ``theta`` (degrees?) or > 360 in ``theta_deg``, a ``gravity``
-            that is not a number, or a file larger than ``MAX_FILE_BYTES``.
+            that is not a number, a ``payload`` that does not parse, or a file larger than ``MAX_FILE_BYTES``.
     """
     path = Path(path)
     where = _Where(path)
     try:
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES and path.is_file():
-            raise where.error(None, f"{size / 2**20:.0f} MiB, larger than the {MAX_FILE_BYTES / 2**20:.0f} MiB "
-                                    "a measurement file may have")
-        with open(path, encoding="utf-8-sig") as fh:
-            return _parse(fh, path, where, max_samples)
-    except UnicodeDecodeError as exc:
-        raise where.error(None, f"not a text file ({exc.reason})") from None
-    except IsADirectoryError:
-        raise where.error(None, "is a folder, not a CSV file") from None
+        lines = inputs.text_lines(path, "measurement", MAX_FILE_BYTES)
+        return _parse((text for _, text in lines), path, where, max_samples)
     except MemoryError:
         raise where.error(None, "too large to read into memory") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
 
 
 def _parse(lines: Iterable[str], path: Path, where: _Where, max_samples: int | None) -> Measurement:
@@ -217,6 +270,11 @@ def _parse(lines: Iterable[str], path: Path, where: _Where, max_samples: int | N
                     metadata["notes"] += "\n" + value
                 else:
                     metadata[key] = value
+                if key == "payload":
+                    try:
+                        parse_payloads(value)
+                    except InputError as exc:
+                        raise where.error(lineno, str(exc)) from None
                 if key == "gravity":
                     try:
                         g = float(value)
@@ -240,8 +298,6 @@ def _parse(lines: Iterable[str], path: Path, where: _Where, max_samples: int | N
         for c in wanted:
             v = _parse_number(fields[idx[c]], where, lineno, c, idx[c] + 1)
             if c == "t":
-                if prev_t is None and abs(v) > T0_TOL:
-                    raise where.error(lineno, f"time must start at 0, got {v:g} s", c, idx[c] + 1)
                 if prev_t is not None and not v > prev_t:
                     raise where.error(lineno, f"time not increasing: {v:.9g} s after {prev_t:.9g} s", c, idx[c] + 1)
                 prev_t = v
@@ -264,13 +320,16 @@ def _parse(lines: Iterable[str], path: Path, where: _Where, max_samples: int | N
     theta = np.asarray(values[theta_col])
     if theta_col == "theta_deg":
         theta = np.radians(theta)
+    t = np.asarray(values["t"])
+    t_offset = float(t[0]) if abs(t[0]) > T0_TOL else 0.0
     return Measurement(
-        t=np.asarray(values["t"]),
+        t=t - t_offset if t_offset else t,
         theta=theta,
         force=np.asarray(values["force"]) if "force" in values else None,
         S=np.asarray(values["S"]) if "S" in values else None,
         metadata=metadata,
         path=path,
+        t_offset=t_offset,
     )
 
 
@@ -292,7 +351,9 @@ def read_dataset(paths: str | os.PathLike | Iterable[str | os.PathLike], max_sam
     files: list[Path] = []
     for p in map(Path, paths):
         if p.is_dir():
-            found = sorted(q for q in p.iterdir() if q.suffix.lower() == ".csv" and q.is_file())
+            # Every *.csv entry, so that one that is no regular file (a FIFO, a link to a
+            # device) is refused by read_csv rather than skipped without a word.
+            found = sorted(q for q in p.iterdir() if q.suffix.lower() == ".csv")
             if not found:
                 raise InputError(f"{p}: folder has no .csv files")
             files.extend(found)
@@ -335,7 +396,8 @@ def check(m: Measurement, label: str = "measurement") -> None:
     Raises:
         InputError: fewer than ``MIN_SAMPLES`` samples, a NaN or inf, time not starting
             at 0 or not strictly increasing, |θ| > 2π, a ``gravity`` metadata that is not
-            a finite number >= 0 [m/s²], or metadata that would not read back.
+            a finite number >= 0 [m/s²], a ``payload`` that does not parse, or metadata
+            that would not read back.
     """
     if m.n < MIN_SAMPLES:
         raise InputError(f"{label}: only {m.n} sample{'' if m.n == 1 else 's'}, need at least {MIN_SAMPLES}")
@@ -357,6 +419,11 @@ def check(m: Measurement, label: str = "measurement") -> None:
             ok = False
         if not ok:
             raise InputError(f"{label}: metadata gravity must be a finite number >= 0 [m/s^2], got {g!r}")
+    if "payload" in m.metadata:
+        try:
+            parse_payloads(m.metadata["payload"])
+        except InputError as exc:
+            raise InputError(f"{label}: {exc}") from None
     for key, value in m.metadata.items():
         if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", key):
             raise InputError(f"{label}: metadata key {key!r} is not a word")

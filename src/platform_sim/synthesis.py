@@ -14,11 +14,11 @@ from typing import Callable, Sequence
 import numpy as np
 
 from . import analytic, effects as fx, experiments, kinematics, simulation
-from .data import Measurement
+from .data import Measurement, format_payloads
 from .errors import InputError
 from .experiments import Experiment
 from .params import PAPER, Params
-from .reference import THETA_STOP
+from .reference import THETA_REACH, THETA_STOP
 from .sensor import Sensor
 from .trace import Trace
 
@@ -77,8 +77,12 @@ def check_hold(force, dt: float) -> None:
 def make_measurement(model: str, theta0: float, force: float | Callable = 0.0, *, t_end: float | None = None,
                      gravity: bool = True, friction: bool = True, effects: Sequence[fx.Effect] = (),
                      sensor: Sensor = Sensor(), name: str = "measurement", notes: str | None = None,
-                     base: Params = PAPER) -> Measurement:
+                     base: Params = PAPER, payloads: Sequence[fx.Effect] = ()) -> Measurement:
     """Simulates an experiment and reads it with the sensor: the Measurement ``simulate`` writes.
+
+    ``payloads`` are known loads (``payload`` effects): applied to the model like
+    ``effects``, and stated in the measurement's ``payload`` metadata (docs/conventions.md
+    §6), where ``effects`` stay unstated.
 
     ``force`` is a constant [N] or a profile of :mod:`force_profiles` (any function of t
     that is constant over each MuJoCo step); the force column is the command at the
@@ -88,18 +92,36 @@ def make_measurement(model: str, theta0: float, force: float | Callable = 0.0, *
     Raises:
         InputError: bad arguments (see :func:`check_arguments`).
     """
+    effects = [*payloads, *effects]
     check_arguments(model, theta0, force, t_end, effects)
     exp = Experiment(name, theta0, force, gravity=gravity, friction=friction, t_end=t_end)
     p = exp.params(base)
     run = run_model(model, exp, base, effects)
     t_last = min(float(run.t[-1]), T_MAX if t_end is None else float(t_end))
+    check_reach(run, t_last)
     t_s = sensor.times(t_last)
     theta = sensor.read(np.atleast_2d(run.sol(t_s))[0], effects)
     meta = {"name": name, "gravity": repr(float(p.g))}
+    if payloads:
+        meta["payload"] = format_payloads(payloads)
     if notes is not None:
         meta["notes"] = notes
     f_s = np.broadcast_to(force(t_s) if callable(force) else float(force), t_s.shape).astype(float)
     return Measurement(t_s, theta, f_s, metadata=meta)
+
+
+def check_reach(run: Trace, t_last: float) -> None:
+    """Raises InputError if the run's true θ goes beyond the mechanism's reach
+    (``reference.THETA_REACH``, past vertical) up to ``t_last`` [s]: such a pose is none
+    of the mechanism's, so no such run is written as a measurement (``diagnose`` would
+    refuse it)."""
+    t, theta = np.asarray(run.t), np.asarray(run.theta)
+    over = (t <= t_last) & ~(np.abs(theta) <= THETA_REACH)
+    if np.any(over):
+        i = int(np.argmax(over))
+        raise InputError(f"the run leaves the mechanism's reach |theta| <= {math.degrees(THETA_REACH):g} deg at "
+                         f"t = {t[i]:.4g} s (theta = {math.degrees(theta[i]):.4g} deg, past vertical): end it "
+                         f"earlier with --t-end, or leave --t-end out to stop at {math.degrees(THETA_STOP):g} deg")
 
 
 def check_arguments(model: str, theta0: float, force: float | Callable, t_end: float | None, effects: Sequence) -> None:
@@ -108,6 +130,9 @@ def check_arguments(model: str, theta0: float, force: float | Callable, t_end: f
         raise InputError(f"unknown model {model!r} (one of {', '.join(MODELS)})")
     if not math.isfinite(theta0):
         raise InputError(f"--theta0-deg must be a finite angle, got {math.degrees(theta0)!r}")
+    if abs(theta0) > THETA_REACH:
+        raise InputError(f"--theta0-deg {math.degrees(theta0):g}: no pose of the mechanism "
+                         f"(|theta| <= {math.degrees(THETA_REACH):g} deg: the platform would lie past vertical)")
     kinematics.check_closes(theta0, PAPER)
     if t_end is None and abs(theta0) >= THETA_STOP:
         raise InputError(
@@ -118,8 +143,6 @@ def check_arguments(model: str, theta0: float, force: float | Callable, t_end: f
     if t_end is not None and not (math.isfinite(t_end) and 0 < t_end <= T_END_MAX):
         raise InputError(f"--t-end must be > 0 and <= {T_END_MAX:g} s, got {t_end!r}")
     for e in effects:
-        if e.name == "end_stop" and not e.values["lower"] < theta0 < e.values["upper"]:
-            raise InputError(
-                f"effect {e}: theta0 = {math.degrees(theta0):g} deg is not between the stops "
-                f"({math.degrees(e.values['lower']):g}, {math.degrees(e.values['upper']):g}) deg"
-            )
+        why = e.kind.start_problem(e.values, theta0) if e.kind.start_problem else None
+        if why:
+            raise InputError(f"effect {e}: {why}")

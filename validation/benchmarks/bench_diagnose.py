@@ -24,9 +24,9 @@ minimums (of the medians also printed). On a shared machine the times mean littl
 steps and their ratio do not depend on the load.
 
 Usage: python validation/benchmarks/bench_diagnose.py [--baseline PATH] [--repeat N] [--skip-extra] [--save]
-(``--save`` writes the output to bench_diagnose.out.txt beside this script and the
-figures to validation/quotes/bench_diagnose.json, the quotes of README.md and
-docs/diagnose.md.)
+(``--save`` writes the figures, and the printed lines as ``output``, to
+validation/quotes/bench_diagnose.json, which README.md and docs/diagnose.md quote; then
+run ``python validation/quotes.py render``.)
 """
 
 from __future__ import annotations
@@ -53,12 +53,10 @@ from platform_sim import effects as fx
 from platform_sim.sensor import Sensor
 from platform_sim.synthesis import make_measurement
 
-from bench_baseline import machine  # noqa: E402  (this folder is on sys.path when run as a script)
+from bench_baseline import machine, quotes  # noqa: E402  (this folder is on sys.path when run as a script)
 
 ROOT = Path(__file__).resolve().parents[2]
 DEMO = ROOT / "validation" / "data"
-SAVED = Path(__file__).with_name("bench_diagnose.out.txt")
-QUOTES = ROOT / "validation" / "quotes" / "bench_diagnose.json"
 SOURCE = "python validation/benchmarks/bench_diagnose.py --baseline PATH --save"
 GOALS = {"demo_e2e": 5.0, "two": 15.0, "stribeck": 20.0}
 """[s] issue 16's goals on the idle 2-core development machine (the demo also ≥ 4× faster
@@ -349,7 +347,7 @@ def main() -> None:
     ap.add_argument("--baseline", metavar="PATH", help="a checkout of another commit to time against")
     ap.add_argument("--repeat", type=int, default=3, help="runs of each case per tree (default 3)")
     ap.add_argument("--skip-extra", action="store_true", help="only items 1 and 2")
-    ap.add_argument("--save", action="store_true", help=f"write {SAVED.name} and {QUOTES.relative_to(ROOT)}")
+    ap.add_argument("--save", action="store_true", help="write validation/quotes/bench_diagnose.json")
     args = ap.parse_args()
     buf = io.StringIO()
 
@@ -360,16 +358,16 @@ def main() -> None:
             return buf.write(s)
 
     figures: dict = {}
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    load, date = quotes.load_average(), time.strftime("%Y-%m-%d")
     with contextlib.redirect_stdout(Tee()):
         run(args, figures)
-    if load is not None:
-        figures["load"] = {"value": load, "text": f"{load:.2f}", "check": "timing"}
+    figures["load"] = {"value": load, "text": f"{load:.2f}", "check": "timing"}
     if args.save:
-        SAVED.write_text(buf.getvalue())
-        QUOTES.parent.mkdir(exist_ok=True)
-        QUOTES.write_text(json.dumps({"source": SOURCE, "machine": machine(), "date": time.strftime("%Y-%m-%d"),
-                                      "load": load, "figures": figures}, indent=2, ensure_ascii=False) + "\n")
+        lines = buf.getvalue().splitlines()
+        quoted = quotes.block([ln for ln in lines if not ln.startswith(" ")], "timing")["text"]
+        figs = {k: quotes.figure(v["value"], v["text"], v["check"]) for k, v in figures.items()}
+        figs["output"] = quotes.figure(lines, quoted, "timing")
+        quotes.write("bench_diagnose", SOURCE, figs, machine=quotes.this_machine(), date=date, load=load)
 
 
 if __name__ == "__main__":

@@ -145,8 +145,8 @@ def missing_force(s: Series, effects: Sequence[fx.Effect], sigma: float, outlier
     t, theta = s.t[keep] - delay, (s.theta[keep] - b) / a
     th, dth, ddth = smooth(t, theta, sigma / abs(a))
     inner = (t >= max(t[0], 0.0) + EDGE_S) & (t <= t[-1] - EDGE_S)
-    model = fx.on_analytic(analytic.Model(params=s.params), effects)
-    if model.coulomb or any(e.name == "stribeck_friction" for e in effects):
+    model = fx.on_analytic(analytic.Model(params=s.params), [*s.known, *effects])
+    if model.dry:  # dry friction (Stribeck's and load friction too) sticks: its rest is no sample of the law
         inner &= np.abs(dth) > STICK_SPEED
     t, th, dth, ddth = t[inner], th[inner], dth[inner], ddth[inner]
     force = _held(s)
@@ -440,8 +440,9 @@ def _finish(d: "Diagnosis", disc: Discovery, k0: int) -> None:
 
 
 def discover(d: "Diagnosis", budget: Budget | None = None) -> Discovery | None:
-    """Runs discovery on a diagnosis when it needs it (:func:`needs_discovery`); fills
-    ``d.discovered`` (§8) and ``d.discovery``.
+    """Runs discovery on a diagnosis when it needs it (:func:`needs_discovery`), leaving
+    ``d`` as it is: its result goes into the diagnosis as ``discovery`` (and its
+    ``entries`` as ``discovered``, §8), which ``diagnose`` assembles.
 
     The term is found on top of the effects found and, when there are any, also on top of
     the baseline; the one whose model with the term scores the lower BIC on θ (simulated
@@ -481,6 +482,4 @@ def discover(d: "Diagnosis", budget: Budget | None = None) -> Discovery | None:
     _finish(d, disc, k0)
     for entry in disc.entries:
         entry["delta_bic_vs_effects_found"] = disc.bic_with - disc.bic_named
-    d.discovered = disc.entries
-    d.discovery = disc
     return disc

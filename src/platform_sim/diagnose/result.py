@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -16,7 +16,24 @@ from .fit import Fit
 from .noise import NoiseEstimate
 from .residuals import EXPLAINED_RATIO, disagreement
 from .runs import Series
-from .selection import BUDGET_REASON, NESTED_REASON, SCREENED_REASON, Found, Ranked, Round
+from .selection import BUDGET, NESTED, SCREENED, Found, Ranked, Round
+
+
+class Failure(NamedTuple):
+    """One reason the data are not explained.
+
+    Attributes:
+        cause: ``budget_cut`` (the budget cut the selection short), ``pick_unfinished``
+            (an effect was picked while the budget left candidates of its round
+            unfitted), ``unfinished`` (the budget cut something else short) or
+            ``check`` (a verdict test failed).
+        text: the phrase the verdict writes.
+        check: the failed :class:`~.checks.Check` (``check`` only).
+    """
+
+    cause: str
+    text: str
+    check: Check | None = None
 
 
 @dataclass
@@ -44,7 +61,9 @@ class Diagnosis:
         base_params: the mechanism parameters the model starts from.
         max_effects: the most effects the selection could add (0: no candidate tried).
         not_fitted: candidates that were only screened, never fitted, each
-            ``{"candidate": str, "reason": str}`` (a verdict resting on them says so).
+            ``{"candidate": str, "reason": str, "cause": str, "round": int}`` (a verdict
+            resting on them says so; ``cause`` is one of selection's NESTED, BUDGET,
+            NO_START, FAILED, SCREENED).
         budget_s: the time budget [s] (None: unbounded).
         budget_ran_out: the first thing the budget cut short (None: it did not run out).
         budget_cuts: everything it cut short, in order (empty: nothing; where only
@@ -58,6 +77,9 @@ class Diagnosis:
             not tested).
         discovery: the :class:`~platform_sim.diagnose.discovery.Discovery` behind
             ``discovered`` (its arrays, for the figures and the updated model), or None.
+        replay: platform_updated.xml and its replay on the runs
+            (:class:`~platform_sim.diagnose.updated_model.Replay`), set by ``diagnose``
+            once everything else is decided; None before.
     """
 
     series: list[Series]
@@ -86,6 +108,7 @@ class Diagnosis:
     theta_dot0: list[float] = field(default_factory=list)
     checks: list[Check] = field(default_factory=list)
     discovery: object | None = None
+    replay: object | None = None
     work: dict = field(default_factory=dict)
 
     @property
@@ -119,7 +142,7 @@ class Diagnosis:
         """The diagnosis did all its work: no time budget cut anything short (with no
         ``--time-budget`` it is always complete). An unfinished one is never explained."""
         return self.budget_ran_out is None and not any(
-            nf.get("reason", "").startswith(BUDGET_REASON) for nf in self.not_fitted)
+            nf.get("cause") == BUDGET for nf in self.not_fitted)
 
     def not_done(self) -> list[str]:
         """What the time budget cut short, in order (empty when complete)."""
@@ -137,20 +160,23 @@ class Diagnosis:
             return self.max_effects > 0
         return self.rounds[-1].accepted is not None and len(self.final.cands) < self.max_effects
 
-    def failures(self) -> list[str]:
-        """Why the data are not explained, one short phrase each (empty: explained): the
-        budget cutting the selection short, an effect picked while the budget left
-        candidates of its round unfitted, then every failed verdict test (``discovered`` terms play no part:
+    def failures(self) -> list[Failure]:
+        """Why the data are not explained (empty: explained): the budget cutting the
+        selection short, an effect picked while the budget left candidates of its round
+        unfitted, then every failed verdict test (``discovered`` terms play no part:
         explained is about named effects)."""
         out = []
         if self.selection_cut():
-            out.append(f"the time budget ran out before the selection ended ({self.budget_ran_out})")
+            out.append(Failure("budget_cut",
+                               f"the time budget ran out before the selection ended ({self.budget_ran_out})"))
         if self.pick_unfinished():
-            names = _some([x["candidate"] for x in self.not_fitted if x.get("reason", "").startswith(BUDGET_REASON)])
-            out.append(f"the time budget left candidates unfitted where an effect was picked: {names}")
+            names = _some([x["candidate"] for x in self.not_fitted if x.get("cause") == BUDGET])
+            out.append(Failure("pick_unfinished",
+                               f"the time budget left candidates unfitted where an effect was picked: {names}"))
         if not self.complete and not out:
-            out.append(f"the time budget ran out before the diagnosis was complete ({self.not_done()[0]})")
-        out += [f"{c.label()}: {c.detail}" for c in self.all_checks() if not c.passed]
+            out.append(Failure("unfinished", "the time budget ran out before the diagnosis was complete "
+                                             f"({self.not_done()[0]})"))
+        out += [Failure("check", f"{c.label()}: {c.detail}", c) for c in self.all_checks() if not c.passed]
         return out
 
     @property
@@ -166,16 +192,16 @@ class Diagnosis:
         def picked(nf):
             k = nf.get("round")
             return not (isinstance(k, int) and 1 <= k <= len(self.rounds)) or self.rounds[k - 1].accepted is not None
-        return any(nf.get("reason", "").startswith(BUDGET_REASON) and picked(nf) for nf in self.not_fitted)
+        return any(nf.get("cause") == BUDGET and picked(nf) for nf in self.not_fitted)
 
     def budget_clause(self) -> str:
         """The verdict's last sentence on what was not fitted and why ('' if all were, or
-        their special cases or the screening decided them: ``selection.NESTED_REASON``,
-        ``selection.SCREENED_REASON``; what the budget cut short
-        opens an unfinished verdict instead)."""
+        their special cases or the screening decided them: causes ``selection.NESTED``,
+        ``selection.SCREENED``; what the budget cut short opens an unfinished verdict
+        instead)."""
         out = ""
         # Those whose special case was fitted and did not help are decided by that fit.
-        unfit = [nf for nf in self.not_fitted if not nf.get("reason", "").startswith((NESTED_REASON, SCREENED_REASON))]
+        unfit = [nf for nf in self.not_fitted if nf.get("cause") not in (NESTED, SCREENED)]
         if unfit:
             n = len(unfit)
             out += (f" {n} candidate fit{' was' if n == 1 else 's were'} not made (see not_fitted for why): "
@@ -287,8 +313,8 @@ class Diagnosis:
             more = (f" ({len(fails) - 2} more {'test' if len(fails) == 3 else 'tests'} failed: see checks)"
                     if len(fails) > 2 else "")
             return (f"{what} the RMSE is {na:.4f} deg, {na / sg:.2f} x the noise ({sg:.4f} deg), but the data are "
-                    f"not explained: {'; '.join(fails[:2])}{more}.")
-        extra = [f for f in fails if not f.startswith("at_noise")]
+                    f"not explained: {'; '.join(f.text for f in fails[:2])}{more}.")
+        extra = [f.text for f in fails if f.check is None or f.check.name != "at_noise"]
         more = f" ({len(extra) - 1} more: see checks)" if len(extra) > 1 else ""
         return head + (f" Also: {extra[0]}{more}." if extra else "")
 
@@ -303,6 +329,7 @@ class Diagnosis:
                 "rmse_before_deg": math.degrees(_rms((self.before[k] - s.theta)[s.keep])),
                 "rmse_after_deg": math.degrees(_rms((self.after[k] - s.theta)[s.keep])),
                 "outliers": [int(i) for i in self.outliers[k]] if k < len(self.outliers) else [],
+                "payload": [dict(e.values) for e in s.known], "gravity": s.params.g,
             })
         return out
 
@@ -387,6 +414,8 @@ class Diagnosis:
             "elapsed_s": self.elapsed_s,
             "work": dict(self.work),
             "updated_model": "platform_updated.xml",
+            **({} if self.replay is None else {"updated_model_replay": self.replay.to_json(),
+                                               "updated_model_replay_max_abs_rad": self.replay.max_abs_rad}),
         }
 
 

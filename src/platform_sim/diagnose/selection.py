@@ -28,7 +28,7 @@ from .. import simulation
 from ..errors import InputError
 from ..kinematics import LoopClosureError
 from .budget import Budget
-from .candidates import LAG_MIN_STEPS, Candidate, catalogue, make_clipped
+from .candidates import Candidate, catalogue, make_clipped
 from .fit import Fit, evaluate, fit
 from .noise import NOISE_FLOOR, estimate_noise
 from .problem import Problem
@@ -49,9 +49,6 @@ POLISH_WINDOW = (3.0, 0.05)
 max((a − 1) · margin, b · |best ΔBIC|) of what decides the round (−margin, or the leader's
 ΔBIC + margin once it passes the margin). They are settled: refitted on their accurate
 timestep, or fitted on (``POLISH_ITERS``) when not yet converged."""
-NESTS = {"stribeck_friction": "coulomb_friction"}
-"""A candidate → the effect at the same joint that is its special case (see
-:meth:`Workflow._nested_does_not_help`)."""
 NESTED_REASON = "nested"
 """How a ``not_fitted`` reason begins when the special case decided it."""
 SCREENED_REASON = "screened out"
@@ -66,6 +63,10 @@ pivot under square waves: 1.96), so a candidate short of half the best would hav
 outgain that to matter."""
 BUDGET_REASON = "time budget"
 """How a ``not_fitted`` reason begins when the time budget left the fit undone."""
+NESTED, BUDGET, NO_START, FAILED, SCREENED = "nested", "budget", "no_start", "failed", "screened"
+"""A ``not_fitted`` entry's ``cause`` (what the verdict reads; ``reason`` is for people):
+its special case decided it, the time budget left it undone, no admissible start, its
+fit failed, the screening found its promise short of the bar (``FIT_SHARE``)."""
 SHORT_HORIZON = 0.2
 """[s] Every candidate is first fitted on each run's first 0.2 s, then on the whole run:
 long runs that stick and slip depend so sharply on friction that a fit started from a
@@ -161,17 +162,22 @@ class Selection:
 def _allowed(c: Candidate, present: Sequence[Candidate]) -> bool:
     if c in present:
         return False
-    # One lag and one pair of stops at most (the registry refuses a second).
-    return not (c.name in ("actuator_lag", "end_stop") and any(p.name == c.name for p in present))
+    # A kind a model may hold once (a lag, a pair of stops): the registry refuses a second.
+    return not (c.kind.once and any(p.name == c.name for p in present))
+
+
+def _inner(c: Candidate) -> Candidate | None:
+    """The candidate at c's joint that is c's special case (``EffectKind.nests``), if any."""
+    return Candidate(c.kind.nests.inner, c.where) if c.kind.nests else None
 
 
 def _nested_first(screens: Sequence[Screen]) -> list[Screen]:
     """The screening order, with each special case moved just before the candidate that
-    nests it (:data:`NESTS`), so that its fit is known when that one's turn comes."""
+    nests it (:func:`_inner`), so that its fit is known when that one's turn comes."""
     out = list(screens)
     for sc in list(out):
-        inner = NESTS.get(sc.cand.name)
-        j = next((k for k, x in enumerate(out) if x.cand == Candidate(inner, sc.cand.where)), None) if inner else None
+        inner = _inner(sc.cand)
+        j = next((k for k, x in enumerate(out) if x.cand == inner), None) if inner else None
         i = out.index(sc)
         if j is not None and j > i:
             out.insert(i, out.pop(j))
@@ -179,9 +185,9 @@ def _nested_first(screens: Sequence[Screen]) -> list[Screen]:
 
 
 def _at_timestep_bound(f: Fit) -> bool:
-    """An actuator_lag of f sits on its lower bound, ``LAG_MIN_STEPS`` timesteps."""
-    return any(c.name == "actuator_lag" and e.values["tau"] <= LAG_MIN_STEPS * f.dt * (1 + 1e-6)
-               for c, e in zip(f.cands, f.effects))
+    """An effect of f sits on a bound set by the timestep (``EffectKind.min_steps``: an
+    actuator lag of half a step)."""
+    return any(c.kind.at_step_bound(e.values, f.dt) for c, e in zip(f.cands, f.effects))
 
 
 class Workflow:
@@ -364,8 +370,8 @@ class Workflow:
         in Python). (The linear step cannot stand in for the grid here: at neutral, with no
         kinetic level, Stribeck's excess acts as Coulomb friction does, and its step
         predicted no more than Coulomb's on data made with the law at the shaft pin.)"""
-        inner = NESTS.get(sc.cand.name)
-        r = done.get(Candidate(inner, sc.cand.where)) if inner else None
+        inner = _inner(sc.cand)
+        r = done.get(inner) if inner else None
         if r is None or r.fit is None or r.delta_bic <= -self.margin or sc.delta_bic <= -self.margin:
             return None
         return (f"{NESTED_REASON}: {r.cand}, its special case, does not help (dBIC {r.delta_bic:+.1f}), "
@@ -423,8 +429,8 @@ class Workflow:
             return None
         log.debug("screening: %.2f s", time.perf_counter() - t0)
         screened = {sc.cand for sc in screens}
-        not_fitted = [{"candidate": str(c), "reason": "no admissible value to start its fit from", "round": number}
-                      for c in pool if c not in screened]
+        not_fitted = [{"candidate": str(c), "reason": "no admissible value to start its fit from", "round": number,
+                       "cause": NO_START} for c in pool if c not in screened]
         ranking = []
         done: dict[Candidate, Ranked] = {}
         screens = _nested_first(screens)
@@ -448,17 +454,18 @@ class Workflow:
                 choose_timesteps([sc], self.sim_short, base, self.sigma, self.steps)
                 best = min(best, sc.delta_bic)
             if nested is not None:
-                not_fitted.append({"candidate": str(sc.cand), "reason": nested, "round": number})
+                not_fitted.append({"candidate": str(sc.cand), "reason": nested, "round": number, "cause": NESTED})
             elif sc.promise > bar():
-                not_fitted.append({"candidate": str(sc.cand), "round": number, "reason": (
+                not_fitted.append({"candidate": str(sc.cand), "round": number, "cause": SCREENED, "reason": (
                     f"{SCREENED_REASON}: its promise (dBIC {sc.promise:+.1f} on the screening runs) is short of "
                     f"{FIT_SHARE:g} x the best there (dBIC {min(best, -self.margin):+.1f})")})
             elif self.out_of_time(f"round {number}: {len(screens) - i} of {len(screens)} candidates not fitted"):
-                not_fitted.append({"candidate": str(sc.cand), "reason": BUDGET_REASON, "round": number})
+                not_fitted.append({"candidate": str(sc.cand), "reason": BUDGET_REASON, "round": number,
+                                   "cause": BUDGET})
             else:
                 f, _ = self._fit_candidate(current, sc, STAGE_A_ITERS, base, bar())
                 if isinstance(f, str):
-                    not_fitted.append({"candidate": str(sc.cand), "reason": f, "round": number})
+                    not_fitted.append({"candidate": str(sc.cand), "reason": f, "round": number, "cause": FAILED})
                     f = None
             ranking.append(Ranked(sc.cand, sc.delta_bic if f is None else f.bic - current.bic, f, sc))
             done[sc.cand] = ranking[-1]
@@ -468,7 +475,7 @@ class Workflow:
             if not todo:
                 break
             if self.out_of_time(f"round {number}: {len(todo)} contenders not settled on their accurate timestep"):
-                not_fitted += [{"candidate": str(r.cand), "round": number,
+                not_fitted += [{"candidate": str(r.cand), "round": number, "cause": BUDGET,
                                 "reason": f"{BUDGET_REASON} (fitted on the {r.fit.dt:g} s step only, not settled)"}
                                for r in todo]
                 break
@@ -489,8 +496,7 @@ class Workflow:
             shown = ", ".join([shown] * bool(shown) + [f"{r.cand} {r.delta_bic:+.1f} (screened)"
                                                        for r in ranking if r.fit is None][:3 - len(fitted)])
         # (candidates decided by their special case or by the screening are not counted)
-        n_unfit = len(ranking) - len(fitted) - sum(nf["reason"].startswith((NESTED_REASON, SCREENED_REASON))
-                                                   for nf in not_fitted)
+        n_unfit = len(ranking) - len(fitted) - sum(nf["cause"] in (NESTED, SCREENED) for nf in not_fitted)
         unfit = f", {n_unfit} of {len(ranking)} not fitted" if n_unfit > 0 else ""
         self.progress(f"round {number} ({rd.seconds:.1f} s): {shown}{unfit}"
                       + (f" -> add {accepted.cand}" if accepted else " -> nothing helps"))
@@ -543,7 +549,8 @@ class Workflow:
                 pool = self.pool(current)
                 if pool:
                     self.budget.cut(f"round {number} not started: its {len(pool)} candidates not fitted")
-                    not_fitted += [{"candidate": str(c), "reason": BUDGET_REASON, "round": number} for c in pool]
+                    not_fitted += [{"candidate": str(c), "reason": BUDGET_REASON, "round": number, "cause": BUDGET}
+                                   for c in pool]
                     self.progress(f"time budget ({self.budget.seconds:g} s) spent: round {number} not started")
                 break
             rd = self.round(current, number)

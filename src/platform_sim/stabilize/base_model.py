@@ -43,7 +43,18 @@ BASE_ACTUATORS = {"base_z": "base_z_drive", "base_pitch": "base_pitch_drive"}
 INERTIA_RATIO = 1e6
 """Base armature over the mechanism's mass (slide) or inertia about O (hinge)."""
 TRACK_HZ = 20.0
-"""Natural frequency of the base's (critically damped) tracking of its reference [Hz]."""
+"""Natural frequency of the base's (critically damped) tracking of its reference [Hz] at
+the mechanism's 0.1 ms step (:data:`TRACK_STEP`)."""
+TRACK_STEP = 1e-4
+"""At coarser steps the tracking is slower by the ratio of the steps (ω dt stays 0.013):
+the feedback acts on the within-step variation of its held reference, and at 0.5 ms and
+20 Hz that cost 3.5e-4 of ψ̇'s amplitude and 1.4 % of the 2 Hz goal's attenuation; at
+4 Hz, 2e-5 and 2e-4 (docs/stabilize.md §5)."""
+
+
+def tracking_hz(timestep: float) -> float:
+    """The tracking frequency [Hz] at a physics step [s]."""
+    return TRACK_HZ * min(1.0, TRACK_STEP / timestep)
 
 
 def _mechanism_inertia(spec: mujoco.MjSpec) -> tuple[float, float]:
@@ -57,22 +68,25 @@ def _mechanism_inertia(spec: mujoco.MjSpec) -> tuple[float, float]:
     return float(model.body("base").subtreemass[0]), float(M[dof, dof])
 
 
-def load_spec(p: Params = PAPER, *, effects: Iterable = (), scene: bool = False,
-              inertia_ratio: float = INERTIA_RATIO, track_hz: float = TRACK_HZ) -> mujoco.MjSpec:
+def load_spec(p: Params = PAPER, *, effects: Iterable = (), scene: bool = False, timestep: float | None = None,
+              inertia_ratio: float = INERTIA_RATIO, track_hz: float | None = None) -> mujoco.MjSpec:
     """The moving-base variant of :func:`platform_sim.mjcf.load_spec`.
 
     Args:
         p: the parameters (gravity and friction included).
         effects: as for :func:`platform_sim.mjcf.load_spec`.
         scene: the scene (floor, light, camera) instead of the bare mechanism.
+        timestep: the physics step [s] (None: the MJCF's 0.1 ms). The loop closure's
+            time constant is then MuJoCo's floor of two steps (its ``refsafe``).
         inertia_ratio: base armature over the mechanism's mass or inertia about O.
-        track_hz: natural frequency of the base's tracking [Hz].
+        track_hz: natural frequency of the base's tracking [Hz] (None: :func:`tracking_hz`
+            of the step).
 
     Returns:
         The spec (not compiled) with the joints :data:`BASE_JOINTS`, their drives
         :data:`BASE_ACTUATORS` and the sensors ``psi``, ``psi_dot``, ``base_z``.
     """
-    spec = mjcf.load_spec(p, effects=effects, scene=scene)
+    spec = mjcf.load_spec(p, effects=effects, scene=scene, timestep=timestep)
     base = spec.body("base")
     # Joints of one body apply in their order: slide O first, then turn about the moved O.
     base.add_joint(name="base_z", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1], pos=[0, 0, 0])
@@ -81,7 +95,7 @@ def load_spec(p: Params = PAPER, *, effects: Iterable = (), scene: bool = False,
     # bias carries with the mechanism's. The armature below is the base's real inertia.
     base.mass, base.ipos, base.inertia = 1e-6, [0, 0, 0], [1e-12] * 3
     mass, inertia = _mechanism_inertia(spec)
-    wn = 2 * math.pi * track_hz
+    wn = 2 * math.pi * (track_hz if track_hz is not None else tracking_hz(spec.option.timestep))
     for joint, ref_inertia, weight in (("base_z", mass, mass * p.g), ("base_pitch", inertia, 0.0)):
         Mb = inertia_ratio * ref_inertia
         spec.joint(joint).armature = Mb
@@ -95,12 +109,44 @@ def load_spec(p: Params = PAPER, *, effects: Iterable = (), scene: bool = False,
                               ("psi_dot", mujoco.mjtSensor.mjSENS_JOINTVEL, "base_pitch"),
                               ("base_z", mujoco.mjtSensor.mjSENS_JOINTPOS, "base_z")):
         spec.add_sensor(name=name, type=kind, objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=joint)
+    _lighten(spec)
     return spec
+
+
+UNUSED_SENSORS = ("potential_energy", "kinetic_energy")
+"""Sensors of the mechanism's model that the bench does not read."""
+
+
+def _lighten(spec: mujoco.MjSpec) -> None:
+    """Leaves out of each physics step what the bench does not use: the energies (their
+    sensors and MuJoCo's energy computation, four times per RK4 step) and the constraint
+    islands (one island here: the loop closure; the results are bit for bit the same).
+    On a batch of plants the step then costs 0.81 to 0.87 of what it did (docs/stabilize.md §5)."""
+    for sensor in [s for s in spec.sensors if s.name in UNUSED_SENSORS]:
+        spec.delete(sensor)
+    spec.option.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+    spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
 
 
 def build_model(p: Params = PAPER, **kwargs) -> mujoco.MjModel:
     """Compiles :func:`load_spec` (same keyword arguments)."""
     return load_spec(p, **kwargs).compile()
+
+
+def variants(p: Params, effects: Iterable, per_plant: Iterable[Iterable], timestep: float | None = None) -> list:
+    """One model per plant: :func:`load_spec` with ``effects`` built once, then each
+    plant's own effects applied to a copy of it and compiled (a tenth of the cost of
+    building each from the file). The base's armature is the one of ``effects``'s
+    mechanism: a plant's own effects change the mechanism's inertia by far less than the
+    1e6 the armature exceeds it by."""
+    spec = load_spec(p, effects=effects, timestep=timestep)
+    out = []
+    for effs in per_plant:
+        s = spec.copy()
+        for e in effs:
+            e.modify_spec(s, p)
+        out.append(s.compile())
+    return out
 
 
 def _track_rate(model: mujoco.MjModel, joint: str) -> float:
@@ -130,13 +176,16 @@ def _impulse_steps(jump: float, t_imp: float, t_step: float, dt: float) -> list[
     return out
 
 
-def base_controls(model: mujoco.MjModel, motion: Disturbance, t0: float, nstep: int) -> np.ndarray:
+def base_controls(model: mujoco.MjModel, motion: Disturbance, t0: float, nstep: int,
+                  jumped: Iterable[float] = ()) -> np.ndarray:
     """The drives' ctrl for the physics steps starting at t0, t0 + dt, ..., shape (nstep, 2).
 
     Columns: ``base_z_drive``, ``base_pitch_drive`` (order of :data:`BASE_JOINTS`).
     Each step's ctrl is q̈_ref + k_p q_ref + k_d q̇_ref at the step's midpoint; a rate
-    jump is realized over two steps (:func:`_impulse_steps`).
+    jump is realized over two steps (:func:`_impulse_steps`), except those at the times
+    ``jumped`` [s], which the caller applies to the state (:func:`impulse_state`).
     """
+    jumped = tuple(jumped)
     dt = model.opt.timestep
     w = np.array([_track_rate(model, "base_z"), _track_rate(model, "base_pitch")])
     mid = t0 + dt * (np.arange(nstep) + 0.5)
@@ -145,6 +194,8 @@ def base_controls(model: mujoco.MjModel, motion: Disturbance, t0: float, nstep: 
     pos = np.stack([st.z, st.psi], -1)
     vel = np.stack([st.dz, st.dpsi], -1)
     for imp in motion.impulses:
+        if any(abs(imp.t - tj) < 1e-9 for tj in jumped):
+            continue
         first = int(math.floor((imp.t - t0) / dt + 1e-9))
         t_step = t0 + first * dt
         for col, jump in ((0, imp.dz), (1, imp.dpsi)):
@@ -158,20 +209,61 @@ def base_controls(model: mujoco.MjModel, motion: Disturbance, t0: float, nstep: 
     return acc + w**2 * pos + 2 * w * vel
 
 
+def impulse_state(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray,
+                  dpsi: float) -> tuple[np.ndarray, np.ndarray]:
+    """The full state just after the base's pitch rate jumps by ψ̇ += dpsi [rad/s] (a
+    footfall), ż unchanged, and the sensordata just before it (what a sample at the
+    footfall reads: the jump is not seen before the next one, as in the analytic loop).
+
+    An impact is an impulse: the base's DOFs receive generalized impulses p, the loop
+    closure its own (λ), and the velocities jump by Δv = M⁻¹ (B p + Jᵀ λ) with J Δv = 0
+    (J the loop closure's rows; M with the base's armature): p is chosen so that the
+    base's rates jump by exactly (0, dpsi), and the mechanism takes its share, as the
+    analytic model's M Δθ̇ = −N Δψ̇ (:func:`.moving_base.impulse_jump`, to 1e-13).
+    Positions do not jump. This is exact where the step-held drive realizes a jump over
+    two steps (:func:`base_controls`).
+    """
+    mujoco.mj_setState(model, data, state, simulation.FULL)
+    mujoco.mj_forward(model, data)
+    before = data.sensordata.copy()
+    nv = model.nv
+    rows = data.efc_type[:data.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+    J = data.efc_J[:data.nefc * nv].reshape(data.nefc, nv)[rows]
+    J = J[np.abs(J).sum(axis=1) > 0]  # the planar loop's closure has a row of zeros (across the plane)
+    base = [int(model.joint(n).dofadr[0]) for n in BASE_JOINTS]
+    E = np.zeros((nv, 2))
+    E[base, [0, 1]] = 1.0
+    rhs = np.ascontiguousarray(np.hstack([E, J.T]).T)
+    sol = np.empty_like(rhs)
+    mujoco.mj_solveM(model, data, sol, rhs)  # M⁻¹ by MuJoCo's own factorization of M
+    Mi_E, Mi_Jt = sol[:2].T, sol[2:].T
+    dv = Mi_E - Mi_Jt @ np.linalg.solve(J @ Mi_Jt, J @ Mi_E)  # velocity jumps per unit impulse on each base DOF
+    p = np.linalg.solve(dv[base], np.array([0.0, dpsi]))
+    data.qvel[:] = data.qvel + dv @ p
+    out = np.empty_like(state)
+    mujoco.mj_getState(model, data, out, simulation.FULL)
+    return out, before
+
+
 def actuator_index(model: mujoco.MjModel) -> dict[str, int]:
     """ctrl index of the motor and of the base drives, by name."""
     names = ("motor",) + tuple(BASE_ACTUATORS.values())
     return {n: int(model.actuator(n).id) for n in names}
 
 
-def initial_state(model: mujoco.MjModel, motion: Disturbance, theta0: float, p: Params = PAPER) -> np.ndarray:
+def initial_state(model: mujoco.MjModel, motion: Disturbance, theta0: float, p: Params = PAPER,
+                  force: float = 0.0) -> np.ndarray:
     """Full physics state at t = 0: the loop closed at θ0, at rest relative to the base,
-    the base on its prescribed motion (ψ(0), ψ̇(0), z(0), ż(0))."""
+    the base on its prescribed motion (ψ(0), ψ̇(0), z(0), ż(0)), and an actuator lag's
+    state at the command ``force`` [N] the motor has been given (it has been holding the
+    platform, §9: at rest)."""
     data = simulation.assemble(model, theta0, p)
     st = motion.state(np.array([0.0]))
     for joint, q, v in (("base_z", st.z, st.dz), ("base_pitch", st.psi, st.dpsi)):
         data.joint(joint).qpos = float(q[0])
         data.joint(joint).qvel = float(v[0])
+    if model.na:
+        data.act[int(model.actuator_actadr[model.actuator("motor").id])] = force
     mujoco.mj_forward(model, data)
     state = np.empty(mujoco.mj_stateSize(model, simulation.FULL))
     mujoco.mj_getState(model, data, state, simulation.FULL)
