@@ -26,7 +26,7 @@ from platform_sim import experiments as ex
 from platform_sim.diagnose import budget as budget_mod
 from platform_sim.diagnose import design, report
 from platform_sim.diagnose.design import PROFILES, best_profile, tell_apart
-from platform_sim.diagnose.selection import BUDGET, SCREENED
+from platform_sim.diagnose.selection import BUDGET, SCREENED, Workflow
 from platform_sim.errors import InputError
 from platform_sim.sensor import Sensor
 from platform_sim.synthesis import make_measurement
@@ -89,21 +89,39 @@ def test_dry_friction_at_the_motor_pivot_under_square_waves_and_a_chirp_is_found
 
 
 class Clock:
-    """A fake ``time.perf_counter`` that advances 1 s per reading."""
+    """A fake ``time.perf_counter`` that advances 1 s per reading, but while ``frozen``."""
 
     def __init__(self):
         self.t = 0.0
+        self.frozen = False
 
     def perf_counter(self):
-        self.t += 1.0
+        self.t += 0.0 if self.frozen else 1.0
         return self.t
+
+
+def frozen_in_the_baseline_fit(monkeypatch, clock: Clock) -> None:
+    """The clock stands still inside the baseline fit (which reads it after each
+    iteration), so that the readings a test counts are the selection's."""
+    inner = Workflow.fit_baseline
+
+    def fit_baseline(self):
+        clock.frozen = True
+        try:
+            return inner(self)
+        finally:
+            clock.frozen = False
+
+    monkeypatch.setattr(Workflow, "fit_baseline", fit_baseline)
 
 
 def test_a_budget_cut_stops_the_round_where_it_is_and_lists_what_was_not_fitted(monkeypatch):
     # The budget is read once when it starts and once before each fit: 6 s on a clock
     # that advances 1 s per reading leaves time for the first 5 readings (the round's start
     # and 4 fits), the rest of the round is cut.
-    monkeypatch.setattr(budget_mod, "time", Clock())
+    clock = Clock()
+    monkeypatch.setattr(budget_mod, "time", clock)
+    frozen_in_the_baseline_fit(monkeypatch, clock)
     ms = data.read_dataset(DEMO)
     d = dg.diagnose(ms, time_budget=6.0)
     assert d.budget_s == 6.0 and d.budget_ran_out.startswith("round 1:")
@@ -200,16 +218,19 @@ def test_time_budget_spent_writes_the_result_so_far(cli, tmp_path):
     out = tmp_path / "out"
     code, stdout, err = cli("diagnose", DEMO, "--out", out, "--time-budget", "0.001", "--no-render")
     assert code == 0 and "Traceback" not in err
-    assert "round 1 not started" in err  # the progress says why
+    # The budget runs out in the baseline fit's first iteration: it stops there, and no
+    # round starts (the progress says why).
+    assert "the baseline fit stopped after 1 iteration" in err and "round 1 not started" in err
     j = json.loads((out / "diagnosis.json").read_text())
+    base = "the baseline fit: stopped after 1 iteration, not converged"
     cut = f"round 1 not started: its {len(dg.catalogue())} candidates not fitted"
-    assert j["budget"]["time_budget_s"] == 0.001 and j["budget"]["ran_out"] == cut
-    assert j["budget"]["not_done"][0] == cut
+    assert j["budget"]["time_budget_s"] == 0.001 and j["budget"]["ran_out"] == base
+    assert j["budget"]["not_done"][:2] == [base, cut]
     assert sorted(nf["candidate"] for nf in j["not_fitted"]) == sorted(map(str, dg.catalogue()))
     assert {nf["reason"] for nf in j["not_fitted"]} == {"time budget"}
     assert j["effects"] == [] and j["explained"] is False and j["complete"] is False
     assert j["verdict"].startswith("Unfinished: the time budget (0.001 s) ran out") and "Best so far: nothing fitted" \
-        in j["verdict"] and f"Not done: {cut}" in j["verdict"]
+        in j["verdict"] and f"Not done: {base}" in j["verdict"] and cut in j["verdict"]
     assert "**Unfinished (time budget).**" in (out / "report.md").read_text()
     assert (out / "report.md").exists() and (out / "platform_updated.xml").exists()
 
@@ -363,3 +384,18 @@ def test_a_budget_spent_in_the_round_that_adds_one_effect_cuts_no_elimination(mo
     assert len(rounds) == 1 and rounds[0].accepted is not None
     assert [e.name for e in d.effects] == ["coulomb_friction"]
     assert d.budget_ran_out == "round 2 not started: its 1 candidates not fitted"
+
+
+def test_a_budget_spent_inside_the_baseline_fit_stops_it_there(monkeypatch):
+    """Finding 5 of issue 18: the baseline fit, which every later stage waits for, is cut
+    after the iteration in which the budget runs out (0.5 s on a clock advancing 1 s per
+    reading: after its first), and the diagnosis says it is unfinished and why."""
+    monkeypatch.setattr(budget_mod, "time", Clock())
+    d = dg.diagnose(data.read_dataset(DEMO), time_budget=0.5)
+    assert d.baseline.cut and not d.baseline.converged
+    assert d.baseline.iterations == 1
+    assert d.budget_ran_out == "the baseline fit: stopped after 1 iteration, not converged"
+    assert d.rounds == [] and d.effects == [] and not d.complete and not d.explained
+    cut = [nf for nf in d.not_fitted if nf["cause"] == BUDGET]
+    assert cut and all(nf["round"] == 1 for nf in cut)
+    assert d.verdict().startswith("Unfinished: the time budget (0.5 s) ran out")

@@ -60,6 +60,14 @@ def test_divergence_is_an_error_not_a_silent_reset(mj_model):
         simulation.simulate(mj_model, math.radians(-13), 1e5)
 
 
+@pytest.mark.parametrize("force, what", [(-1e9, "QACC"), (1e11, "CTRL")])
+def test_any_mujoco_warning_fails_the_run(mj_model, force, what):
+    """Issue 18: MuJoCo zeroes a huge control (CTRL) or resets the data (QACC) and warns;
+    the run would go on as a fall under no force, so the warning itself fails it."""
+    with pytest.raises(simulation.SimulationError, match=rf"^MuJoCo warned: Nan, Inf or huge value in {what}"):
+        simulation.simulate(mj_model, math.radians(-13), force, t_end=0.05)
+
+
 def test_run_that_never_reaches_25_deg_stops_at_t_max(mj_model):
     # From rest at 0 deg the fall takes ~0.2 s to reach 25 deg; t_max ends it first,
     # in the middle of a chunk.

@@ -77,6 +77,8 @@ def test_simulate_spatial_stops_as_section_10_says(cli, tmp_path):
     (["--model", "spatial", "--roll-deg", "120"], "--roll-deg must be a finite angle"),
     (["--model", "spatial", "--t-end", "1e9"], "--t-end must be in"),
     (["--roll-deg", "3", "--theta0-deg", "1"], "options of the spatial models"),
+    (["--model", "spatial", "--leg-force", "1e11", *["--leg-force", "0"] * 2],
+     "MuJoCo warned: Nan, Inf or huge value in CTRL"),
 ])
 def test_simulate_spatial_bad_input(cli, tmp_path, argv, message):
     code, _, err = cli("simulate", *argv, "--out", tmp_path / "x.csv")

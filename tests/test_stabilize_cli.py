@@ -238,7 +238,8 @@ def test_monte_carlo_results_do_not_depend_on_the_worker_processes(tmp_path, mon
 @pytest.mark.parametrize("extra, message", [
     (["--monte-carlo", "4"], "needs --diagnosis"),
     (["--diagnosis", "d.json"], "read by --monte-carlo N only"),
-    (["--monte-carlo", "4", "--diagnosis", "/nonexistent/diagnosis.json"], "cannot read the diagnosis"),
+    (["--monte-carlo", "4", "--diagnosis", "/nonexistent/diagnosis.json"], "cannot read: no such diagnosis file"),
+    (["--monte-carlo", "4", "--diagnosis", "/dev/zero"], "/dev/zero: is a character device, not a diagnosis file"),
     (["--monte-carlo", "0", "--diagnosis", "d.json"], "from 1 to 20000, got 0"),
     (["--monte-carlo", "1e12", "--diagnosis", "d.json"], "from 1 to 20000, got 1000000000000"),
     (["--monte-carlo", "20000", "--diagnosis", "d.json", "--t-end", "10"], "plant-steps"),

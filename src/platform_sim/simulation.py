@@ -172,14 +172,26 @@ def first_divergence(run: Run) -> int | None:
     return int(np.argmax(bad)) if np.any(bad) else None
 
 
-def _check(run: Run, label: str, warnings: Sequence[str] = ()) -> None:
+def check_warnings(warnings: Sequence[str]) -> None:
+    """Raises SimulationError on any MuJoCo warning of a batch.
+
+    MuJoCo warns where a step went wrong (a NaN or huge control, acceleration or
+    position) and then resets the data or zeroes the bad value, so the run goes on as a
+    plausible trajectory that is not the one asked for: none is reported. The handler is
+    process-wide, so a warning names no trajectory of the batch.
+    """
+    if warnings:
+        raise SimulationError(f"MuJoCo warned: {warnings[0].strip()} ({len(warnings)} warning"
+                              f"{'s' if len(warnings) > 1 else ''}; a run MuJoCo warned about is not reported)")
+
+
+def _check(run: Run, label: str) -> None:
     i = first_divergence(run)
     if i is not None:
         raise SimulationError(
             f"MuJoCo diverged{label} at t = {run.t[i]:.4g} s: "
             f"loop gap {run.loop_gap[i]:.3g} m, theta {float(run.theta[i]):.6g} rad "
             "(the force may be too large for the timestep)"
-            + (f"; MuJoCo: {warnings[0].strip()}" if warnings else "")
         )
 
 
@@ -242,8 +254,9 @@ def _rollout(models, states0, forces, nstep, nthread, datas=None):
         datas = [mujoco.MjData(model0) for _ in range(nthread)]
     with collect_warnings() as warnings:
         runs, final = rollout_runs(models, states0, ctrl, datas if nthread > 1 else datas[0])
+    check_warnings(warnings)
     for k, run in enumerate(runs):
-        _check(run, f" (trajectory {k})" if nbatch > 1 else "", warnings)
+        _check(run, f" (trajectory {k})" if nbatch > 1 else "")
     return runs, final
 
 

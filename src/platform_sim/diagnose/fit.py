@@ -20,7 +20,7 @@ from __future__ import annotations
 import io
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 import numpy as np
 import scipy.special
@@ -93,6 +93,8 @@ class Fit:
     z: np.ndarray | None = None
     theta_dot0: list = field(default_factory=list)
     theta_dot0_stderr: list = field(default_factory=list)
+    cut: bool = False
+    """Stopped by its ``stop`` test (the time budget) before it converged."""
     scored_only: bool = False
     """Its values were fitted elsewhere (other runs) and only scored here (:func:`evaluate`)."""
 
@@ -191,22 +193,17 @@ def _intervals(f: Fit, problem: Problem, r: np.ndarray, J: np.ndarray) -> None:
         i += 1
 
 
-class _Flat(Exception):
-    """Raised from the optimizer's ``iter_callback`` to stop it (see ``FTOL``)."""
+class _Stop(Exception):
+    """Raised from the optimizer's ``iter_callback`` to stop it: flat (see ``FTOL``), or
+    told to stop (``cut``)."""
 
-    def __init__(self, trace: list):
-        super().__init__("flat")
-        self.trace = trace
-
-
-def _stop_when_flat(trace: list) -> None:
-    last = trace[-1]
-    # The end point's entry has no step (and is past the loop): only iterations stop.
-    if last.step is not None and last.reduction < FTOL:
-        raise _Flat(trace)
+    def __init__(self, trace: list, cut: bool):
+        super().__init__("cut" if cut else "flat")
+        self.trace, self.cut = trace, cut
 
 
-def fit(problem: Problem, z0: np.ndarray, *, max_iters: int = 40) -> Fit:
+def fit(problem: Problem, z0: np.ndarray, *, max_iters: int = 40,
+        stop: Callable[[], bool] | None = None) -> Fit:
     """Bounded Levenberg-Marquardt from z0 (``mujoco.minimize.least_squares``).
 
     Its finite-difference Jacobian asks for all perturbed points in one call, so that one
@@ -219,6 +216,8 @@ def fit(problem: Problem, z0: np.ndarray, *, max_iters: int = 40) -> Fit:
         problem: what to fit.
         z0: start, shape (k,).
         max_iters: optimizer iterations.
+        stop: asked after each iteration; True ends the fit there, not converged and
+            ``cut`` (the time budget's test; None: never asked).
 
     Returns:
         The :class:`Fit`, with standard errors from the Jacobian at the optimum.
@@ -231,15 +230,25 @@ def fit(problem: Problem, z0: np.ndarray, *, max_iters: int = 40) -> Fit:
         nfev[0] += 1 if np.ndim(x) == 1 else np.shape(x)[1]
         return problem.residuals(x)
 
+    def after_iteration(trace: list) -> None:
+        last = trace[-1]
+        # The end point's entry has no step (and is past the loop): only iterations stop.
+        if last.step is not None and last.reduction < FTOL:
+            raise _Stop(trace, cut=False)
+        if stop is not None and stop():
+            raise _Stop(trace, cut=True)
+
+    cut = False
     try:
         x, trace = minimize.least_squares(
             z0, residual, bounds=(lo, hi), eps=FD_EPS, xtol=XTOL, x_scale="jac", mu_factor=MU_FACTOR,
             max_iter=max_iters, verbose=minimize.Verbosity.FULLITER, output=io.StringIO(),
-            iter_callback=_stop_when_flat,
+            iter_callback=after_iteration,
         )
         converged = not reached_cap(trace, x, max_iters, XTOL)
-    except _Flat as stop:
-        trace, converged = stop.trace, True
+    except _Stop as ended:
+        trace, cut = ended.trace, ended.cut
+        converged = not cut
     end = trace[-1]  # the iterate kept, with its residual and Jacobian
     z = np.ravel(end.candidate).copy()  # inside the bounds: the optimizer's box QP keeps it there
     r = np.ravel(end.residual)
@@ -247,7 +256,7 @@ def fit(problem: Problem, z0: np.ndarray, *, max_iters: int = 40) -> Fit:
     effs, th0, dot0 = problem.unpack(z)
     f = Fit(problem.cands, effs, th0, rss, problem.n, problem.k, bic(rss, problem.n, problem.k), problem.dt,
             nfev=nfev[0], z=z, theta_dot0=dot0, iterations=sum(e.step is not None for e in trace))
-    f.converged = converged
+    f.converged, f.cut = converged, cut
     _intervals(f, problem, r, end.jacobian)
     return f
 

@@ -267,9 +267,9 @@ class Workflow:
 
     def refit(self, cands: Sequence[Candidate], values: Sequence[Mapping], theta0: Sequence[float], dt: float,
               max_iters: int = POLISH_ITERS, sim: Simulator | None = None,
-              theta_dot0: Sequence[float] | None = None) -> Fit:
+              theta_dot0: Sequence[float] | None = None, stop: Callable[[], bool] | None = None) -> Fit:
         pb = Problem(self.sim if sim is None else sim, cands, self.sigma, dt)
-        f = fit(pb, pb.to_z(values, theta0, theta_dot0 or None), max_iters=max_iters)
+        f = fit(pb, pb.to_z(values, theta0, theta_dot0 or None), max_iters=max_iters, stop=stop)
         self.fits += 1
         self.iterations += f.iterations
         self.parameter_sets += f.nfev
@@ -292,7 +292,14 @@ class Workflow:
             raise InputError(f"{s.source}: the MuJoCo model diverges under the measured force (|force| up to "
                              f"{float(np.max(np.abs(s.force))):g} N): no model can be fitted to this run "
                              "(is the force in N?)")
-        return self.refit([], [], theta0, self.fit_dt)
+        # The one fit that can be cut inside: every later stage waits for it, and on many
+        # long runs it alone can outlast a user's budget.
+        f = self.refit([], [], theta0, self.fit_dt, stop=self.budget.expired)
+        if f.cut:
+            n = f"{f.iterations} iteration{'s' if f.iterations != 1 else ''}"
+            self.budget.cut(f"the baseline fit: stopped after {n}, not converged")
+            self.progress(f"time budget ({self.budget.seconds:g} s) spent: the baseline fit stopped after {n}")
+        return f
 
     def predictions(self, f: Fit, dt: float | None = None) -> list[np.ndarray]:
         """The model's measured θ per run [rad] (on the fit's timestep unless dt is given)."""

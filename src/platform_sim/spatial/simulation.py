@@ -123,16 +123,17 @@ def _run(sl: dict[str, slice], t: np.ndarray, sensors: np.ndarray, gaps: np.ndar
 
 
 def _check(t: np.ndarray, quat: np.ndarray, gap: np.ndarray, warnings: Sequence[str]) -> None:
-    """Raises SimulationError at the first sample whose orientation is not finite, whose loop
-    gap exceeds DIVERGENCE_GAP or whose time does not follow (MuJoCo reset its data)."""
+    """Raises SimulationError on any MuJoCo warning, or at the first sample whose
+    orientation is not finite, whose loop gap exceeds DIVERGENCE_GAP or whose time does
+    not follow (MuJoCo reset its data)."""
+    planar_sim.check_warnings(warnings)
     bad = ~np.all(np.isfinite(quat), axis=1) | ~(gap <= DIVERGENCE_GAP)
     bad[1:] |= ~(np.diff(t) > 0)
     if np.any(bad):
         i = int(np.argmax(bad))
         raise SimulationError(
             f"MuJoCo diverged at t = {t[i]:.4g} s: loop gap {gap[i]:.3g} m "
-            "(the forces may be too large for the timestep)"
-            + (f"; MuJoCo: {warnings[0].strip()}" if warnings else ""))
+            "(the forces may be too large for the timestep)")
 
 
 def simulate(model: mujoco.MjModel, R0, force: Forces = 0.0, *, sp: SpatialParams = SPATIAL,

@@ -28,7 +28,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from .. import analytic, effects as effects_mod
+from .. import analytic, effects as effects_mod, inputs
 from ..errors import InputError
 from ..kinematics import LoopClosureError
 from ..linearize import linearize
@@ -48,6 +48,10 @@ MARGIN_KEYS = ("gain_margin_db", "phase_margin_deg", "delay_margin_s", "s_max", 
 LOWER_IS_WORSE = ("gain_margin_db", "phase_margin_deg", "delay_margin_s")
 
 
+MAX_DIAGNOSIS_BYTES = 50_000_000
+"""Largest diagnosis.json read [bytes] (diagnose writes a few hundred kB)."""
+
+
 def read_intervals(path: str | Path) -> list[dict]:
     """The plant effects of a ``diagnosis.json``: [{"name", "where", "params": {p: (value, stderr)}}].
 
@@ -56,11 +60,8 @@ def read_intervals(path: str | Path) -> list[dict]:
     """
     path = Path(path)
     try:
-        if not path.is_file():
-            raise OSError("not a regular file")
-        if path.stat().st_size > 50_000_000:
-            raise OSError("larger than 50 MB")
-        doc = json.loads(path.read_text())
+        with inputs.open_text(path, "diagnosis", MAX_DIAGNOSIS_BYTES) as fh:
+            doc = json.load(fh)
         found = doc["effects"]
         out = []
         for e in found:
