@@ -51,7 +51,6 @@ from dataclasses import dataclass, field
 from typing import Callable, Literal, NamedTuple, Sequence, Union
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from . import kinematics, reactions
 from .kinematics import JOINTS
@@ -60,6 +59,14 @@ from .reference import THETA_STOP  # noqa: F401  (kept here for callers that imp
 from .trace import Trace
 
 ForceLike = Union[float, Callable[[float], float]]
+
+
+def solve_ivp(*args, **kwargs):
+    """``scipy.integrate.solve_ivp``, imported on first use: scipy.integrate adds 0.4 s to
+    the start of every command, most of which never integrate the analytic model."""
+    from scipy.integrate import solve_ivp as integrate
+
+    return integrate(*args, **kwargs)
 
 
 @dataclass(frozen=True)

@@ -44,7 +44,6 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
-from scipy.interpolate import UnivariateSpline
 from scipy.optimize import minimize_scalar
 
 from .. import analytic
@@ -107,6 +106,10 @@ def smooth(t: np.ndarray, theta: np.ndarray, sigma: float) -> tuple[np.ndarray, 
     Returns:
         θ [rad], θ̇ [rad/s], θ̈ [rad/s²], each shape (n,).
     """
+    # Imported here: scipy.interpolate adds 0.3 s to every command's start, and
+    # discovery runs only where the vocabulary falls short.
+    from scipy.interpolate import UnivariateSpline
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # FITPACK warns when it meets s only approximately
         sp = UnivariateSpline(t, theta, k=5, s=len(t) * sigma**2)

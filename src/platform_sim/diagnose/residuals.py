@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.stats
+import scipy.special
 
 from .runs import Series
 
@@ -50,7 +50,9 @@ def ljung_box(r: np.ndarray, lags: int) -> tuple[float, float]:
         return 0.0, 1.0
     rho = np.array([float(rc[k:] @ rc[:-k]) / den for k in range(1, lags + 1)])
     q = float(n * (n + 2) * np.sum(rho**2 / (n - np.arange(1, lags + 1))))
-    return q, float(scipy.stats.chi2.sf(q, lags))
+    # The χ² survival function (scipy.stats.chi2.sf's own kernel; scipy.stats would add
+    # 0.4 s to every command's start).
+    return q, float(scipy.special.chdtrc(lags, q))
 
 
 def white_lags(n: int) -> int:
