@@ -365,7 +365,11 @@ def main() -> None:
     if args.save:
         lines = buf.getvalue().splitlines()
         quoted = quotes.block([ln for ln in lines if not ln.startswith(" ")], "timing")["text"]
-        figs = {k: quotes.figure(v["value"], v["text"], v["check"]) for k, v in figures.items()}
+        # The docs quote the table's figures; the others are kept for the record.
+        shown = {q.key for f in quotes.markdown_files() for q in quotes.quotes_in(f) if q.source == "bench_diagnose"}
+        figs = {k: quotes.figure(v["value"], v["text"], v["check"],
+                                 None if k in shown else "a figure of the record, beside those docs/diagnose.md tabulates")
+                for k, v in figures.items()}
         figs["output"] = quotes.figure(lines, quoted, "timing")
         quotes.write("bench_diagnose", SOURCE, figs, machine=quotes.this_machine(), date=date, load=load)
 
