@@ -23,10 +23,13 @@ import pytest
 
 from platform_sim import PAPER, data, simulation
 from platform_sim import diagnose as dg
+from platform_sim.diagnose import report as report_mod
 from platform_sim.diagnose.updated_model import REPLAY_TOL
 from platform_sim import effects as fx
 from platform_sim.commands.simulate import make_measurement
 from platform_sim.sensor import Sensor
+
+from diagnose_fixtures import assert_same_diagnosis, untimed
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "validation" / "data"
@@ -208,22 +211,52 @@ def test_clean_data_get_no_effect():
     assert min(r.delta_bic for r in d.last_ranking()) > -dg.MARGIN
 
 
+TWO = (fx.make_effect("payload", mass=0.03, x=0.008, y=0.012),
+       fx.make_effect("coulomb_friction", "column_pivot", level=4e-4))
+
+
+@lru_cache(maxsize=None)
+def two_effects() -> dg.Diagnosis:
+    # Two effects at most: the round after (nothing helps) is what the clean-data test
+    # checks; here, which two are found and how well.
+    return dg.diagnose(measurements(TWO, seed=21), max_effects=2)
+
+
 def test_two_hidden_effects_are_both_found():
     """The paper's case: a larger load on the platform, and dry friction in its bearing.
 
     (With a payload to fit as well, friction at the column pivot and at the shaft pin come
     within the margin of each other below ~3e-4 N m on these three runs, and the diagnosis
     then reports them as ambiguous; at 4e-4 N m they are 25-35 apart.)"""
-    true = [fx.make_effect("payload", mass=0.03, x=0.008, y=0.012),
-            fx.make_effect("coulomb_friction", "column_pivot", level=4e-4)]
-    # Two effects at most: the round after (nothing helps, ~12 s) is what the clean-data
-    # test checks; here, which two are found and how well.
-    d = dg.diagnose(measurements(true, seed=21), max_effects=2)
+    true = list(TWO)
+    d = two_effects()
     assert sorted((e.name, e.where) for e in d.effects) == sorted((e.name, e.where) for e in true)
     for t in true:
         (f,) = [e for e in d.effects if e.name == t.name]
         assert max(param_errors(f, t).values()) <= PARAM_TOL, (str(f), str(t))
     assert math.degrees(d.rmse_after) <= RMSE_RATIO * NOISE_DEG
+
+
+@pytest.mark.slow
+def test_two_effects_are_found_alike_on_a_leaping_clock(monkeypatch):
+    """The two-effect set diagnosed with every clock of the time module leaping 1000 s
+    per reading (with no time budget nothing may read a clock to decide): the same
+    diagnosis.json as on the real clock, wall times aside."""
+    import time
+
+    ref = json.loads(json.dumps(report_mod._finite(two_effects().to_json())))
+    ms = measurements(TWO, seed=21)
+
+    def leap(state=[0.0]):
+        state[0] += 1000.0
+        return state[0]
+
+    for name in ("perf_counter", "monotonic", "time", "process_time"):
+        monkeypatch.setattr(time, name, leap)
+    d = dg.diagnose(ms, max_effects=2)
+    monkeypatch.undo()
+    assert_same_diagnosis(json.loads(json.dumps(report_mod._finite(d.to_json()))), ref)
+    assert sorted(e.name for e in d.effects) == ["coulomb_friction", "payload"]
 
 
 @lru_cache(maxsize=None)
@@ -348,18 +381,10 @@ def test_bad_csv_names_file_line_and_column(cli, tmp_path):
     assert not out.exists()
 
 
-def _untimed(x):
-    if isinstance(x, dict):
-        return {k: _untimed(v) for k, v in x.items() if k not in ("seconds", "elapsed_s")}
-    if isinstance(x, list):
-        return [_untimed(v) for v in x]
-    return x
-
-
 def test_same_inputs_same_diagnosis():
     a, b = (dg.diagnose(one_push_with_gain()).to_json() for _ in range(2))
     assert a["effects"][0]["name"] in ("actuator_offset", "actuator_gain")
-    assert json.dumps(_untimed(a), sort_keys=True) == json.dumps(_untimed(b), sort_keys=True)
+    assert json.dumps(untimed(a), sort_keys=True) == json.dumps(untimed(b), sort_keys=True)
 
 
 @pytest.mark.parametrize("spec", ["viscous_friction@column_pivot:coef=2e-6", "payload:mass=0.03,x=0.01,y=-0.005"])

@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
+import time
 from functools import lru_cache
 from pathlib import Path
 
@@ -23,9 +26,12 @@ from platform_sim import experiments as ex
 from platform_sim.diagnose import budget as budget_mod
 from platform_sim.diagnose import design, report
 from platform_sim.diagnose.design import PROFILES, best_profile, tell_apart
+from platform_sim.diagnose.selection import BUDGET, SCREENED, Workflow
 from platform_sim.errors import InputError
 from platform_sim.sensor import Sensor
 from platform_sim.synthesis import make_measurement
+
+from diagnose_fixtures import assert_same_diagnosis
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "validation" / "data"
@@ -66,65 +72,166 @@ def test_dry_friction_at_the_motor_pivot_under_square_waves_and_a_chirp_is_found
     assert (e.name, e.where) == ("coulomb_friction", "motor_pivot")
     ci = d.final.ci95[0]["level"]
     assert ci is not None and abs(e.values["level"] - FRICTION) <= ci
-    assert d.rmse_after <= dg.EXPLAINED_RATIO * d.sigma and d.explained
-    assert d.not_fitted == [] and d.budget_ran_out is None
-    # Every candidate of the round was fitted (the issue's failure: the true one, scored
-    # on the coarse grid only, was never fitted), and the pick on the finer step it needs.
+    assert d.rmse_after <= dg.EXPLAINED_RATIO * d.sigma and d.explained and d.complete
+    assert d.budget_ran_out is None
+    # Every candidate of the round was fitted or screened out with its reason, none left
+    # by a budget (the issue's failure: the true one, scored on the coarse grid only, was
+    # never fitted), and the pick is on the finer step it needs.
     (rd,) = d.rounds
-    assert all(r.fit is not None for r in rd.ranking)
+    assert all(nf["cause"] == SCREENED for nf in d.not_fitted)
+    assert {nf["candidate"] for nf in d.not_fitted} == {str(r.cand) for r in rd.ranking if r.fit is None}
     true = next(r for r in rd.ranking if r.cand == rd.accepted.cand)
     assert true.settled and true.fit.dt < d.fit_dt
+    # Each candidate screened out: its promise short of half the best ΔBIC seen before it.
+    for nf in d.not_fitted:
+        promise, best = (float(x.split(" ")[0].rstrip(")")) for x in nf["reason"].split("(dBIC ")[1:])
+        assert promise > 0.5 * best and best <= min(r.screen.delta_bic for r in rd.ranking)
 
 
 class Clock:
-    """A fake ``time.perf_counter`` that advances 1 s per reading."""
+    """A fake ``time.perf_counter`` that advances 1 s per reading, but while ``frozen``."""
 
     def __init__(self):
         self.t = 0.0
+        self.frozen = False
 
     def perf_counter(self):
-        self.t += 1.0
+        self.t += 0.0 if self.frozen else 1.0
         return self.t
+
+
+def frozen_in_the_baseline_fit(monkeypatch, clock: Clock) -> None:
+    """The clock stands still inside the baseline fit (which reads it after each
+    iteration), so that the readings a test counts are the selection's."""
+    inner = Workflow.fit_baseline
+
+    def fit_baseline(self):
+        clock.frozen = True
+        try:
+            return inner(self)
+        finally:
+            clock.frozen = False
+
+    monkeypatch.setattr(Workflow, "fit_baseline", fit_baseline)
 
 
 def test_a_budget_cut_stops_the_round_where_it_is_and_lists_what_was_not_fitted(monkeypatch):
     # The budget is read once when it starts and once before each fit: 6 s on a clock
     # that advances 1 s per reading leaves time for the first 5 readings (the round's start
     # and 4 fits), the rest of the round is cut.
-    monkeypatch.setattr(budget_mod, "time", Clock())
+    clock = Clock()
+    monkeypatch.setattr(budget_mod, "time", clock)
+    frozen_in_the_baseline_fit(monkeypatch, clock)
     ms = data.read_dataset(DEMO)
     d = dg.diagnose(ms, time_budget=6.0)
     assert d.budget_s == 6.0 and d.budget_ran_out.startswith("round 1:")
     (rd,) = d.rounds
     fitted = [r for r in rd.ranking if r.fit is not None]
     assert len(fitted) == 4
-    cut = [nf for nf in d.not_fitted if nf["reason"] == "time budget"]
-    assert len(cut) == len(rd.ranking) - 4 and all(nf["round"] == 1 for nf in cut)
-    # The cut candidates are those the screening ranked last (each special case moved
-    # just before the candidate nesting it).
+    cut = [nf for nf in d.not_fitted if nf["cause"] == BUDGET and nf["reason"] == "time budget"]
+    screened = [nf for nf in d.not_fitted if nf["cause"] == SCREENED]
+    assert len(cut) + len(screened) == len(rd.ranking) - 4 and all(nf["round"] == 1 for nf in cut) and cut
+    # The cut candidates are those the screening ranked after the fourth fit (each
+    # special case moved just before the candidate nesting it), but those it screened out.
     from platform_sim.diagnose.selection import _nested_first
 
-    order = _nested_first(sorted((r.screen for r in rd.ranking), key=lambda sc: sc.delta_bic))
-    assert [nf["candidate"] for nf in cut] == [str(sc.cand) for sc in order[4:]]
+    order = [str(sc.cand) for sc in _nested_first(sorted((r.screen for r in rd.ranking), key=lambda sc: sc.promise))]
+    fourth = max(order.index(str(r.cand)) for r in fitted)
+    assert [nf["candidate"] for nf in cut] == [c for c in order[fourth + 1:]
+                                               if c not in {nf["candidate"] for nf in screened}]
     # No leader could be settled on its timestep: nothing is added, nothing explained,
     # and the leader is listed as fitted on the fit timestep only.
     assert rd.accepted is None and d.effects == [] and not d.explained
+    leader = min(fitted, key=lambda r: r.delta_bic)
     unsettled = [nf["candidate"] for nf in d.not_fitted if "not settled" in nf["reason"]]
-    assert str(min(fitted, key=lambda r: r.delta_bic).cand) in unsettled
-    assert "The time budget (6 s) ran out: round 1:" in d.verdict() and "not_fitted" in d.verdict()
+    assert str(leader.cand) in unsettled
+    # Unfinished, and said so: the leader with its figures, never "no candidate explains".
+    j = d.to_json()
+    assert not d.complete and j["complete"] is False and j["explained"] is False
+    v = d.verdict()
+    assert v.startswith("Unfinished: the time budget (6 s) ran out before the diagnosis was complete")
+    rmse = math.degrees(leader.fit.rmse * d.sigma)
+    assert (f"Best so far: the leading candidate, {leader.cand} (dBIC {leader.delta_bic:+.1f}, fitted on the "
+            f"0.001 s step only, not settled on its accurate timestep), would bring the RMSE from "
+            f"{math.degrees(d.rmse_before):.4f} deg to {rmse:.4f} deg") in v
+    assert "No candidate" not in v and "explains" not in v
+    assert f"Not done: {d.budget_ran_out}" in v and "not_fitted" in v
+    assert j["budget"]["not_done"][0] == d.budget_ran_out == d.budget_cuts[0]
+
+
+class Leaping:
+    """A clock that jumps ``step`` seconds at every reading (a machine so slow that any
+    decision taken on a clock would come out otherwise); counts its readings."""
+
+    def __init__(self, step: float = 1000.0):
+        self.t, self.step, self.reads = 0.0, step, 0
+
+    def __call__(self) -> float:
+        self.t += self.step
+        self.reads += 1
+        return self.t
+
+
+def leaping_clocks(monkeypatch) -> Leaping:
+    """Every clock of the time module made one leaping clock."""
+    clock = Leaping()
+    for name in ("perf_counter", "monotonic", "time", "process_time"):
+        monkeypatch.setattr(time, name, clock)
+    return clock
+
+
+def test_with_no_time_budget_no_clock_decides_anything(demo_out, monkeypatch):
+    """The demo with default options on a clock that leaps 1000 s per reading gives the
+    command's diagnosis.json (made on the real clock): the same effects, values to 1e-9,
+    verdict and every check. The budget itself never reads a clock then."""
+    j_ref = json.loads((demo_out / "diagnosis.json").read_text())
+    ms = data.read_dataset(DEMO)
+    clock = leaping_clocks(monkeypatch)
+    b = budget_mod.Budget(None, clock=clock)
+    assert not b.expired() and b.left() == math.inf and clock.reads == 0
+    d = dg.diagnose(ms)
+    monkeypatch.undo()
+    assert clock.reads > 0  # the wall times reported read it: they decide nothing
+    j = json.loads(json.dumps(report._finite(d.to_json())))
+    assert j["complete"] is True and j["explained"] is True and j_ref["complete"] is True
+    assert_same_diagnosis(j, j_ref)
+
+
+@pytest.mark.slow
+def test_under_load_the_command_gives_the_same_diagnosis(demo_out, tmp_path):
+    """The demo through the command while two busy processes share the cores: the same
+    diagnosis.json as the session's (made at whatever load the suite ran at)."""
+    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    try:
+        out = tmp_path / "out"
+        subprocess.run([sys.executable, "-m", "platform_sim", "diagnose", str(DEMO), "--out", str(out), "--quiet",
+                        "--no-render"], check=True, stdout=subprocess.DEVNULL, timeout=1800)
+    finally:
+        for p in busy:
+            p.kill()
+            p.wait()
+    assert_same_diagnosis(json.loads((out / "diagnosis.json").read_text()),
+                          json.loads((demo_out / "diagnosis.json").read_text()))
 
 
 def test_time_budget_spent_writes_the_result_so_far(cli, tmp_path):
     out = tmp_path / "out"
     code, stdout, err = cli("diagnose", DEMO, "--out", out, "--time-budget", "0.001", "--no-render")
     assert code == 0 and "Traceback" not in err
-    assert "round 1 not started" in err  # the progress says why
+    # The budget runs out in the baseline fit's first iteration: it stops there, and no
+    # round starts (the progress says why).
+    assert "the baseline fit stopped after 1 iteration" in err and "round 1 not started" in err
     j = json.loads((out / "diagnosis.json").read_text())
-    assert j["budget"] == {"time_budget_s": 0.001, "ran_out": f"round 1 not started: its {len(dg.catalogue())} "
-                                                             "candidates not fitted"}
+    base = "the baseline fit: stopped after 1 iteration, not converged"
+    cut = f"round 1 not started: its {len(dg.catalogue())} candidates not fitted"
+    assert j["budget"]["time_budget_s"] == 0.001 and j["budget"]["ran_out"] == base
+    assert j["budget"]["not_done"][:2] == [base, cut]
     assert sorted(nf["candidate"] for nf in j["not_fitted"]) == sorted(map(str, dg.catalogue()))
     assert {nf["reason"] for nf in j["not_fitted"]} == {"time budget"}
-    assert j["effects"] == [] and j["explained"] is False and "time budget" in j["verdict"]
+    assert j["effects"] == [] and j["explained"] is False and j["complete"] is False
+    assert j["verdict"].startswith("Unfinished: the time budget (0.001 s) ran out") and "Best so far: nothing fitted" \
+        in j["verdict"] and f"Not done: {base}" in j["verdict"] and cut in j["verdict"]
+    assert "**Unfinished (time budget).**" in (out / "report.md").read_text()
     assert (out / "report.md").exists() and (out / "platform_updated.xml").exists()
 
 
@@ -221,19 +328,22 @@ def test_an_ambiguity_in_the_report_names_the_profile(tmp_path):
 # a candidate decided by the special case it nests
 
 
-def test_stribeck_is_not_fitted_where_its_coulomb_case_does_not_help(demo_out):
-    """The demo's round 2 (nothing helps): Stribeck friction at each joint whose Coulomb
-    friction (static = kinetic) gains less than the margin is listed as decided by it,
-    and neither the verdict nor the round's line counts it as a fit not made."""
-    from platform_sim.diagnose.selection import MARGIN, NESTED
+def test_candidates_decided_by_their_special_case_or_the_screening_are_not_fits_not_made(demo_out):
+    """The demo's round 2 (nothing helps): no candidate is fitted; each is listed in
+    not_fitted as decided by its special case (Stribeck friction whose Coulomb case does
+    not help) or by the screening (its promise short of half the margin), and neither
+    the verdict nor the round's line counts it as a fit not made."""
+    from platform_sim.diagnose.selection import MARGIN, NESTED, SCREENED
 
     j = json.loads((demo_out / "diagnosis.json").read_text())
-    nested = [nf for nf in j["not_fitted"] if nf["cause"] == NESTED]
-    assert {nf["candidate"].split("@")[0] for nf in nested} == {"stribeck_friction"} and len(nested) >= 1
-    assert all(nf["round"] == 2 for nf in nested)  # round 1: Coulomb friction helps at every joint
-    for nf in nested:
-        dbic = float(nf["reason"].split("does not help (dBIC ")[1].split(")")[0])
-        assert dbic > -MARGIN
+    second = [nf for nf in j["not_fitted"] if nf["round"] == 2]
+    assert len(second) == len(dg.catalogue()) - 1
+    assert all(nf["cause"] in (NESTED, SCREENED) for nf in second)
+    for nf in second:
+        if nf["cause"] == SCREENED:
+            promise = float(nf["reason"].split("promise (dBIC ")[1].split(" ")[0])
+            assert promise > -0.5 * MARGIN
+    assert {r["scored_by"] for r in j["rounds"][1]["ranking"]} <= {"screen", "linear prediction"}
     printed = (demo_out.parent / "printed.txt").read_text()
     assert "not made" not in j["verdict"] and "not fitted" not in printed
 
@@ -274,3 +384,18 @@ def test_a_budget_spent_in_the_round_that_adds_one_effect_cuts_no_elimination(mo
     assert len(rounds) == 1 and rounds[0].accepted is not None
     assert [e.name for e in d.effects] == ["coulomb_friction"]
     assert d.budget_ran_out == "round 2 not started: its 1 candidates not fitted"
+
+
+def test_a_budget_spent_inside_the_baseline_fit_stops_it_there(monkeypatch):
+    """Finding 5 of issue 18: the baseline fit, which every later stage waits for, is cut
+    after the iteration in which the budget runs out (0.5 s on a clock advancing 1 s per
+    reading: after its first), and the diagnosis says it is unfinished and why."""
+    monkeypatch.setattr(budget_mod, "time", Clock())
+    d = dg.diagnose(data.read_dataset(DEMO), time_budget=0.5)
+    assert d.baseline.cut and not d.baseline.converged
+    assert d.baseline.iterations == 1
+    assert d.budget_ran_out == "the baseline fit: stopped after 1 iteration, not converged"
+    assert d.rounds == [] and d.effects == [] and not d.complete and not d.explained
+    cut = [nf for nf in d.not_fitted if nf["cause"] == BUDGET]
+    assert cut and all(nf["round"] == 1 for nf in cut)
+    assert d.verdict().startswith("Unfinished: the time budget (0.5 s) ran out")

@@ -238,8 +238,8 @@ def run_diagnose_demo(tmp: Path) -> Path:
     out.parent.mkdir(exist_ok=True)
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
-        # The docs quote the demo's whole diagnosis: a busy machine must not cut it short.
-        code = main(["diagnose", str(DEMO), "--out", str(out), "--no-render", "--time-budget", "600"])
+        # With its default options: no time limit, the same diagnosis at any load.
+        code = main(["diagnose", str(DEMO), "--out", str(out), "--no-render"])
     if code != 0:
         raise RuntimeError(f"diagnose exited {code}: {printed.getvalue()}")
     (out.parent / "printed.txt").write_text(printed.getvalue())
@@ -445,14 +445,15 @@ def collect_stabilize_step(dev: dict[str, float]) -> dict[str, dict]:
 # constants of the code and the demo data set quoted as numbers
 
 DIAGNOSE_HOMES = ("platform_sim.data", *(f"platform_sim.diagnose.{m}" for m in (
-    "runs", "noise", "timestep", "selection", "residuals", "fit", "updated_model", "budget", "outliers", "start",
-    "design")))
+    "runs", "noise", "timestep", "selection", "screening", "rollouts", "residuals", "fit", "updated_model", "budget",
+    "outliers", "start", "design")), "platform_sim.stepping")
 """Where the constants docs/diagnose.md quotes as `NAME` = value live."""
 DIAGNOSE_CONSTANTS = (
-    "MIN_SAMPLES", "MAX_FILE_BYTES", "MAX_SAMPLES", "NOISE_FLOOR", "DEFAULT_TIME_BUDGET", "REPLAY_TOL",
+    "MIN_SAMPLES", "MAX_FILE_BYTES", "MAX_SAMPLES", "NOISE_FLOOR", "REPLAY_TOL",
     "QUANTUM_SHARE", "CLIP", "EVEN_RTOL", "MARGIN", "EXPLAINED_RATIO", "WHITE_LAGS", "WHITE_ALPHA", "MAX_DESIGNED",
     "THRESHOLD", "SIDE", "MAX_SHARE", "Z_MOVING", "FTOL", "NULL_EIGENVALUE", "FIT_DT_MAX", "DT_BIC_BUDGET",
-    "STAGE_A_ITERS", "SHORT_HORIZON", "POLISH_ITERS", "MAX_RUNS", "MAX_SIMULATED_S", "MAX_NAME")
+    "STAGE_A_ITERS", "SHORT_HORIZON", "POLISH_ITERS", "MAX_RUNS", "MAX_SIMULATED_S", "MAX_NAME",
+    "LINEAR_STEP", "TRUST", "FIT_SHARE", "HALF_STEP_FACTOR", "SHORT_SHARE", "STRETCH", "CUT", "CHUNK_WORK")
 PERCENT = ("MAX_SHARE",)
 """Shares docs/diagnose.md writes in per cent."""
 NUMBER_WORDS = {11: "eleven"}

@@ -85,8 +85,14 @@ def sensor_slices(model: mujoco.MjModel) -> dict[str, slice]:
     return out
 
 
-def assemble(model: mujoco.MjModel, theta0: float, p: Params = PAPER) -> mujoco.MjData:
+def assemble(model: mujoco.MjModel, theta0: float, p: Params = PAPER, data: mujoco.MjData | None = None
+             ) -> mujoco.MjData:
     """Data at rest at θ0 with the loop closed by the closed-form kinematics.
+
+    Args:
+        model, theta0 [rad], p: the model, the angle and the parameters it was built from.
+        data: an MjData of the model's size to reset and reuse (None: a new one; making
+            one costs more than the assembly itself).
 
     Raises:
         kinematics.LoopClosureError: if the loop cannot close at θ0, or the assembled
@@ -95,7 +101,10 @@ def assemble(model: mujoco.MjModel, theta0: float, p: Params = PAPER) -> mujoco.
     if not math.isfinite(theta0):
         raise kinematics.LoopClosureError(f"theta0 must be a finite angle, got {theta0!r}")
     kin = kinematics.evaluate(theta0, p)
-    data = mujoco.MjData(model)
+    if data is None:
+        data = mujoco.MjData(model)
+    else:
+        mujoco.mj_resetData(model, data)
     data.joint("column_pivot").qpos = theta0
     data.joint("motor_pivot").qpos = float(kin.alpha)
     data.joint("shaft_slide").qpos = float(kin.S)
@@ -109,9 +118,10 @@ def assemble(model: mujoco.MjModel, theta0: float, p: Params = PAPER) -> mujoco.
     return data
 
 
-def initial_state(model: mujoco.MjModel, theta0: float, p: Params = PAPER) -> np.ndarray:
-    """The full physics state of :func:`assemble`, shape (nstate,)."""
-    data = assemble(model, theta0, p)
+def initial_state(model: mujoco.MjModel, theta0: float, p: Params = PAPER, data: mujoco.MjData | None = None
+                  ) -> np.ndarray:
+    """The full physics state of :func:`assemble` (data: see there), shape (nstate,)."""
+    data = assemble(model, theta0, p, data)
     state = np.empty(mujoco.mj_stateSize(model, FULL))
     mujoco.mj_getState(model, data, state, FULL)
     return state
@@ -162,19 +172,31 @@ def first_divergence(run: Run) -> int | None:
     return int(np.argmax(bad)) if np.any(bad) else None
 
 
-def _check(run: Run, label: str, warnings: Sequence[str] = ()) -> None:
+def check_warnings(warnings: Sequence[str]) -> None:
+    """Raises SimulationError on any MuJoCo warning of a batch.
+
+    MuJoCo warns where a step went wrong (a NaN or huge control, acceleration or
+    position) and then resets the data or zeroes the bad value, so the run goes on as a
+    plausible trajectory that is not the one asked for: none is reported. The handler is
+    process-wide, so a warning names no trajectory of the batch.
+    """
+    if warnings:
+        raise SimulationError(f"MuJoCo warned: {warnings[0].strip()} ({len(warnings)} warning"
+                              f"{'s' if len(warnings) > 1 else ''}; a run MuJoCo warned about is not reported)")
+
+
+def _check(run: Run, label: str) -> None:
     i = first_divergence(run)
     if i is not None:
         raise SimulationError(
             f"MuJoCo diverged{label} at t = {run.t[i]:.4g} s: "
             f"loop gap {run.loop_gap[i]:.3g} m, theta {float(run.theta[i]):.6g} rad "
             "(the force may be too large for the timestep)"
-            + (f"; MuJoCo: {warnings[0].strip()}" if warnings else "")
         )
 
 
 def rollout_runs(models, states0: np.ndarray, ctrl: np.ndarray, datas, pool: rollout.Rollout | None = None,
-                 before_step: stepping.Hook | None = None) -> tuple[list[Run], np.ndarray]:
+                 before_step: stepping.Hook | None = None, chunk: int | None = None) -> tuple[list[Run], np.ndarray]:
     """Steps a batch through ``mujoco.rollout`` and returns its :class:`Run` s, unchecked.
 
     Args:
@@ -185,6 +207,12 @@ def rollout_runs(models, states0: np.ndarray, ctrl: np.ndarray, datas, pool: rol
         pool: a persistent ``rollout.Rollout`` (its threads are reused), or None.
         before_step: a state-dependent applied force (:data:`stepping.Hook`); with one,
             the batch is stepped in Python (:func:`stepping.rollout`).
+        chunk: the most steps of one ``mujoco.rollout`` call (None: all in one), so that
+            Python regains control between calls (a signal handler runs there: a long C
+            call cannot be interrupted). Each call starts from the full-physics state the
+            last ended on, which is the same to the bit as one call only for models
+            whose solver is not warm-started (``mjDSBL_WARMSTART``: the warm start is no
+            part of that state).
 
     Returns:
         (runs, final states of shape (nbatch, nstate)); MuJoCo's warnings are left to the
@@ -194,11 +222,21 @@ def rollout_runs(models, states0: np.ndarray, ctrl: np.ndarray, datas, pool: rol
     if before_step is not None or any(map(stepping.needs_stepping, [models] if models is model0 else models)):
         # MuJoCo lacks rate-dependent dry friction and per-step callbacks in rollout: the
         # one workaround (stepping.py).
+        run = rollout.rollout if pool is None else pool.rollout
         states, sensors = stepping.rollout(models, datas if isinstance(datas, mujoco.MjData) else datas[0],
-                                           states0, ctrl, before_step)
+                                           states0, ctrl, before_step, run, datas)
     else:
         run = rollout.rollout if pool is None else pool.rollout
-        states, sensors = run(models, datas, states0, ctrl)
+        nstep = ctrl.shape[1]
+        if chunk is None or nstep <= chunk:
+            states, sensors = run(models, datas, states0, ctrl)
+        else:
+            parts, start = [], states0
+            for a in range(0, nstep, chunk):
+                parts.append(run(models, datas, start, np.ascontiguousarray(ctrl[:, a:a + chunk])))
+                start = parts[-1][0][:, -1]
+            states = np.concatenate([p[0] for p in parts], axis=1)
+            sensors = np.concatenate([p[1] for p in parts], axis=1)
     return _runs_from(model0, states, sensors, ctrl), states[:, -1]
 
 
@@ -216,8 +254,9 @@ def _rollout(models, states0, forces, nstep, nthread, datas=None):
         datas = [mujoco.MjData(model0) for _ in range(nthread)]
     with collect_warnings() as warnings:
         runs, final = rollout_runs(models, states0, ctrl, datas if nthread > 1 else datas[0])
+    check_warnings(warnings)
     for k, run in enumerate(runs):
-        _check(run, f" (trajectory {k})" if nbatch > 1 else "", warnings)
+        _check(run, f" (trajectory {k})" if nbatch > 1 else "")
     return runs, final
 
 

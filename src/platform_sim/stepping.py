@@ -41,6 +41,10 @@ Stribeck effect found.
 
 The loop reproduces ``mujoco.rollout``'s records (state after each step, sensors at its
 start) and is bit-identical to it when the excess is zero (tests/test_rig_effects.py).
+Where a trajectory's Stribeck joints all turn faster than ``CUT`` speeds, the excess is
+left out (below exp(−36) of it) and ``mujoco.rollout`` steps those stretches, in threads:
+for diagnose's models (the solver started cold each step) the result is the loop's to
+the bit (:func:`rollout`). A load friction is stepped in Python throughout.
 """
 
 from __future__ import annotations
@@ -61,6 +65,15 @@ fits of Stribeck friction to data without it spend their evaluations there."""
 BAND = 3.0
 """Below this many Stribeck speeds the acceleration is computed (``mj_forward``) rather
 than taken from the last step."""
+CUT = 6.0
+"""Beyond this many Stribeck speeds the excess (below exp(−36) ≈ 2e-16 of static −
+kinetic: round-off) is left out, so that the model is the compiled one there and
+``mujoco.rollout`` steps it."""
+STRETCH = 100
+"""Steps of one stretch of :func:`rollout`: run in C where the joints stay fast."""
+FAST_MARGIN = 1.5
+"""A stretch is tried in C when every Stribeck joint starts it beyond this many times
+``CUT`` speeds (a stretch that slows below ``CUT`` is stepped again in Python)."""
 PREFIX = "stribeck_friction@"
 """Name prefix of the custom numeric elements that mark a Stribeck effect."""
 LOAD_PREFIX = "load_friction@"
@@ -90,6 +103,10 @@ class _Joint(NamedTuple):
     where: str = ""
     arm: float = 0.0
     """Σ arm of the ``load_friction`` effects there [m]: the level rises by arm · |F_J|."""
+    band: float = 0.0
+    """``BAND`` times the largest Stribeck speed: below, the acceleration is computed."""
+    cut: float = 0.0
+    """``CUT`` times the largest Stribeck speed: beyond, the excess is left out."""
 
 
 def _effects(model: mujoco.MjModel) -> dict[str, tuple[list, float]]:
@@ -125,7 +142,8 @@ def _plan(model: mujoco.MjModel) -> list[_Joint]:
         else:
             dof = int(model.joint(where).dofadr[0])
             rate, array, index = ((dof, 1.0),), model.dof_frictionloss, dof
-        out.append(_Joint(array, index, float(array[index]), rate, tuple(items), where, arm))
+        top = max((sp for _, sp in items), default=0.0)
+        out.append(_Joint(array, index, float(array[index]), rate, tuple(items), where, arm, BAND * top, CUT * top))
     return out
 
 
@@ -165,10 +183,108 @@ Hook = Callable[[mujoco.MjModel, mujoco.MjData], None]
 state (a force that depends on it, which ``mujoco.rollout`` cannot apply)."""
 
 
+def _level(j: _Joint, vm: float, load: float) -> float:
+    """The joint's level for a step whose mid-step rate is vm [per s] and whose
+    load-friction level is ``load``: the compiled level, the Stribeck excess at vm (left
+    out beyond ``CUT`` speeds: then, with no load friction, the level is the compiled one
+    exactly, as ``mujoco.rollout`` has it) and the load's."""
+    return j.base + (_excess(j, vm) if abs(vm) < j.cut else 0.0) + load
+
+
+class _Loop(NamedTuple):
+    """Where the Python loop of one trajectory stands between two stretches."""
+
+    v_prev: list
+    """The rates at the start of the step before (at the first step: its own)."""
+    loads: list
+    """The load-friction levels of the last step (0 before the first)."""
+
+
+def _segment(m: mujoco.MjModel, data: mujoco.MjData, plan: list[_Joint], ctrl: np.ndarray, at: _Loop,
+             first: bool, states: np.ndarray, sensors: np.ndarray, before_step: Hook | None = None) -> _Loop:
+    """Steps data (at the state of the first step) through ``len(ctrl)`` steps in Python,
+    setting each joint's level before each step (see the module docstring); records as
+    ``mujoco.rollout`` does. ``first``: the first step is the trajectory's."""
+    qvel, dctrl, dt = data.qvel, data.ctrl, m.opt.timestep
+    rates = [j.rate for j in plan]
+    v_prev, loads = at.v_prev, list(at.loads)
+    held = loads
+    loaded = any(j.arm > 0 for j in plan)
+    for i in range(ctrl.shape[0]):
+        dctrl[:] = ctrl[i]
+        if before_step is not None:
+            before_step(m, data)
+        v_now = [_rate(r, qvel) for r in rates]
+        if loaded:
+            before = list(loads)
+            start = first and i == 0
+            _load_levels(m, data, plan, loads, v_now, LOAD_START_SWEEPS if start else 1)
+            # The level at mid-step, extrapolated from the last two steps' (held over the
+            # step, the level of its start makes the error first order).
+            held = loads if start else [max(ld + 0.5 * (ld - b0), 0.0) for ld, b0 in zip(loads, before)]
+        if any(abs(v) < j.band for v, j in zip(v_now, plan)):
+            # Near rest the rate's history says nothing of a break-away: the
+            # acceleration at the current level does.
+            for j, v, ld in zip(plan, v_now, loads):
+                j.array[j.index] = j.base + _excess(j, v) + ld
+            mujoco.mj_forward(m, data)
+            acc = [_rate(r, data.qacc) for r in rates]
+        else:
+            acc = [(v - v0) / dt for v, v0 in zip(v_now, v_prev)]
+        for j, v, a, ld in zip(plan, v_now, acc, held):
+            # The level at the rate of mid-step (held over the step, the level of its
+            # start makes the error first order in dt).
+            j.array[j.index] = _level(j, v + 0.5 * dt * a, ld)
+        v_prev = v_now
+        mujoco.mj_step(m, data)
+        mujoco.mj_getState(m, data, states[i], FULL)
+        sensors[i] = data.sensordata
+    return _Loop(v_prev, loads)
+
+
+def _rates_of(j: _Joint, rows: np.ndarray, qv: int) -> np.ndarray:
+    """The joint's rate at each full-physics state of ``rows`` (shape (n, nstate); qvel
+    starts at column ``qv``), shape (n,): the arithmetic of :func:`_rate`, elementwise."""
+    out = 0
+    for d, c in j.rate:
+        out = out + c * rows[:, qv + d]
+    return np.asarray(out, dtype=float)
+
+
+def _fast(m: mujoco.MjModel, plan: list[_Joint], start: np.ndarray, states: np.ndarray, v_prev: list) -> bool:
+    """Whether a stretch that ``mujoco.rollout`` stepped from the state ``start`` (its
+    states after each step: ``states``) is what :func:`_segment` would have stepped:
+    at every step every Stribeck joint beyond its band and its mid-step rate beyond
+    ``CUT`` speeds (the same decisions on the same numbers, elementwise), so its level
+    is the compiled one. ``v_prev``: the rates at the start of the step before the first.
+    Never for a load friction, whose level moves with the pin's force at every step."""
+    if any(j.arm > 0 for j in plan):
+        return False
+    dt, qv = m.opt.timestep, 1 + m.nq  # the full-physics state is (time, qpos, qvel, ...)
+    rows = np.concatenate([start[None], states[:-1]])  # the state at the start of each step
+    for j, v0 in zip(plan, v_prev):
+        v = _rates_of(j, rows, qv)
+        prev = np.concatenate([[v0], v[:-1]])
+        if np.any(np.abs(v) < j.band) or np.any(np.abs(v + 0.5 * dt * ((v - prev) / dt)) < j.cut):
+            return False
+    return True
+
+
 def rollout(models: mujoco.MjModel | Sequence[mujoco.MjModel], data: mujoco.MjData, states0: np.ndarray,
-            ctrl: np.ndarray, before_step: Hook | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """``mujoco.rollout.rollout`` for models with Stribeck friction or a state-dependent
-    applied force, stepped in Python.
+            ctrl: np.ndarray, before_step: Hook | None = None, run: Callable | None = None,
+            datas=None) -> tuple[np.ndarray, np.ndarray]:
+    """``mujoco.rollout.rollout`` for models with Stribeck or load friction or a
+    state-dependent applied force, stepped in Python where it has to be.
+
+    Where every Stribeck joint of a trajectory turns faster than ``CUT`` speeds (and it
+    has no load friction), its level is the compiled one, and ``mujoco.rollout`` (``run``,
+    in threads) steps it: the trajectories go in stretches of ``STRETCH`` steps, each
+    stretch run in C for those that were fast at its start and kept where it stayed fast
+    throughout (checked on its states, the same decisions as the loop's on the same
+    numbers), stepped in Python otherwise. With models whose solver starts each step cold
+    (no warm start carried from step to step, ``mjDSBL_WARMSTART``: diagnose's) this is
+    the Python loop to the bit; other models, or a ``before_step`` hook, are stepped in
+    Python throughout.
 
     Args:
         models: one model, or one per trajectory (same sizes).
@@ -176,6 +292,8 @@ def rollout(models: mujoco.MjModel | Sequence[mujoco.MjModel], data: mujoco.MjDa
         states0: initial full-physics states, shape (nbatch, nstate).
         ctrl: the controls at each step, shape (nbatch, nstep, nu).
         before_step: see :data:`Hook`; None: no applied force.
+        run: ``mujoco.rollout.rollout`` or a pool's ``rollout`` (None: the loop alone).
+        datas: the MjData (one per thread, or one) ``run`` is given.
 
     Returns:
         (states after each step, shape (nbatch, nstep, nstate); sensordata at the start
@@ -187,48 +305,56 @@ def rollout(models: mujoco.MjModel | Sequence[mujoco.MjModel], data: mujoco.MjDa
     m0 = models[0]
     states = np.empty((nbatch, nstep, mujoco.mj_stateSize(m0, FULL)))
     sensors = np.empty((nbatch, nstep, m0.nsensordata))
-    for b, m in enumerate(models):
-        plan = _plan(m)
-        mujoco.mj_resetData(m, data)
-        mujoco.mj_setState(m, data, states0[b], FULL)
-        qvel, dctrl, state_b, sensor_b = data.qvel, data.ctrl, states[b], sensors[b]
-        dt = m.opt.timestep
-        rates = [j.rate for j in plan]
-        band = [BAND * max((sp for _, sp in j.excess), default=0.0) for j in plan]
-        v_prev = [_rate(r, qvel) for r in rates]
-        loads = [0.0] * len(plan)
-        held = loads
-        loaded = any(j.arm > 0 for j in plan)
-        try:
-            for i in range(nstep):
-                dctrl[:] = ctrl[b, i]
-                if before_step is not None:
-                    before_step(m, data)
-                v_now = [_rate(r, qvel) for r in rates]
-                if loaded:
-                    before = list(loads)
-                    _load_levels(m, data, plan, loads, v_now, LOAD_START_SWEEPS if i == 0 else 1)
-                    # The level at mid-step, extrapolated from the last two steps' (held
-                    # over the step, the level of its start makes the error first order).
-                    held = loads if i == 0 else [max(ld + 0.5 * (ld - b0), 0.0) for ld, b0 in zip(loads, before)]
-                if any(abs(v) < w for v, w in zip(v_now, band)):
-                    # Near rest the rate's history says nothing of a break-away: the
-                    # acceleration at the current level does.
-                    for j, v, ld in zip(plan, v_now, loads):
-                        j.array[j.index] = j.base + _excess(j, v) + ld
-                    mujoco.mj_forward(m, data)
-                    acc = [_rate(r, data.qacc) for r in rates]
-                else:
-                    acc = [(v - v0) / dt for v, v0 in zip(v_now, v_prev)]
-                for j, v, a, ld in zip(plan, v_now, acc, held):
-                    # The level at the rate of mid-step (held over the step, the level
-                    # of its start makes the error first order in dt).
-                    j.array[j.index] = j.base + _excess(j, v + 0.5 * dt * a) + ld
-                v_prev = v_now
-                mujoco.mj_step(m, data)
-                mujoco.mj_getState(m, data, state_b[i], FULL)
-                sensor_b[i] = data.sensordata
-        finally:
-            for j in plan:  # the model is shared (cached): leave it as compiled
+    plans = [_plan(m) for m in models]
+    cold = all(m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_WARMSTART) for m in models)
+    try:
+        if run is not None and before_step is None and cold:
+            _stretches(models, plans, data, states0, ctrl, run, datas, states, sensors)
+        else:
+            for b, m in enumerate(models):
+                mujoco.mj_resetData(m, data)
+                mujoco.mj_setState(m, data, states0[b], FULL)
+                at = _Loop([_rate(j.rate, data.qvel) for j in plans[b]], [0.0] * len(plans[b]))
+                _segment(m, data, plans[b], ctrl[b], at, True, states[b], sensors[b], before_step)
+        return states, sensors
+    finally:
+        for plan in plans:  # the models are shared (cached): leave them as compiled
+            for j in plan:
                 j.array[j.index] = j.base
-    return states, sensors
+
+
+def _stretches(models, plans, data, states0, ctrl, run, datas, states, sensors) -> None:
+    """The trajectories in stretches of ``STRETCH`` steps (see :func:`rollout`)."""
+    nbatch, nstep = ctrl.shape[:2]
+    qv = 1 + models[0].nq
+    starts = [states0[b] for b in range(nbatch)]
+    at = [_Loop([float(_rates_of(j, states0[b][None], qv)[0]) for j in plans[b]], [0.0] * len(plans[b]))
+          for b in range(nbatch)]
+    fast = [not plan for plan in plans]  # a law from rest: the first stretch in Python
+    for a in range(0, nstep, STRETCH):
+        e = min(nstep, a + STRETCH)
+        in_c = [b for b in range(nbatch) if fast[b]]
+        done = set()
+        if in_c:
+            for plan in plans:  # the compiled levels (the models are shared)
+                for j in plan:
+                    j.array[j.index] = j.base
+            st, sd = run([models[b] for b in in_c], datas, np.stack([starts[b] for b in in_c]),
+                         np.ascontiguousarray(ctrl[in_c, a:e]))
+            for k, b in enumerate(in_c):
+                if _fast(models[b], plans[b], starts[b], st[k], at[b].v_prev):
+                    states[b, a:e], sensors[b, a:e] = st[k], sd[k]
+                    done.add(b)
+        for b in range(nbatch):
+            if b not in done:
+                m = models[b]
+                mujoco.mj_resetData(m, data)
+                mujoco.mj_setState(m, data, starts[b], FULL)
+                at[b] = _segment(m, data, plans[b], ctrl[b, a:e], at[b], a == 0, states[b, a:e], sensors[b, a:e])
+            else:
+                last = states[b, e - 2] if e - a >= 2 else starts[b]
+                at[b] = _Loop([float(_rates_of(j, last[None], qv)[0]) for j in plans[b]], at[b].loads)
+            starts[b] = states[b, e - 1]
+            # The next stretch starts in C where every joint starts it fast.
+            v_end = [float(_rates_of(j, starts[b][None], qv)[0]) for j in plans[b]]
+            fast[b] = all(j.arm == 0 and abs(v) >= FAST_MARGIN * j.cut for v, j in zip(v_end, plans[b]))

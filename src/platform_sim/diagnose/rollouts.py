@@ -33,6 +33,12 @@ def fine_timestep() -> float:
     return float(mjcf.load_spec(PAPER).option.timestep)
 
 
+CHUNK_WORK = 12000
+"""Trajectory-steps of one ``mujoco.rollout`` call at most (a batch of B trajectories is
+stepped CHUNK_WORK // B steps a call): about 0.2 s of CPU at 15 µs a step, after which
+Python regains control (a signal handler runs; :func:`simulation.rollout_runs`)."""
+
+
 class SampleGrid:
     """Where one series' samples fall on the simulation step grid.
 
@@ -81,14 +87,16 @@ class _Pending(NamedTuple):
     params: Params
 
 
-def start_state(model: mujoco.MjModel, theta0: float, theta_dot0: float, p: Params) -> np.ndarray:
+def start_state(model: mujoco.MjModel, theta0: float, theta_dot0: float, p: Params,
+                data: mujoco.MjData | None = None) -> np.ndarray:
     """The full physics state at θ0 [rad] moving at θ̇0 [rad/s], shape (nstate,): the
-    loop assembled at θ0 (:func:`simulation.assemble`) with every loop joint at the rate
-    the closed-form kinematics give (α̇ = α'(θ) θ̇, Ṡ = S'(θ) θ̇), so that the loop's
-    velocity constraint holds too. θ̇0 = 0 is :func:`simulation.initial_state` exactly."""
+    loop assembled at θ0 (:func:`simulation.assemble`, reusing ``data`` if given) with
+    every loop joint at the rate the closed-form kinematics give (α̇ = α'(θ) θ̇,
+    Ṡ = S'(θ) θ̇), so that the loop's velocity constraint holds too. θ̇0 = 0 is
+    :func:`simulation.initial_state` exactly."""
     if theta_dot0 == 0.0:
-        return simulation.initial_state(model, theta0, p)
-    data = simulation.assemble(model, theta0, p)
+        return simulation.initial_state(model, theta0, p, data)
+    data = simulation.assemble(model, theta0, p, data)
     kin = kinematics.evaluate(theta0, p)
     data.joint("column_pivot").qvel = theta_dot0
     data.joint("motor_pivot").qvel = float(kin.dalpha) * theta_dot0
@@ -130,6 +138,7 @@ class Simulator:
         self._runs: dict = {}
         self._datas: dict = {}
         self._grids: dict = {}
+        self._scratch: dict = {}
         self._pool = mj_rollout.Rollout(nthread=self.nthread if self.nthread > 1 else 0)
         self.n_rollouts = 0
         self.n_steps = 0
@@ -144,6 +153,13 @@ class Simulator:
         m = self._models.get(key)
         if m is None:
             m = build_spec(p, dyn, dt).compile()
+            # Diagnose reads θ and the loop's gap only: the energy sensors, a third of
+            # each step's cost, are left uncomputed (the dynamics are the same, bit for
+            # bit). The solver starts each step cold: then a rollout split in chunks
+            # (CHUNK_WORK) is the same to the bit as one call (θ moves by < 1e-11 rad
+            # from the warm-started one, at the same cost).
+            m.opt.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+            m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_WARMSTART)
             if len(self._models) > 4000:
                 self._models.clear()
             self._models[key] = m
@@ -159,7 +175,10 @@ class Simulator:
         key = (sig, p, theta0, theta_dot0)
         s = self._states.get(key)
         if s is None:
-            s = start_state(model, theta0, theta_dot0, p)
+            scratch = self._scratch.get(sig)
+            if scratch is None:
+                scratch = self._scratch[sig] = mujoco.MjData(model)
+            s = start_state(model, theta0, theta_dot0, p, scratch)
             if len(self._states) > 20000:
                 self._states.clear()
             self._states[key] = s
@@ -221,7 +240,8 @@ class Simulator:
         # are caught by the divergence check below, so MuJoCo's warnings are only kept.
         with simulation.collect_warnings():
             runs, _ = simulation.rollout_runs([b.model for b in batch], states0, ctrl,
-                                              datas if self.nthread > 1 else datas[0], self._pool)
+                                              datas if self.nthread > 1 else datas[0], self._pool,
+                                              chunk=max(1, CHUNK_WORK // len(batch)))
         self.n_rollouts += len(batch)
         self.n_steps += len(batch) * nstep
         return [sampled(run, g) for run, g in zip(runs, grids)]

@@ -24,7 +24,6 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from .. import effects as fx
 from .. import simulation
 from ..errors import InputError
 from ..kinematics import LoopClosureError
@@ -35,7 +34,7 @@ from .noise import NOISE_FLOOR, estimate_noise
 from .problem import Problem
 from .rollouts import Simulator, fine_timestep, measured, predict
 from .runs import Series
-from .screening import Screen, screen, theta0_for
+from .screening import HALF_STEP_FACTOR, Screen, choose_timesteps, screen, screen_grids, theta0_for
 from .timestep import FIT_DT_MAX, Timesteps, tolerance
 
 MARGIN = 10.0
@@ -52,16 +51,30 @@ max((a − 1) · margin, b · |best ΔBIC|) of what decides the round (−margin
 timestep, or fitted on (``POLISH_ITERS``) when not yet converged."""
 NESTED_REASON = "nested"
 """How a ``not_fitted`` reason begins when the special case decided it."""
+SCREENED_REASON = "screened out"
+"""How a ``not_fitted`` reason begins when the screening decided it (see ``FIT_SHARE``)."""
+FIT_SHARE = 0.5
+"""A candidate is fitted when its promise (:attr:`Screen.promise`: the better of its best
+screening score and the ΔBIC its linear step predicts) reaches this share of the best
+screening score of its round (of a model simulated), or of −margin while none reaches
+the margin; the others are listed in ``not_fitted`` as screened out. The fits gained at
+most 2 times their screening promise on the cases measured (dry friction at the motor
+pivot under square waves: 1.96), so a candidate short of half the best would have to
+outgain that to matter."""
 BUDGET_REASON = "time budget"
 """How a ``not_fitted`` reason begins when the time budget left the fit undone."""
-NESTED, BUDGET, NO_START, FAILED = "nested", "budget", "no_start", "failed"
+NESTED, BUDGET, NO_START, FAILED, SCREENED = "nested", "budget", "no_start", "failed", "screened"
 """A ``not_fitted`` entry's ``cause`` (what the verdict reads; ``reason`` is for people):
 its special case decided it, the time budget left it undone, no admissible start, its
-fit failed."""
+fit failed, the screening found its promise short of the bar (``FIT_SHARE``)."""
 SHORT_HORIZON = 0.2
 """[s] Every candidate is first fitted on each run's first 0.2 s, then on the whole run:
 long runs that stick and slip depend so sharply on friction that a fit started from a
 grid point on the whole run gets lost, while their first swing depends on it smoothly."""
+
+SHORT_SHARE = 0.6
+"""The short-horizon stage (screening and first fits on the first ``SHORT_HORIZON`` s)
+is used only where those hold at most this share of the samples."""
 
 log = logging.getLogger(__name__)
 
@@ -86,6 +99,18 @@ class Ranked:
     """Its fit is on its accurate timestep and polished (a contender of its round);
     otherwise it is the first fit on the fit timestep, scored against the current model
     there."""
+
+    @property
+    def scored_by(self) -> str:
+        """How its ΔBIC was had: ``fit`` (settled), ``fit on DT s, not settled``, ``fit on
+        the first H s`` (fitted on the short horizon, scored on the whole runs),
+        ``screen`` (its best screening point) or ``linear prediction`` (what its linear
+        step predicts: no gain worth simulating)."""
+        if self.fit is None:
+            return "screen" if self.screen.simulated else "linear prediction"
+        if self.fit.scored_only:
+            return f"fit on the first {SHORT_HORIZON:g} s"
+        return "fit" if self.settled else f"fit on {self.fit.dt:g} s, not settled"
 
 
 @dataclass
@@ -188,16 +213,20 @@ class Workflow:
         self.cands = list(catalogue() if cands is None else cands)
         self.margin = float(margin)
         self.max_effects = int(max_effects)
+        self.nthread = nthread
         self.noise = estimate_noise(self.series)
         self.sigma = self.noise.sigma
         if self.sigma <= NOISE_FLOOR:
             raise InputError(f"diagnose: theta shows no measurement noise (its estimate is at the floor, "
                              f"{NOISE_FLOOR:g} rad): the scores and the verdict are relative to the noise, so "
                              "noise-free data cannot be diagnosed (simulated data: give them --noise-deg)")
-        self.sim = Simulator(self.series, nthread=nthread)
+        self._sims: list[Simulator] = []
+        self.fits = self.iterations = self.parameter_sets = 0
+        self.sim = self.simulator(self.series)
         short = [s.head(SHORT_HORIZON) for s in self.series]
-        self.has_short = any(a.n < 0.8 * b.n for a, b in zip(short, self.series))
-        self.sim_short = Simulator(short, nthread=nthread) if self.has_short else self.sim
+        # Only where it spares work: runs that end within about the horizon are fitted whole.
+        self.has_short = sum(a.n for a in short) <= SHORT_SHARE * sum(b.n for b in self.series)
+        self.sim_short = self.simulator(short) if self.has_short else self.sim
         self.steps = Timesteps(self.series, fit_dt_max, fine_timestep())
         self.progress = progress or (lambda msg: None)
         self.budget = Budget() if budget is None else budget
@@ -209,6 +238,19 @@ class Workflow:
     @property
     def fine_dt(self) -> float:
         return self.steps.fine
+
+    def simulator(self, series: Sequence[Series]) -> Simulator:
+        """A simulator of some runs, counted in :meth:`work` (close it after use)."""
+        sim = Simulator(series, nthread=self.nthread)
+        self._sims.append(sim)
+        return sim
+
+    def work(self) -> dict[str, int]:
+        """The work done so far, the same on any machine at any load: MuJoCo steps and
+        trajectories simulated by diagnose's simulators (discovery's own runs aside),
+        fits, optimizer iterations, parameter sets evaluated by the fits."""
+        return {"mujoco_steps": sum(s.n_steps for s in self._sims), "rollouts": sum(s.n_rollouts for s in self._sims),
+                "fits": self.fits, "optimizer_iterations": self.iterations, "parameter_sets": self.parameter_sets}
 
     def close(self) -> None:
         self.sim.close()
@@ -225,9 +267,13 @@ class Workflow:
 
     def refit(self, cands: Sequence[Candidate], values: Sequence[Mapping], theta0: Sequence[float], dt: float,
               max_iters: int = POLISH_ITERS, sim: Simulator | None = None,
-              theta_dot0: Sequence[float] | None = None) -> Fit:
+              theta_dot0: Sequence[float] | None = None, stop: Callable[[], bool] | None = None) -> Fit:
         pb = Problem(self.sim if sim is None else sim, cands, self.sigma, dt)
-        return fit(pb, pb.to_z(values, theta0, theta_dot0 or None), max_iters=max_iters)
+        f = fit(pb, pb.to_z(values, theta0, theta_dot0 or None), max_iters=max_iters, stop=stop)
+        self.fits += 1
+        self.iterations += f.iterations
+        self.parameter_sets += f.nfev
+        return f
 
     def fit_baseline(self) -> Fit:
         """The model without effects, each run's θ0 fitted.
@@ -246,23 +292,38 @@ class Workflow:
             raise InputError(f"{s.source}: the MuJoCo model diverges under the measured force (|force| up to "
                              f"{float(np.max(np.abs(s.force))):g} N): no model can be fitted to this run "
                              "(is the force in N?)")
-        return self.refit([], [], theta0, self.fit_dt)
+        # The one fit that can be cut inside: every later stage waits for it, and on many
+        # long runs it alone can outlast a user's budget.
+        f = self.refit([], [], theta0, self.fit_dt, stop=self.budget.expired)
+        if f.cut:
+            n = f"{f.iterations} iteration{'s' if f.iterations != 1 else ''}"
+            self.budget.cut(f"the baseline fit: stopped after {n}, not converged")
+            self.progress(f"time budget ({self.budget.seconds:g} s) spent: the baseline fit stopped after {n}")
+        return f
 
     def predictions(self, f: Fit, dt: float | None = None) -> list[np.ndarray]:
         """The model's measured θ per run [rad] (on the fit's timestep unless dt is given)."""
         return predict(self.sim, f.effects, f.theta0, f.dt if dt is None else dt, f.theta_dot0 or None)
 
-    def dt_error(self, f: Fit, dt: float | None = None) -> float:
-        """RMS of (θ on timestep dt (default f's) − θ on the fine one) for f, in units of σ̂."""
-        a, b = self.predictions(f, dt), self.predictions(f, self.fine_dt)
+    def dt_error(self, f: Fit, dt: float | None = None, ref: float | None = None) -> float:
+        """RMS of (θ on timestep dt (default f's) − θ on timestep ref (default the fine
+        one)) for f, in units of σ̂."""
+        a, b = self.predictions(f, dt), self.predictions(f, self.fine_dt if ref is None else ref)
         d = np.concatenate([x - y for x, y in zip(a, b)])
         return float(np.sqrt(np.nanmean(d**2))) / self.sigma
 
     def checked(self, f: Fit) -> Fit:
         """f on the coarsest timestep of the ladder whose error on the whole runs is within
-        tolerance (refitted there if that is finer than f's)."""
+        tolerance (refitted there if that is finer than f's). The error is first bounded
+        by the step half as long (``screening.HALF_STEP_FACTOR``), then measured against
+        the fine step."""
         tol = tolerance(f.n)
-        if self.steps.is_fine(f.dt) or self.dt_error(f) <= tol:
+        if self.steps.is_fine(f.dt):
+            return f
+        half = f.dt / 2
+        if not self.steps.is_fine(half) and HALF_STEP_FACTOR * self.dt_error(f, f.dt, half) <= tol:
+            return f
+        if self.dt_error(f) <= tol:
             return f
         dt = next((d for d in self.steps.ladder if d < f.dt and self.dt_error(f, d) <= tol), self.fine_dt)
         self.progress(f"  {f.label()}: timestep {f.dt:g} s is off by more than {tol:.3f} x noise; refitting on {dt:g} s")
@@ -270,11 +331,18 @@ class Workflow:
             self.steps.require(c, dt)
         return self.refit(f.cands, f.values(), f.theta0, dt, POLISH_ITERS, theta_dot0=f.theta_dot0)
 
-    def _fit_candidate(self, current: Fit, sc: Screen, max_iters: int) -> Fit | str:
+    def _fit_candidate(self, current: Fit, sc: Screen, max_iters: int, screened: Fit,
+                       bar: float = -math.inf) -> tuple[Fit | str, float]:
         """The whole-run fit of current + the screened candidate on current's timestep
-        (if it fails: why)."""
+        (if it fails: why), and its ΔBIC on the screening runs (against ``screened``,
+        current scored there: the short-horizon fit's where there is one). A candidate
+        whose short-horizon fit does not reach ``bar`` there is not fitted on the whole
+        runs: its Fit is that fit's values scored on them (not converged)."""
         cands = [*current.cands, sc.cand]
         dt = current.dt
+        # The current effects as fitted (a linear step that moved them with the candidate
+        # overshoots along the directions the data determine least) and, from the
+        # screening point, the candidate's values and the initial states.
         values = [*current.values(), sc.values]
         try:
             effs = [*current.effects, make_clipped(sc.cand, sc.values)]
@@ -283,6 +351,8 @@ class Workflow:
             if self.has_short:
                 fs = self.refit(cands, values, theta0, dt, max_iters=max_iters, sim=self.sim_short,
                                 theta_dot0=theta_dot0)
+                if fs.bic - screened.bic > bar:
+                    return evaluate(fs, self.sim, self.sigma), fs.bic - screened.bic
                 values, theta0, theta_dot0 = fs.values(), fs.theta0, fs.theta_dot0
             f = self.refit(cands, values, theta0, dt, max_iters=max_iters, theta_dot0=theta_dot0)
             # A lag pressed against its timestep bound that still helps wants a shorter
@@ -293,10 +363,10 @@ class Workflow:
                 f = self.refit(cands, f.values(), f.theta0, finer, max_iters=max_iters, theta_dot0=f.theta_dot0)
             log.debug("fit %s on %g s: %.2f s, %d evaluations, dBIC %.1f%s", sc.cand, f.dt, time.perf_counter() - t0,
                       f.nfev, f.bic - current.bic, "" if f.converged else " (not converged)")
-            return f
+            return f, (fs.bic if self.has_short else f.bic) - screened.bic
         except (InputError, simulation.SimulationError, LoopClosureError) as exc:
             log.info("fit of %s failed: %s", sc.cand, exc)
-            return f"its fit failed: {exc}"
+            return f"its fit failed: {exc}", math.inf
 
     def _nested_does_not_help(self, sc: Screen, done: Mapping[Candidate, Ranked]) -> str | None:
         """Why a candidate is not fitted because the special case it nests was fitted and
@@ -304,7 +374,9 @@ class Workflow:
         (static = kinetic): where that gains less than the margin, and Stribeck's own
         screening grid (every point with static > kinetic) does not reach it either, the
         rest of the law cannot matter (its fits there are the round's costliest, stepped
-        in Python)."""
+        in Python). (The linear step cannot stand in for the grid here: at neutral, with no
+        kinetic level, Stribeck's excess acts as Coulomb friction does, and its step
+        predicted no more than Coulomb's on data made with the law at the shaft pin.)"""
         inner = _inner(sc.cand)
         r = done.get(inner) if inner else None
         if r is None or r.fit is None or r.delta_bic <= -self.margin or sc.delta_bic <= -self.margin:
@@ -321,17 +393,6 @@ class Workflow:
         window = max((POLISH_WINDOW[0] - 1) * self.margin, POLISH_WINDOW[1] * abs(lead))
         return r.delta_bic <= max(lead, bar + window)
 
-    def on_fit_step(self, current: Fit) -> Fit:
-        """current on the fit timestep: itself, or refitted there when it needs a finer one
-        (if that fails: itself)."""
-        if current.dt >= self.fit_dt * (1 - 1e-9):
-            return current
-        try:
-            return self.refit(current.cands, current.values(), current.theta0, self.fit_dt, STAGE_A_ITERS,
-                              theta_dot0=current.theta_dot0)
-        except (InputError, simulation.SimulationError, LoopClosureError) as exc:
-            log.info("refit of %s on the fit timestep failed: %s", current.label(), exc)
-            return current
 
     def settle(self, r: Ranked, current: Fit) -> None:
         """A contender's fit on its accurate timestep (refitted down the ladder if the fit
@@ -347,11 +408,8 @@ class Workflow:
         r.fit, r.delta_bic, r.settled = g, g.bic - current.bic, True
 
     def out_of_time(self, what: str) -> bool:
-        """The budget has run out (recording ``what`` it cuts short, the first time)."""
-        if not self.budget.expired():
-            return False
-        self.budget.cut(what)
-        return True
+        """The budget has run out (recording ``what`` it cuts short)."""
+        return self.budget.spent(what)
 
     # -- one round -------------------------------------------------------------------
 
@@ -368,9 +426,12 @@ class Workflow:
         pool = self.pool(current)
         if not pool:
             return None
-        coarse = self.on_fit_step(current)
-        base = evaluate(coarse, self.sim_short, self.sigma) if self.has_short else coarse
-        screens = screen(pool, base, self.series, self.sim_short, self.sigma, self.steps)
+        # The round runs on current's timestep: the fit step, or the finer one current was
+        # settled on because the fit step is off for it (an end stop's impacts: refitted on
+        # the fit step, its BIC rose by thousands, and every candidate that absorbed a
+        # share of that error looked like an effect).
+        base = evaluate(current, self.sim_short, self.sigma) if self.has_short else current
+        screens = screen(pool, base, self.series, self.sim_short, self.sigma, self.steps, FIT_SHARE * self.margin)
         if not screens:
             return None
         log.debug("screening: %.2f s", time.perf_counter() - t0)
@@ -380,20 +441,40 @@ class Workflow:
         ranking = []
         done: dict[Candidate, Ranked] = {}
         screens = _nested_first(screens)
+        # The best ΔBIC of a model simulated in the screening (not a fit's: a fit gains
+        # up to twice its screening score, so its score would raise the bar for the
+        # others' screening scores by as much; seen: dry friction at the shaft slide fitted
+        # first, at twice its screen, left the true Stribeck law at the shaft pin below it).
+        best = min((sc.delta_bic for sc in screens if sc.simulated), default=math.inf)
+
+        def bar() -> float:
+            return FIT_SHARE * min(best, -self.margin)
+
         for i, sc in enumerate(screens):
             f = None
             nested = self._nested_does_not_help(sc, done)
+            if nested is None and sc.promise <= bar():
+                # To be fitted: its grid where the linear step does not stand for it, and
+                # its timestep (each may improve its start, and the best).
+                if not sc.trusted:
+                    screen_grids([sc], base, self.series, self.sim_short, self.sigma)
+                choose_timesteps([sc], self.sim_short, base, self.sigma, self.steps)
+                best = min(best, sc.delta_bic)
             if nested is not None:
                 not_fitted.append({"candidate": str(sc.cand), "reason": nested, "round": number, "cause": NESTED})
+            elif sc.promise > bar():
+                not_fitted.append({"candidate": str(sc.cand), "round": number, "cause": SCREENED, "reason": (
+                    f"{SCREENED_REASON}: its promise (dBIC {sc.promise:+.1f} on the screening runs) is short of "
+                    f"{FIT_SHARE:g} x the best there (dBIC {min(best, -self.margin):+.1f})")})
             elif self.out_of_time(f"round {number}: {len(screens) - i} of {len(screens)} candidates not fitted"):
                 not_fitted.append({"candidate": str(sc.cand), "reason": BUDGET_REASON, "round": number,
                                    "cause": BUDGET})
             else:
-                f = self._fit_candidate(coarse, sc, STAGE_A_ITERS)
+                f, _ = self._fit_candidate(current, sc, STAGE_A_ITERS, base, bar())
                 if isinstance(f, str):
                     not_fitted.append({"candidate": str(sc.cand), "reason": f, "round": number, "cause": FAILED})
                     f = None
-            ranking.append(Ranked(sc.cand, sc.delta_bic if f is None else f.bic - coarse.bic, f, sc))
+            ranking.append(Ranked(sc.cand, sc.delta_bic if f is None else f.bic - current.bic, f, sc))
             done[sc.cand] = ranking[-1]
         fitted = [r for r in ranking if r.fit is not None]
         while fitted:
@@ -418,8 +499,11 @@ class Workflow:
             rd.ambiguous = [r for r in fitted[1:] if r.delta_bic - accepted.delta_bic < self.margin]
         rd.seconds = time.perf_counter() - t0
         shown = ", ".join(f"{r.cand} {r.delta_bic:+.1f}" for r in fitted[:3])
-        # (candidates decided by their special case are not counted: see _nested_does_not_help)
-        n_unfit = len(ranking) - len(fitted) - sum(nf["cause"] == NESTED for nf in not_fitted)
+        if len(fitted) < 3:  # and the best screened out, by their screening score
+            shown = ", ".join([shown] * bool(shown) + [f"{r.cand} {r.delta_bic:+.1f} (screened)"
+                                                       for r in ranking if r.fit is None][:3 - len(fitted)])
+        # (candidates decided by their special case or by the screening are not counted)
+        n_unfit = len(ranking) - len(fitted) - sum(nf["cause"] in (NESTED, SCREENED) for nf in not_fitted)
         unfit = f", {n_unfit} of {len(ranking)} not fitted" if n_unfit > 0 else ""
         self.progress(f"round {number} ({rd.seconds:.1f} s): {shown}{unfit}"
                       + (f" -> add {accepted.cand}" if accepted else " -> nothing helps"))
