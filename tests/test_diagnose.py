@@ -222,6 +222,7 @@ def two_effects() -> dg.Diagnosis:
     return dg.diagnose(measurements(TWO, seed=21), max_effects=2)
 
 
+@pytest.mark.slow  # a minute: the default suite keeps the demo; this case is also the benchmark's
 def test_two_hidden_effects_are_both_found():
     """The paper's case: a larger load on the platform, and dry friction in its bearing.
 

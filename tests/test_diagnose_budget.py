@@ -66,6 +66,7 @@ def test_the_data_swing_and_reverse_under_the_force_profiles():
         assert reversals >= 3 and np.max(np.abs(np.degrees(m.theta))) < 30
 
 
+@pytest.mark.slow  # 40 s: dry friction is found on the demo in the default suite
 def test_dry_friction_at_the_motor_pivot_under_square_waves_and_a_chirp_is_found():
     d = square_and_chirp_diagnosis()
     (e,) = d.effects

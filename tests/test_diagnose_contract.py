@@ -124,6 +124,7 @@ def test_max_effects_0_says_none_was_tried(cli, tmp_path):
     assert j["verdict"].startswith("No candidate was tried") and "No candidate was tried" in out
 
 
+@pytest.mark.slow  # 14 s: the ambiguity designs' cap (9 samples are refused in the default suite, test_data.py)
 def test_exactly_ten_samples_are_diagnosed(cli, tmp_path):
     """Ten samples determine little: many candidates come out ambiguous, and runs to tell
     them apart are proposed for the closest MAX_DESIGNED only (the report says so)."""
