@@ -31,11 +31,17 @@ import dataclasses
 import datetime
 import functools
 import json
+import os
 import resource
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+# "On one core" taken literally: OpenBLAS's idle threads otherwise spin on the second core
+# after numpy's small products, and count as the plant's CPU time (set before numpy loads).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 import mujoco
 import numpy as np
