@@ -400,3 +400,29 @@ def test_a_budget_spent_inside_the_baseline_fit_stops_it_there(monkeypatch):
     cut = [nf for nf in d.not_fitted if nf["cause"] == BUDGET]
     assert cut and all(nf["round"] == 1 for nf in cut)
     assert d.verdict().startswith("Unfinished: the time budget (0.5 s) ran out")
+
+
+def test_a_budget_spent_before_each_effects_need_cuts_those_refits(monkeypatch):
+    """The refits of the final model without each effect found (the verdict's `needed`)
+    run when the budget is spent, but stop after their first iteration, and the diagnosis
+    says it is unfinished: --time-budget covers them too (issue 18, item 4)."""
+    inner = Workflow.finalize
+    refits = []
+
+    def finalize(self, final, found):
+        self.budget.deadline = -math.inf  # spent from here on
+        real = self.without
+
+        def without(f, i, stop=None):
+            refits.append(real(f, i, stop=stop))
+            return refits[-1]
+
+        self.without = without
+        return inner(self, final, found)
+
+    monkeypatch.setattr(Workflow, "finalize", finalize)
+    d = dg.diagnose(data.read_dataset(DEMO), time_budget=1e9)
+    assert refits and all(g.cut and g.iterations == 1 and not g.converged for g in refits)
+    assert d.budget_ran_out == ("each effect's need: the final model without it not refitted to convergence "
+                                "(its dBIC an upper bound)")
+    assert not d.complete and not d.explained and d.verdict().startswith("Unfinished: the time budget")

@@ -7,7 +7,8 @@ that the same inputs give the same diagnosis on any machine at any load. A
 :class:`Budget` is the only object of the package that reads the clock, and an
 unbounded one never reads it. The selection asks :meth:`Budget.expired` before each
 fit and stops where it is when it has run out; the baseline fit, which every later
-stage waits for, asks it after each optimizer iteration and stops there; the later steps
+stage waits for, and the refits of the final model without each effect found ask it
+after each optimizer iteration and stop there; the later steps
 (the ambiguity designs, the verdict's consistency refits, discovery) ask it between
 their own pieces of work. A candidate's fit that has started runs to its end, so the
 work may pass the deadline by one fit.

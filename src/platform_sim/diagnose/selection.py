@@ -517,14 +517,14 @@ class Workflow:
 
     # -- elimination and the whole selection ------------------------------------------
 
-    def without(self, f: Fit, i: int) -> Fit:
-        """f refitted without its i-th effect."""
+    def without(self, f: Fit, i: int, stop: Callable[[], bool] | None = None) -> Fit:
+        """f refitted without its i-th effect (``stop``: as for :func:`.fit.fit`)."""
         cands = [c for j, c in enumerate(f.cands) if j != i]
         values = [v for j, v in enumerate(f.values()) if j != i]
         # Undo the removed sensor effect's share of θ0 (see theta0_for).
         theta0 = [float(measured(np.array([th]), s, [f.effects[i]])[0]) for th, s in zip(f.theta0, self.series)]
         return self.refit(cands, values, theta0, self.steps.for_cands(cands), POLISH_ITERS,
-                          theta_dot0=f.theta_dot0)
+                          theta_dot0=f.theta_dot0, stop=stop)
 
     def prune(self, f: Fit, found: list[Found]) -> Fit:
         """Backward elimination: drops every effect whose removal costs less than the margin
@@ -582,7 +582,12 @@ class Workflow:
 
     def finalize(self, final: Fit, found: Sequence[Found]) -> None:
         """Sets each found effect's ΔBIC in the final model (the final model without it).
-        Done even when the budget has run out: these few refits (one per effect found)
-        are what shows each effect is needed, and the verdict rests on them."""
+        Done even when the budget has run out, since the verdict rests on these refits
+        (one per effect found), but each then stops after its first iteration: its ΔBIC is
+        an upper bound, the diagnosis unfinished, and the cut recorded."""
         for x in found:
-            x.delta_bic_final = self.without(final, final.cands.index(x.cand)).bic - final.bic
+            g = self.without(final, final.cands.index(x.cand), stop=self.budget.expired)
+            if g.cut:
+                self.budget.cut("each effect's need: the final model without it not refitted to convergence "
+                                "(its dBIC an upper bound)")
+            x.delta_bic_final = g.bic - final.bic
