@@ -24,23 +24,27 @@ def _loop(name, bw):
 
 @pytest.mark.parametrize("name, bw", CASES)
 def test_margins_match_python_control(name, bw):
-    """Gain and phase margin, their frequencies and |S|max as python-control finds them on
-    the same discrete state-space loop (dt = 1 ms), to 1e-6 relative; the gain margin
-    and its frequency to 2e-4, where python-control reports the same phase crossover (it
-    skips one at Nyquist, and places a shallow one less exactly: at its gain margin the
-    closed loop's largest pole has modulus 1 + 4e-5 in the LQR's case, at ours 1 to 1e-9,
-    test_gain_margin_puts_a_pole_on_the_unit_circle)."""
+    """Phase margin, crossover and |S|max as python-control's ``stability_margins`` finds
+    them on the same discrete state-space loop (dt = 1 ms), to 1e-6 relative; the gain
+    margin as python-control evaluates that loop at our phase crossover: real, negative
+    and of modulus 1 / gain margin, to 1e-6. (``stability_margins``' own search for the
+    phase crossover is ill-conditioned for the LQR's shallow one: its gain margin moved by
+    2.4e-4 relative under OpenBLAS's Haswell kernel, and under SandyBridge and Prescott it
+    returned another crossover with a gain margin of 0.46, where ours is the same under
+    every kernel and puts a closed-loop pole on the unit circle to 1e-9,
+    test_gain_margin_puts_a_pole_on_the_unit_circle.)"""
     control = pytest.importorskip("control")
     lp = _loop(name, bw)
     m = margins.margins(lp)
     sys = control.ss(lp.Phi, lp.Gam, lp.k[None, :], 0, dt=1 / RATE)
-    gm, pm, sm, wpc, wgc, wms = control.stability_margins(sys)
+    _, pm, sm, _, wgc, _ = control.stability_margins(sys)
     assert m.phase_margin_deg == pytest.approx(pm, rel=1e-6)
     assert m.crossover_hz == pytest.approx(wgc / (2 * math.pi), rel=1e-6)
     assert m.s_max == pytest.approx(1 / sm, rel=1e-6)
     if m.phase_crossover_hz < RATE / 2:
-        assert m.gain_margin == pytest.approx(gm, rel=2e-4)
-        assert m.phase_crossover_hz == pytest.approx(wpc / (2 * math.pi), rel=2e-4)
+        loop_gain = complex(sys(np.exp(2j * math.pi * m.phase_crossover_hz / RATE)))
+        assert loop_gain.real < 0 and abs(loop_gain.imag) <= 1e-6 * abs(loop_gain)
+        assert m.gain_margin == pytest.approx(1 / abs(loop_gain), rel=1e-6)
     assert m.stable and m.gain_margin > 1 and m.phase_margin_deg > 30
 
 
