@@ -64,6 +64,19 @@ def _check_out(out: str, suffixes: tuple[str, ...], what: str) -> Path:
     return path
 
 
+def _animation_out(args) -> Path:
+    """An animation's ``--out``, once ``--fps``, ``--slowdown``, the path and the renderer
+    are checked (both platforms), before any work."""
+    if not (math.isfinite(args.fps) and 0 < args.fps <= 100):
+        raise InputError(f"--fps must be in (0, 100], got {args.fps!r}")
+    if not (math.isfinite(args.slowdown) and args.slowdown > 0):
+        raise InputError(f"--slowdown must be positive, got {args.slowdown!r}")
+    out = _check_out(args.out, render.ANIMATION_FORMATS, "an animation")
+    render.check_animation_path(out)
+    render.check_available()
+    return out
+
+
 def _run_of(name: str, effects: list):
     """(t [s], θ [rad], effects to show) of a standard experiment or a measurement CSV."""
     standard = _standard()
@@ -98,7 +111,7 @@ def run(args) -> int:
     if args.model == "spatial" or args.orientation_deg is not None:
         from . import render_spatial
 
-        return render_spatial.run(args, _check_out, _progress, MAX_FRAMES)
+        return render_spatial.run(args, _check_out, _animation_out, _progress, MAX_FRAMES)
     effects = [effects_mod.parse_effect(s) for s in args.effect]
     labels = not args.no_labels
     if args.theta_deg is not None:
@@ -114,13 +127,7 @@ def run(args) -> int:
         print(f"wrote {out} ({args.width}x{args.height} px, theta = {args.theta_deg:g} deg)")
         return 0
 
-    if not (math.isfinite(args.fps) and 0 < args.fps <= 100):
-        raise InputError(f"--fps must be in (0, 100], got {args.fps!r}")
-    if not (math.isfinite(args.slowdown) and args.slowdown > 0):
-        raise InputError(f"--slowdown must be positive, got {args.slowdown!r}")
-    out = _check_out(args.out, render.ANIMATION_FORMATS, "an animation")
-    render.check_animation_path(out)
-    render.check_available()
+    out = _animation_out(args)
     t, theta, shown = _run_of(args.experiment, effects)
     tf, thf = render.playback_samples(t, theta, args.fps, args.slowdown, max_frames=MAX_FRAMES)
     progress = (lambda done, total: outputs.checkpoint()) if args.quiet else _progress

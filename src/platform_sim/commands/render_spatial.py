@@ -41,7 +41,7 @@ def _run_of(name: str):
     raise InputError(f"unknown spatial experiment {name!r} (one of {', '.join(names)}; or a spatial run .csv file)")
 
 
-def run(args, check_out, progress_fn, max_frames: int) -> int:
+def run(args, check_out, animation_out, progress_fn, max_frames: int) -> int:
     from ..spatial import render as spatial_render
     from ..spatial import rotations
 
@@ -61,13 +61,7 @@ def run(args, check_out, progress_fn, max_frames: int) -> int:
         render.save_png(img, out)
         print(f"wrote {out} ({args.width}x{args.height} px, roll {roll:g}, pitch {pitch:g}, yaw {yaw:g} deg)")
         return 0
-    if not (math.isfinite(args.fps) and 0 < args.fps <= 100):
-        raise InputError(f"--fps must be in (0, 100], got {args.fps!r}")
-    if not (math.isfinite(args.slowdown) and args.slowdown > 0):
-        raise InputError(f"--slowdown must be positive, got {args.slowdown!r}")
-    out = check_out(args.out, render.ANIMATION_FORMATS, "an animation")
-    render.check_animation_path(out)
-    render.check_available()
+    out = animation_out(args)
     t, quats = _run_of(args.experiment)
     tf, qf = spatial_render.playback(np.asarray(t, float), np.asarray(quats, float), args.fps, args.slowdown,
                                      max_frames=max_frames)
