@@ -125,14 +125,47 @@ def mujoco_pin_force(model: mujoco.MjModel, data: mujoco.MjData, where: str) -> 
 
     The plane of motion is MuJoCo's (x, z).
     """
-    if where == "shaft_pin":
-        eq = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_EQUALITY, "loop_closure")
-        rows = np.flatnonzero((data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & (data.efc_id == eq))
-        f = data.efc_force[rows]
-        return math.hypot(float(f[0]), float(f[2]))
-    body = "platform" if where == "column_pivot" else "motor_body"
-    f = data.body(body).cfrc_int[3:]
-    return math.hypot(float(f[0]), float(f[2]))
+    return PinForce(model, where)(data)
+
+
+class PinForce:
+    """:func:`mujoco_pin_force` of one pin of one model, its names resolved once (the
+    stepping loop reads it at every step).
+
+    Args:
+        model: the compiled model.
+        where: a pin (:data:`PINS`).
+    """
+
+    def __init__(self, model: mujoco.MjModel, where: str):
+        self.where = where
+        if where == "shaft_pin":
+            self._eq = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_EQUALITY, "loop_closure")
+            # Equality rows come first in efc, in the equalities' order, a connect's three
+            # of them: the first equality's are rows 0-2 (no search; reading efc_type and
+            # efc_id each step cost as much as the step's mj_forward).
+            self._first = self._eq == 0 and model.eq_type[0] == mujoco.mjtEq.mjEQ_CONNECT
+        else:
+            self._body = model.body("platform" if where == "column_pivot" else "motor_body").id
+
+    @property
+    def needs_rne(self) -> bool:
+        """Whether it reads ``cfrc_int`` (``mj_rnePostConstraint`` first), not only the
+        constraint forces of ``mj_forward``."""
+        return self.where != "shaft_pin"
+
+    def __call__(self, data: mujoco.MjData) -> float:
+        if self.where == "shaft_pin":
+            if self._first:
+                f = data.efc_force
+                return math.hypot(float(f[0]), float(f[2]))
+            ne = data.ne
+            rows = np.flatnonzero((data.efc_type[:ne] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+                                  & (data.efc_id[:ne] == self._eq))
+            f = data.efc_force[rows]
+            return math.hypot(float(f[0]), float(f[2]))
+        f = data.cfrc_int[self._body]
+        return math.hypot(float(f[3]), float(f[5]))
 
 
 # ---------------------------------------------------------------------------------------

@@ -107,6 +107,8 @@ class _Joint(NamedTuple):
     """``BAND`` times the largest Stribeck speed: below, the acceleration is computed."""
     cut: float = 0.0
     """``CUT`` times the largest Stribeck speed: beyond, the excess is left out."""
+    pin: reactions.PinForce | None = None
+    """Reads |F_J| at the joint (a load friction there), resolved once per model."""
 
 
 def _effects(model: mujoco.MjModel) -> dict[str, tuple[list, float]]:
@@ -143,7 +145,9 @@ def _plan(model: mujoco.MjModel) -> list[_Joint]:
             dof = int(model.joint(where).dofadr[0])
             rate, array, index = ((dof, 1.0),), model.dof_frictionloss, dof
         top = max((sp for _, sp in items), default=0.0)
-        out.append(_Joint(array, index, float(array[index]), rate, tuple(items), where, arm, BAND * top, CUT * top))
+        pin = reactions.PinForce(model, where) if arm > 0 else None
+        out.append(_Joint(array, index, float(array[index]), rate, tuple(items), where, arm, BAND * top, CUT * top,
+                          pin))
     return out
 
 
@@ -168,14 +172,16 @@ def _load_levels(m: mujoco.MjModel, data: mujoco.MjData, plan: Sequence[_Joint],
     state: ``mj_forward`` with the levels they give, the pin forces from
     :func:`platform_sim.reactions.mujoco_pin_force`, ``sweeps`` times (the level enters
     the force it is computed from, weakly: arm |dF_J/dlevel| ≲ 0.1)."""
+    rne = any(j.pin is not None and j.pin.needs_rne for j in plan)
     for _ in range(sweeps):
         for j, v, ld in zip(plan, v_now, loads):
             j.array[j.index] = j.base + _excess(j, v) + ld
         mujoco.mj_forward(m, data)
-        mujoco.mj_rnePostConstraint(m, data)
+        if rne:
+            mujoco.mj_rnePostConstraint(m, data)
         for k, j in enumerate(plan):
-            if j.arm > 0:
-                loads[k] = j.arm * reactions.mujoco_pin_force(m, data, j.where)
+            if j.pin is not None:
+                loads[k] = j.arm * j.pin(data)
 
 
 Hook = Callable[[mujoco.MjModel, mujoco.MjData], None]
