@@ -83,6 +83,25 @@ def test_newton_euler_agrees_with_mujocos_constraint_forces():
             assert reactions.mujoco_pin_force(model, d, where) == pytest.approx(np.linalg.norm(f[where]), rel=2e-4)
 
 
+
+def test_the_shaft_pins_rows_read_directly_are_the_searched_ones():
+    """reactions.PinForce reads the loop closure's constraint force at efc rows 0-2 (the
+    first equality, a connect) rather than searching efc for its rows each step: the same
+    number as the search, at moving states with a load friction's level set."""
+    effs = [fx.make_effect("load_friction", "shaft_pin", arm=2e-3)]
+    model = mjcf.build_model(PAPER, effects=effs)
+    d = mujoco.MjData(model)
+    direct, searched = reactions.PinForce(model, "shaft_pin"), reactions.PinForce(model, "shaft_pin")
+    searched._first = False
+    assert direct._first
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        mujoco.mj_setState(model, d, start_state(model, rng.uniform(-0.2, 0.2), rng.uniform(-3, 3), PAPER),
+                           simulation.FULL)
+        d.ctrl[0] = rng.uniform(-0.3, 0.3)
+        mujoco.mj_forward(model, d)
+        assert direct(d) == searched(d) > 0
+
 def test_the_paper_load_raises_the_column_pivots_force_by_half():
     """§7c: at rest the column pivot carries about 0.9 N, 1.4 N with the 50 g load."""
     kin = kinematics.evaluate(0.0, PAPER)

@@ -28,8 +28,9 @@ the loop adds (static − kinetic) · exp(−(v/speed)²) to the compiled level.
 The same loop carries ``load_friction`` (docs/conventions.md §7c), dry friction whose level
 is arm · |F_J| at a pin, F_J the force the pin transmits, which MuJoCo has no element for
 either: a custom numeric ``load_friction@<joint>_<n>`` holds the arm, and before each step
-the loop runs ``mj_forward`` and ``mj_rnePostConstraint`` at the current level, takes F_J
-from MuJoCo's constraint forces (:func:`platform_sim.reactions.mujoco_pin_force`) and sets
+the loop runs ``mj_forward`` (and ``mj_rnePostConstraint`` at a hinge) at the current
+level, takes F_J from MuJoCo's constraint forces (:class:`platform_sim.reactions.PinForce`,
+its names resolved once per model) and sets
 the level to arm · |F_J| at mid-step (extrapolated from the last two steps'; held at the
 step's start's it was 2.8e-4° off the 0.1 ms run at diagnose's 1 ms step, now ≤ 1.6e-5°
 as for ``coulomb_friction``).
