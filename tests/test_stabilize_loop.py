@@ -124,16 +124,21 @@ def test_saturation_is_honoured(plant):
     assert np.all(np.abs(run.force[run.saturated]) == pytest.approx(0.1))
 
 
-def test_batched_plants_match_single_runs(plant):
-    """A batch of plants in one rollout per period gives each plant's own run."""
-    motion = parse_all(["gait"], 0.2)
+@pytest.mark.parametrize("step", [1e-4, 5e-4, 1e-3])
+def test_batched_plants_match_single_runs(step):
+    """A batch of plants in one rollout per period gives each plant's own run, through a
+    footfall: at ten steps a period a single plant runs in rollout too, at one or two
+    steps by mj_step (loop.DIRECT_MAX_STEPS), which must give rollout's result."""
+    motion = parse_all(["gait"], 0.3)
     heavy = PAPER.replace(m_p=PAPER.m_p * 1.2)
-    models, params = [plant, base_model.build_model(heavy)], [PAPER, heavy]
-    batch = loop.run_mujoco(models, motion, controllers.make("lqr", 0.0, RATE), t_end=0.2, force_limit=2.0,
+    params = [PAPER, heavy]
+    models = [base_model.build_model(p, timestep=step) for p in params]
+    batch = loop.run_mujoco(models, motion, controllers.make("lqr", 0.0, RATE), t_end=0.3, force_limit=2.0,
                             params=params, nthread=2)
     for i, (m, p) in enumerate(zip(models, params)):
-        one = loop.run_mujoco(m, motion, controllers.make("lqr", 0.0, RATE), t_end=0.2, force_limit=2.0, params=p)
+        one = loop.run_mujoco(m, motion, controllers.make("lqr", 0.0, RATE), t_end=0.3, force_limit=2.0, params=p)
         np.testing.assert_array_equal(batch.phi[i], one.phi[0])
+        np.testing.assert_array_equal(batch.force[i], one.force[0])
     assert np.abs(batch.phi[0] - batch.phi[1]).max() > 0
 
 

@@ -97,7 +97,9 @@ class Controller:
         """The unsaturated command [N] for the next period, shape (nbatch,) (or a scalar).
         The loop saturates it and reports what it applied with :meth:`command_applied`."""
         e = s.phi - self.theta_ref
-        F = self.F_star + self._delta(e, s) + self._feedforward(s)
+        F = self.F_star + self._delta(e, s)
+        if self.feedforward is not None:
+            F = F + self._feedforward(s)
         if self.friction is not None:
             F = F + self.friction["force"] * self._rate_sign(s)
         self._pending = (e, F)

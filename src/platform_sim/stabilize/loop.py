@@ -1,8 +1,10 @@
 """The closed loop: a discrete-time controller on plants that ride the moving base.
 
 Each control period is one ``mujoco.rollout`` call over its physics steps for the whole
-batch of plants. The plants are MuJoCo models, one per plant (for example a Monte Carlo
-over parameters), or one shared. Only the controller runs in Python, once per period.
+batch of plants; a single plant with few steps a period is stepped by ``mj_step`` on one
+``MjData`` instead, with the same result (:data:`DIRECT_MAX_STEPS`). The plants are
+MuJoCo models, one per plant (for example a Monte Carlo over parameters), or one shared.
+Only the controller runs in Python, once per period.
 The motor's ctrl is the command issued at the previous sample (one period of
 computation delay). The base drives' ctrl comes from :func:`.base_model.base_controls`.
 The rollout's sensor row 0 is the state at the period's start t_k (rollout's sensordata
@@ -13,7 +15,8 @@ initial command (F*; nothing has been sampled yet).
 What makes it fast (docs/stabilize.md §5): the physics step is the control period
 divided into :func:`physics_step` steps (1 ms at 1 kHz, not the mechanism's 0.1 ms), and
 a footfall's jump of the base's rate is applied to the state at its sample (:func:`jumps`);
-the rollout runs into preallocated arrays without its Python-side checks; and a single
+the rollout runs into preallocated arrays without its Python-side checks (a single
+plant skips the per-period rollout call, above); and a single
 plant runs the sensor and control laws on numpy scalars rather than arrays of one,
 which costs a tenth per operation (the laws are written once, for both: a single
 plant's values are Python floats).
@@ -52,6 +55,14 @@ figures by less than 0.1 % (docs/stabilize.md §5; the base's tracking slows wit
 step, :func:`.base_model.tracking_hz`, and footfalls are exact jumps of the state)."""
 MIN_PERIODS = 10
 """Fewest control periods of a run (metrics of fewer samples mean nothing)."""
+
+DIRECT_MAX_STEPS = 4
+"""Most physics steps per period for which a single plant is stepped by ``mj_step`` from
+Python rather than by one ``mujoco.rollout`` call per period. A rollout call costs about
+3 µs beyond its steps (it sets the full state, zeroes the warmstart, reads the state
+back); a step from Python about 0.5 µs more than one inside rollout. Measured on the gait
+with LQR and the default sensors, 1 kHz: at one 1 ms step 8.7 instead of 11.5 µs a
+period beyond a bare rollout's steps; at ten 0.1 ms steps 19.4 instead of 17.8."""
 
 Progress = Callable[[float], None]
 """Called with the fraction of the run done (0 < x ≤ 1), at every tenth of a long run."""
@@ -248,29 +259,57 @@ def run_mujoco(
     motor = idx["motor"]
     plants = [m0] if scalar else model_list
     pool_datas = datas if nthread else datas[:1]
+    # One plant (direct): mj_step on one MjData, which keeps the state from period to
+    # period (see DIRECT_MAX_STEPS). Bit for bit rollout's result: rollout starts each call
+    # with the constraint solver's warmstart zeroed, and so does each period here
+    # (test_batched_plants_match_single_runs compares the two).
+    direct = scalar and not stepped and nsub <= DIRECT_MAX_STEPS
+    work = mujoco.MjData(m0)  # impulse_state's scratch
+    rows = []  # a single plant's sensor rows, as lists (cheaper than a numpy row each period)
+    if direct:
+        drive_list = drives.tolist()  # [period][step] -> (base_z_drive, base_pitch_drive)
+        d = datas[0]
+        mujoco.mj_setState(m0, d, state[0], simulation.FULL)
+        d_ctrl, d_sens, d_warm = d.ctrl, d.sensordata, d.qacc_warmstart  # views, resolved once
     with rollout.Rollout(nthread=nthread) as pool, simulation.collect_warnings() as warned:
         for k in range(nper):
             t0 = k * Ts
             before = None
             if k in jump:  # a footfall at t_k: the rates jump (exactly, see base_model.impulse_state)
                 before = np.empty((nbatch, m0.nsensordata))
+                if direct:
+                    mujoco.mj_getState(m0, d, state[0], simulation.FULL)
                 for i in range(nbatch):
-                    state[i], before[i] = base_model.impulse_state(model_list[i], datas[0], state[i], jump[k])
-            ctrl = ctrl_all[k]
-            ctrl[:, :, motor] = F if scalar else F[:, None]
-            if stepped:  # MuJoCo lacks rate-dependent dry friction: simulation.rollout_runs' workaround
-                out_state[:], out_sens[:] = stepping.rollout(plants, datas[0], state, ctrl)
+                    state[i], before[i] = base_model.impulse_state(model_list[i], work, state[i], jump[k])
+                if direct:
+                    mujoco.mj_setState(m0, d, state[0], simulation.FULL)
+            if direct:  # the same controls as ctrl_all's, set one by one
+                d_warm.fill(0.0)
+                d_ctrl[motor] = F
+                for j, (z_drive, pitch_drive) in enumerate(drive_list[k]):
+                    d_ctrl[z_col], d_ctrl[pitch_col] = z_drive, pitch_drive
+                    mujoco.mj_step(m0, d)
+                    if j == 0:  # the sample at a footfall precedes its jump
+                        vals = d_sens.tolist() if before is None else before[0].tolist()
+                t_end_k = d.time
             else:
-                pool.rollout(plants, pool_datas, state, ctrl, skip_checks=True, nstep=nsub, state=out_state,
-                             sensordata=out_sens)
-            row = out_sens[:, 0] if before is None else before  # the sample at a footfall precedes its jump
+                ctrl = ctrl_all[k]
+                ctrl[:, :, motor] = F if scalar else F[:, None]
+                if stepped:  # MuJoCo lacks rate-dependent dry friction: simulation.rollout_runs' workaround
+                    out_state[:], out_sens[:] = stepping.rollout(plants, datas[0], state, ctrl)
+                else:
+                    pool.rollout(plants, pool_datas, state, ctrl, skip_checks=True, nstep=nsub, state=out_state,
+                                 sensordata=out_sens)
+                row = out_sens[:, 0] if before is None else before
             # MuJoCo resets a plant whose acceleration blows up (and warns): its clock goes back.
             if scalar:
-                vals = row[0].tolist()
+                if not direct:
+                    vals, t_end_k = row[0].tolist(), out_state[0, -1, 0]
                 theta, dtheta, psi, dpsi = vals[cols[0]], vals[cols[1]], vals[cols[2]], vals[cols[3]]
-                if not (abs(theta) <= THETA_RANGE and not warned and abs(out_state[0, -1, 0] - t0 - Ts) < 0.5 * dt):
+                if not (abs(theta) <= THETA_RANGE and not warned and abs(t_end_k - t0 - Ts) < 0.5 * dt):
                     failure[0], fail_at[0] = _why(theta, warned, t0), k
                     break
+                rows.append(vals)
             else:
                 theta, dtheta, psi, dpsi = (row[:, c] for c in cols)
                 bad = ~((np.abs(theta) <= THETA_RANGE) & (np.abs(out_state[:, -1, 0] - t0 - Ts) < 0.5 * dt)) & ~dead
@@ -282,17 +321,20 @@ def run_mujoco(
                 dead |= bad
                 if dead.all():
                     break
-            rec_sens[k] = row
+                rec_sens[k] = row
             rec_F[k], rec_sat[k] = F, sat
             raw = controller.command(sensor.read(k, theta + psi, dtheta + dpsi, psi, dpsi, dz[k]))
             F = _clip(raw, force_limit)
             sat = abs(raw) > force_limit
             controller.command_applied(F)
-            state[:] = out_state[:, -1]
+            if not direct:
+                state[:] = out_state[:, -1]
             if not scalar and dead.any():
                 state[dead] = state0[dead]  # parked: benign, and its records are dropped
             if k + 1 in marks:
                 progress((k + 1) / nper)
+    if rows:
+        rec_sens[:len(rows), 0] = rows
     return _record(m0, Ts * np.arange(nper), rec_sens, rec_F, rec_sat, failure, fail_at)
 
 

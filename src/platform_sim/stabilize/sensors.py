@@ -121,11 +121,12 @@ class Encoder:
     def start(self, nbatch: int | None, rate: float) -> None:
         self._every = _every("encoder", self.rate_hz, rate)
         self._held = 0.0 if nbatch is None else np.zeros(nbatch)
+        self._count = self.resolution  # (read once: the loop is hot)
 
     def read(self, k: int, theta):
         """The reading [rad] at control sample k, shape (nbatch,) (or a scalar), of the true θ [rad]."""
         if k % self._every == 0:
-            self._held = _quantize(theta, self.resolution)
+            self._held = _quantize(theta, self._count)
         return self._held
 
 
@@ -243,7 +244,7 @@ class Imu:
         self._phi = self._phi + step if low is None else self._alpha * (self._phi + step) + (1 - self._alpha) * low
         self._gyro_angle = g.phi
         if self.base is None:
-            return Sample(self._phi, g.dphi, theta=theta)
+            return Sample(self._phi, g.dphi, None, None, theta)  # (positional: the loop is hot)
         b = self.base.read(k, psi, dpsi)
         return Sample(self._phi, g.dphi, b.phi, b.dphi, theta=theta)
 
@@ -278,21 +279,22 @@ class Gyro:
         self._noise = Noise(self.seed, () if nbatch is None else (nbatch,))
         self._sigma = self.noise_density * math.sqrt(rate / 2)  # white noise up to Nyquist
         self._a = math.exp(-2 * math.pi * self.bandwidth_hz / rate)  # filter pole per sample
+        self._one_minus_a = 1 - self._a
         self._filt = None
         self._angle = phi0
         self._last = phi0
-        self._held = (0.0 * phi0, phi0)
+        self._held = Sample(phi0, 0.0 * phi0)
 
     def read(self, k: int, phi, dphi) -> Sample:
         noise = self._sigma * self._noise.next()
         raw = dphi + self.bias + noise
-        self._filt = raw if self._filt is None else self._a * self._filt + (1 - self._a) * raw
+        self._filt = raw if self._filt is None else self._a * self._filt + self._one_minus_a * raw
         if k > 0:  # the delta-angle of the period just ended (the noise's own increment)
             self._angle = self._angle + (phi - self._last) + self._Ts * (self.bias + noise)
         self._last = phi
         if k % self._every == 0:
-            self._held = (self._filt, self._angle)
-        return Sample(*self._held[::-1])
+            self._held = Sample(self._angle, self._filt)
+        return self._held
 
 
 SENSORS = ("ideal", "default")
