@@ -61,8 +61,9 @@ DIRECT_MAX_STEPS = 4
 Python rather than by one ``mujoco.rollout`` call per period. A rollout call costs about
 3 µs beyond its steps (it sets the full state, zeroes the warmstart, reads the state
 back); a step from Python about 0.5 µs more than one inside rollout. Measured on the gait
-with LQR and the default sensors, 1 kHz: at one 1 ms step 8.7 instead of 11.5 µs a
-period beyond a bare rollout's steps; at ten 0.1 ms steps 19.4 instead of 17.8."""
+with LQR and the default sensors, 1 kHz (CPU time, the least of 20 runs): at one 1 ms
+step 8.2 instead of 11.6 µs a period beyond a bare rollout's steps; at ten 0.1 ms steps
+19.4 instead of 17.8 (of 8 runs)."""
 
 Progress = Callable[[float], None]
 """Called with the fraction of the run done (0 < x ≤ 1), at every tenth of a long run."""

@@ -121,12 +121,12 @@ class Encoder:
     def start(self, nbatch: int | None, rate: float) -> None:
         self._every = _every("encoder", self.rate_hz, rate)
         self._held = 0.0 if nbatch is None else np.zeros(nbatch)
-        self._count = self.resolution  # (read once: the loop is hot)
+        self._quantum = self.resolution  # (read once: the loop is hot)
 
     def read(self, k: int, theta):
         """The reading [rad] at control sample k, shape (nbatch,) (or a scalar), of the true θ [rad]."""
         if k % self._every == 0:
-            self._held = _quantize(theta, self._count)
+            self._held = _quantize(theta, self._quantum)
         return self._held
 
 
