@@ -57,10 +57,14 @@ FIT_SHARE = 0.5
 """A candidate is fitted when its promise (:attr:`Screen.promise`: the better of its best
 screening score and the ΔBIC its linear step predicts) reaches this share of the best
 screening score of its round (of a model simulated), or of −margin while none reaches
-the margin; the others are listed in ``not_fitted`` as screened out. The fits gained at
-most 2 times their screening promise on the cases measured (dry friction at the motor
-pivot under square waves: 1.96), so a candidate short of half the best would have to
-outgain that to matter."""
+the margin; the others are listed in ``not_fitted`` as screened out. A candidate short
+of half the best would have to gain more than twice its promise, and more than twice
+what the leader gains over its own, to matter. That is a margin, not a bound: most
+fits gain less than twice their promise (dry friction at the motor pivot under square
+waves: 1.96), but on the benchmark's sets the load friction at the motor pivot gained
+a little more (two-effect set, round 1) and the true Stribeck law at the shaft pin
+several times its promise (the Stribeck set, where that promise was the round's best
+and set the bar)."""
 BUDGET_REASON = "time budget"
 """How a ``not_fitted`` reason begins when the time budget left the fit undone."""
 NESTED, BUDGET, NO_START, FAILED, SCREENED = "nested", "budget", "no_start", "failed", "screened"
