@@ -168,12 +168,12 @@ def needs_stepping(model: mujoco.MjModel) -> bool:
 
 
 def _load_levels(m: mujoco.MjModel, data: mujoco.MjData, plan: Sequence[_Joint], loads: list[float],
-                 v_now: Sequence[float], sweeps: int) -> None:
+                 v_now: Sequence[float], sweeps: int, rne: bool) -> None:
     """Sets ``loads`` (one per joint of ``plan``) to arm · |F_J| [N m, N] at the current
     state: ``mj_forward`` with the levels they give, the pin forces from
-    :func:`platform_sim.reactions.mujoco_pin_force`, ``sweeps`` times (the level enters
-    the force it is computed from, weakly: arm |dF_J/dlevel| ≲ 0.1)."""
-    rne = any(j.pin is not None and j.pin.needs_rne for j in plan)
+    each joint's :class:`~platform_sim.reactions.PinForce`, ``sweeps`` times (the level enters
+    the force it is computed from, weakly: arm |dF_J/dlevel| ≲ 0.1). ``rne``: some pin
+    reads ``cfrc_int`` (:attr:`~platform_sim.reactions.PinForce.needs_rne`)."""
     for _ in range(sweeps):
         for j, v, ld in zip(plan, v_now, loads):
             j.array[j.index] = j.base + _excess(j, v) + ld
@@ -217,6 +217,7 @@ def _segment(m: mujoco.MjModel, data: mujoco.MjData, plan: list[_Joint], ctrl: n
     v_prev, loads = at.v_prev, list(at.loads)
     held = loads
     loaded = any(j.arm > 0 for j in plan)
+    rne = any(j.pin is not None and j.pin.needs_rne for j in plan)
     for i in range(ctrl.shape[0]):
         dctrl[:] = ctrl[i]
         if before_step is not None:
@@ -225,7 +226,7 @@ def _segment(m: mujoco.MjModel, data: mujoco.MjData, plan: list[_Joint], ctrl: n
         if loaded:
             before = list(loads)
             start = first and i == 0
-            _load_levels(m, data, plan, loads, v_now, LOAD_START_SWEEPS if start else 1)
+            _load_levels(m, data, plan, loads, v_now, LOAD_START_SWEEPS if start else 1, rne)
             # The level at mid-step, extrapolated from the last two steps' (held over the
             # step, the level of its start makes the error first order).
             held = loads if start else [max(ld + 0.5 * (ld - b0), 0.0) for ld, b0 in zip(loads, before)]
