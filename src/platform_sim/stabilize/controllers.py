@@ -129,8 +129,9 @@ class Controller:
 
     def _feedforward(self, s: Sample) -> np.ndarray | float:
         """−(k_ψ ψ + k_ψ̇ ψ̇ + k_ψ̈ ψ̈): the force that cancels the base's disturbance of φ
-        in the linear model (:mod:`.rejection`); ψ̈ is the difference of the last two ψ̇."""
-        if self.feedforward is None or s.dpsi is None:
+        in the linear model (:mod:`.rejection`); ψ̈ is the difference of the last two ψ̇.
+        Called only with a feedforward (:meth:`command` checks)."""
+        if s.dpsi is None:
             return 0.0
         dd = 0.0 * s.dpsi if self._last_dpsi is None else (s.dpsi - self._last_dpsi) * self.rate
         self._last_dpsi = s.dpsi
