@@ -353,6 +353,35 @@ def test_a_rollout_split_into_chunks_is_the_one_call_to_the_bit(spec, dt, monkey
     assert all(np.all(np.isfinite(a)) for a in whole)
 
 
+@pytest.mark.parametrize("nthread", [2, 3])
+def test_rollouts_spread_over_threads_are_one_threads_to_the_bit(nthread):
+    """One call with C-stepped and Python-stepped groups of several run lengths (the
+    pieces spread over the threads, rollouts.schedule) against one thread: the same θ
+    to the bit, and the same work counted."""
+    from platform_sim.diagnose import rollouts
+
+    series = dg.prepare(data.read_dataset(DEMO))
+    sets = [[], [fx.parse_effect("coulomb_friction@column_pivot:level=3e-4")],
+            [fx.parse_effect("stribeck_friction@shaft_pin:static=6e-4,kinetic=3e-4,speed=0.1")],
+            [fx.parse_effect("load_friction@column_pivot:arm=0.001")]]
+    jobs = [dg.Job(e, k, float(s.theta[0]) + d) for e in sets for k, s in enumerate(series) for d in (0.0, 1e-3, 2e-3)]
+
+    def thetas(n):
+        sim = dg.Simulator(series, nthread=n)
+        try:
+            return sim.true_theta(jobs, 1e-3), (sim.n_rollouts, sim.n_steps)
+        finally:
+            sim.close()
+
+    (one, work1), (many, work) = thetas(1), thetas(nthread)
+    assert all(np.array_equal(a, b) for a, b in zip(one, many))
+    assert work == work1 and work1[0] == len(jobs)
+    assert all(np.all(np.isfinite(a)) for a in one)
+    # the Python-stepped pieces stayed in this thread, the others shared
+    plan = rollouts.schedule([5.0, 1.0, 4.0, 3.0, 2.0], [True, False, False, False, False], nthread)
+    assert plan[0][0] == 0 and sorted(i for p in plan for i in p) == list(range(5))
+
+
 def test_sensor_chain_is_one():
     e = fx.make_effect("sensor_bias", offset=0.01)
     th = np.array([0.1, -0.2])

@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import threading
 from typing import Callable, Iterator, NamedTuple, Sequence, Union
 
 import mujoco
@@ -32,6 +33,11 @@ ForceProfile = Union[float, np.ndarray, Callable[[np.ndarray], np.ndarray]]
 
 class SimulationError(InputError, RuntimeError):
     """The MuJoCo run diverged (NaN, or the loop opened): the inputs ask for what the model cannot run."""
+
+
+class Abandoned(RuntimeError):
+    """A batch was given up between two ``mujoco.rollout`` calls because the thread that
+    asked for it stopped (an error or an interrupt there); never reaches a user."""
 
 
 class Run(NamedTuple):
@@ -74,6 +80,15 @@ def collect_warnings() -> Iterator[list[str]]:
         yield warnings
     finally:
         mujoco.set_mju_user_warning(previous)
+
+
+def data_signature(model: mujoco.MjModel) -> tuple:
+    """Everything that sizes mjData: models with equal signatures share data objects."""
+    return (
+        model.nq, model.nv, model.nu, model.na, model.nbody, model.njnt, model.ngeom,
+        model.nsite, model.ntendon, model.neq, model.nsensordata, model.nbuffer, model.narena,
+        mujoco.mj_stateSize(model, FULL),
+    )
 
 
 def sensor_slices(model: mujoco.MjModel) -> dict[str, slice]:
@@ -196,7 +211,8 @@ def _check(run: Run, label: str) -> None:
 
 
 def rollout_runs(models, states0: np.ndarray, ctrl: np.ndarray, datas, pool: rollout.Rollout | None = None,
-                 before_step: stepping.Hook | None = None, chunk: int | None = None) -> tuple[list[Run], np.ndarray]:
+                 before_step: stepping.Hook | None = None, chunk: int | None = None,
+                 stop: threading.Event | None = None) -> tuple[list[Run], np.ndarray]:
     """Steps a batch through ``mujoco.rollout`` and returns its :class:`Run` s, unchecked.
 
     Args:
@@ -213,6 +229,8 @@ def rollout_runs(models, states0: np.ndarray, ctrl: np.ndarray, datas, pool: rol
             last ended on, which is the same to the bit as one call only for models
             whose solver is not warm-started (``mjDSBL_WARMSTART``: the warm start is no
             part of that state).
+        stop: set by another thread to abandon the batch between two calls (with
+            ``chunk``): raises :class:`Abandoned`.
 
     Returns:
         (runs, final states of shape (nbatch, nstate)); MuJoCo's warnings are left to the
@@ -233,6 +251,8 @@ def rollout_runs(models, states0: np.ndarray, ctrl: np.ndarray, datas, pool: rol
         else:
             parts, start = [], states0
             for a in range(0, nstep, chunk):
+                if stop is not None and stop.is_set():
+                    raise Abandoned("the batch was abandoned")
                 parts.append(run(models, datas, start, np.ascontiguousarray(ctrl[:, a:a + chunk])))
                 start = parts[-1][0][:, -1]
             states = np.concatenate([p[0] for p in parts], axis=1)

@@ -116,12 +116,13 @@ for stage, places in STAGES.items():
             finally:
                 tick(); stack.pop()
         setattr(owner, name, functools.wraps(f)(wrapped))
-orig = rollouts.Simulator._rollout
-def counted(self, sig, batch):
-    out = orig(self, sig, batch)
-    steps[stack[-1]] += len(batch) * max(self.grid(b.run, batch[0].model.opt.timestep).nstep for b in batch)
+orig = rollouts.Simulator.true_theta
+def counted(self, jobs, dt):
+    before = self.n_steps
+    out = orig(self, jobs, dt)
+    steps[stack[-1]] += self.n_steps - before
     return out
-rollouts.Simulator._rollout = counted
+rollouts.Simulator.true_theta = counted
 ms = data.read_dataset(sys.argv[1])
 last[0] = time.process_time()
 dg.diagnose(ms)

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import math
 import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from functools import lru_cache
 from typing import NamedTuple, Sequence
 
@@ -14,7 +16,7 @@ import numpy as np
 from mujoco import rollout as mj_rollout
 
 from .. import effects as fx
-from .. import kinematics, mjcf, simulation
+from .. import kinematics, mjcf, simulation, stepper_process, stepping
 from ..params import PAPER, Params
 from .candidates import dynamic, effect_key
 from .runs import Series
@@ -37,6 +39,37 @@ CHUNK_WORK = 12000
 """Trajectory-steps of one ``mujoco.rollout`` call at most (a batch of B trajectories is
 stepped CHUNK_WORK // B steps a call): about 0.2 s of CPU at 15 µs a step, after which
 Python regains control (a signal handler runs; :func:`simulation.rollout_runs`)."""
+
+
+STEPPED_COST = 2.5
+"""A Python-stepped trajectory-step (:mod:`platform_sim.stepping`) against one in C, for
+sharing the work among the threads (:func:`schedule`; it moves no result)."""
+
+
+def schedule(costs: Sequence[float], stepped: Sequence[bool], nthread: int, second: bool = False) -> list[list[int]]:
+    """Which thread steps which piece, the costliest first, each in the thread with the
+    least work so far (longest processing time first). A piece stepped in Python goes
+    to thread 0 (Python holds the GIL: two cannot run side by side in one process) or,
+    with ``second``, to thread 1, which hands it to the second process
+    (:class:`platform_sim.stepper_process.Stepper`); any other piece to any thread.
+
+    Args:
+        costs: each piece's work [steps, weighted], shape (npiece,).
+        stepped: whether each piece is stepped in Python.
+        nthread: threads (≥ 1).
+        second: thread 1 has a second process for the stepped pieces.
+
+    Returns:
+        One list of piece indices per thread, in the order they run.
+    """
+    plan: list[list[int]] = [[] for _ in range(max(1, nthread))]
+    load = [0.0] * len(plan)
+    for i in sorted(range(len(costs)), key=lambda i: -costs[i]):
+        allowed = range(len(plan)) if not stepped[i] else range(2 if second and len(plan) > 1 else 1)
+        w = min(allowed, key=lambda w: load[w])
+        plan[w].append(i)
+        load[w] += costs[i]
+    return plan
 
 
 class SampleGrid:
@@ -87,6 +120,20 @@ class _Pending(NamedTuple):
     params: Params
 
 
+class _Piece(NamedTuple):
+    """Trajectories of one group (one structure and run length) stepped by one thread."""
+
+    group: int
+    sig: tuple
+    batch: list[_Pending]
+    grids: list[SampleGrid]
+    states0: np.ndarray
+    stepped: bool
+    cost: float
+    request: bytes | None = None
+    """The batch for the second process (:func:`platform_sim.stepper_process.request`)."""
+
+
 def start_state(model: mujoco.MjModel, theta0: float, theta_dot0: float, p: Params,
                 data: mujoco.MjData | None = None) -> np.ndarray:
     """The full physics state at θ0 [rad] moving at θ̇0 [rad/s], shape (nstate,): the
@@ -107,15 +154,6 @@ def start_state(model: mujoco.MjModel, theta0: float, theta_dot0: float, p: Para
     return state
 
 
-def _signature(model: mujoco.MjModel) -> tuple:
-    """Everything that sizes mjData: models with equal signatures share data objects."""
-    return (
-        model.nq, model.nv, model.nu, model.na, model.nbody, model.njnt, model.ngeom,
-        model.nsite, model.ntendon, model.neq, model.nsensordata, model.nbuffer, model.narena,
-        mujoco.mj_stateSize(model, simulation.FULL),
-    )
-
-
 class Simulator:
     """Runs the measured experiments on MuJoCo models with any set of effects, batched.
 
@@ -127,7 +165,9 @@ class Simulator:
 
     Args:
         series: the measured runs.
-        nthread: rollout threads (default: the CPU count).
+        nthread: rollout threads (default: the CPU count); with two or more, the batches
+            stepped in Python are shared with a second process
+            (:mod:`platform_sim.stepper_process`), the same trajectories to the bit.
     """
 
     def __init__(self, series: Sequence[Series], nthread: int | None = None):
@@ -140,11 +180,21 @@ class Simulator:
         self._grids: dict = {}
         self._scratch: dict = {}
         self._pool = mj_rollout.Rollout(nthread=self.nthread if self.nthread > 1 else 0)
+        self._executor: ThreadPoolExecutor | None = None
+        self._thread_data: dict = {}
+        self._thread_pools: dict = {}
+        self._fallback_datas: dict = {}
+        # A second process for the Python-stepped batches, where there is a second core.
+        self._stepper = stepper_process.shared() if self.nthread > 1 else None
         self.n_rollouts = 0
         self.n_steps = 0
 
     def close(self) -> None:
         self._pool.close()
+        if self._executor is not None:
+            self._executor.shutdown()
+        for pool in self._thread_pools.values():
+            pool.close()
 
     def model(self, effects: Sequence[fx.Effect], p: Params, dt: float) -> mujoco.MjModel:
         """The compiled model with the (non-sensor) effects, on timestep dt [s]."""
@@ -210,41 +260,118 @@ class Simulator:
                 continue
             # One rollout call per structure and run length: no steps are wasted padding
             # short runs to the longest.
-            sig = _signature(model)
+            sig = simulation.data_signature(model)
             todo.setdefault((sig, self.grid(k, model.opt.timestep).nstep), []).append(
                 _Pending(j, key, model, k, float(th0), float(dot0), p))
+        groups = []
         for (sig, _), items in todo.items():
             # Identical runs asked twice in one call are simulated once.
             uniq: dict[tuple, _Pending] = {}
             for it in items:
                 uniq.setdefault(it.key, it)
-            for key, theta in zip(uniq, self._rollout(sig, list(uniq.values()))):
+            groups.append((sig, list(uniq.values())))
+        for (sig, batch), thetas in zip(groups, self._rollouts(groups)):
+            for it, theta in zip(batch, thetas):
                 if len(self._runs) > 50000:
                     self._runs.clear()
-                self._runs[key] = theta
+                self._runs[it.key] = theta
+        for items in todo.values():
             for it in items:
                 out[it.job] = self._runs[it.key]
         return out
 
-    def _rollout(self, sig, batch: Sequence[_Pending]) -> list[np.ndarray]:
-        model0 = batch[0].model
-        dt = model0.opt.timestep
-        grids = [self.grid(b.run, dt) for b in batch]
-        states0 = np.stack([self._state(b.model, sig, b.params, b.theta0, b.theta_dot0) for b in batch])
-        ctrl = controls(grids, model0.nu)
-        nstep = ctrl.shape[1]
-        datas = self._datas.get(sig)
-        if datas is None:
-            datas = self._datas[sig] = [mujoco.MjData(model0) for _ in range(self.nthread)]
+    def _rollouts(self, groups: Sequence[tuple[tuple, list[_Pending]]]) -> list[list[np.ndarray]]:
+        """θ of every trajectory of every group (one structure and run length each),
+        the groups spread over the threads (:func:`schedule`): each piece is stepped in one
+        thread on its own MjData, so that the trajectories are the same to the bit on any
+        number of threads."""
+        pieces = []
+        for g, (sig, batch) in enumerate(groups):
+            dt = batch[0].model.opt.timestep
+            grids = [self.grid(b.run, dt) for b in batch]
+            states0 = np.stack([self._state(b.model, sig, b.params, b.theta0, b.theta_dot0) for b in batch])
+            stepped = any(stepping.needs_stepping(b.model) for b in batch)
+            nstep = max(gr.nstep for gr in grids)
+            parts = min(len(batch), self.nthread if not stepped else 2 if self._stepper else 1)
+            for idx in np.array_split(np.arange(len(batch)), parts):
+                pieces.append(_Piece(g, sig, [batch[i] for i in idx], [grids[i] for i in idx], states0[idx], stepped,
+                                     len(idx) * nstep * (STEPPED_COST if stepped else 1.0)))
+            self.n_rollouts += len(batch)
+            self.n_steps += len(batch) * nstep
+        plan = schedule([p.cost for p in pieces], [p.stepped for p in pieces], self.nthread, self._stepper is not None)
+        for w in range(1, len(plan)):
+            for i in plan[w]:
+                if pieces[i].stepped:  # pickled before thread 0 steps (and so alters) any model
+                    p = pieces[i]
+                    pieces[i] = p._replace(request=stepper_process.request(
+                        [b.model for b in p.batch], p.states0, controls(p.grids, p.batch[0].model.nu)))
+        results: list = [None] * len(pieces)
+        stop = threading.Event()
+
+        def work(w: int) -> None:
+            for i in plan[w]:
+                if stop.is_set():
+                    return
+                results[i] = self._piece(pieces[i], w, stop)
+
         # Trial parameters the optimizer will reject can make a run unstable; such runs
-        # are caught by the divergence check below, so MuJoCo's warnings are only kept.
+        # are caught by the divergence check (sampled), so MuJoCo's warnings are only
+        # kept. One handler for all threads (it is process-wide).
         with simulation.collect_warnings():
-            runs, _ = simulation.rollout_runs([b.model for b in batch], states0, ctrl,
-                                              datas if self.nthread > 1 else datas[0], self._pool,
-                                              chunk=max(1, CHUNK_WORK // len(batch)))
-        self.n_rollouts += len(batch)
-        self.n_steps += len(batch) * nstep
-        return [sampled(run, g) for run, g in zip(runs, grids)]
+            helpers = [self._helpers().submit(work, w) for w in range(1, len(plan)) if plan[w]]
+            try:
+                work(0)
+                for h in helpers:
+                    h.result()
+            except BaseException:
+                # An error or an interrupt: the helpers stop at their next chunk, the
+                # second process at once.
+                stop.set()
+                if self._stepper is not None:
+                    self._stepper.kill()
+                raise
+        out: list[list[np.ndarray]] = [[] for _ in groups]
+        for p, thetas in zip(pieces, results):
+            out[p.group].extend(thetas)
+        return out
+
+    def _helpers(self) -> ThreadPoolExecutor:
+        if self._executor is None:
+            self._executor = ThreadPoolExecutor(max_workers=self.nthread - 1, thread_name_prefix="diagnose-rollout")
+        return self._executor
+
+    def _piece(self, piece: _Piece, w: int, stop: threading.Event) -> list[np.ndarray]:
+        """θ of one piece, stepped by thread ``w``: a batch stepped in Python by this
+        thread (``w`` 0, its stretches in C on the pool's threads) or by the second process
+        (any other); any other batch in thread ``w``, on its own MjData."""
+        model0 = piece.batch[0].model
+        ctrl = controls(piece.grids, model0.nu)
+        if w > 0 and piece.stepped:
+            try:
+                runs = self._stepper.rollout_runs(piece.request)
+            except stepper_process.StepperFailed:
+                if stop.is_set():
+                    raise
+                # No second process (it could not start, or died): stepped here, on
+                # copies of the models (thread 0 may be stepping them), the same
+                # trajectories, only slower (the two threads share the GIL).
+                runs = stepper_process.step(piece.request, self._fallback_datas, mj_rollout.Rollout(nthread=0))
+            return [sampled(run, g) for run, g in zip(runs, piece.grids)]
+        if piece.stepped:
+            datas = self._datas.get(piece.sig)
+            if datas is None:
+                datas = self._datas[piece.sig] = [mujoco.MjData(model0) for _ in range(self.nthread)]
+            data, pool = (datas if self.nthread > 1 else datas[0]), self._pool
+        else:
+            data = self._thread_data.get((piece.sig, w))
+            if data is None:
+                data = self._thread_data[(piece.sig, w)] = mujoco.MjData(model0)
+            pool = self._thread_pools.get(w)
+            if pool is None:  # steps in the calling thread
+                pool = self._thread_pools[w] = mj_rollout.Rollout(nthread=0)
+        runs, _ = simulation.rollout_runs([b.model for b in piece.batch], piece.states0, ctrl, data, pool,
+                                          chunk=max(1, CHUNK_WORK // len(piece.batch)), stop=stop)
+        return [sampled(run, g) for run, g in zip(runs, piece.grids)]
 
 
 def sampled(run: simulation.Run, grid: SampleGrid) -> np.ndarray:
