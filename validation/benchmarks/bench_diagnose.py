@@ -64,7 +64,7 @@ than the baseline)."""
 STRIBECK = "stribeck_friction@shaft_pin:static=6e-4,kinetic=3e-4,speed=0.1"
 
 RUNNER = r"""
-import json, sys, time
+import json, os, sys, time
 from platform_sim import data
 from platform_sim import diagnose as dg
 from platform_sim.diagnose import rollouts
@@ -78,7 +78,14 @@ rollouts.Simulator.close = counted
 ms = data.read_dataset(sys.argv[1])
 wall, cpu = time.perf_counter(), time.process_time()
 d = dg.diagnose(ms)
-print(json.dumps({"wall": time.perf_counter() - wall, "cpu": time.process_time() - cpu, "steps": work[0],
+wall = time.perf_counter() - wall
+try:  # a tree with a second process for the stepping: its CPU time counts too (once it has ended)
+    from platform_sim import stepper_process
+    stepper_process.shared().close()
+except ImportError:
+    pass
+t = os.times()
+print(json.dumps({"wall": wall, "cpu": time.process_time() - cpu + t.children_user + t.children_system, "steps": work[0],
                   "rollouts": work[1], "effects": [str(e) for e in d.effects], "explained": bool(d.explained)}))
 """
 """The library call in a fresh process: its code is that of the tree first on PYTHONPATH
