@@ -383,7 +383,9 @@ def test_bad_csv_names_file_line_and_column(cli, tmp_path):
 
 
 def test_same_inputs_same_diagnosis():
-    a, b = (dg.diagnose(one_push_with_gain()).to_json() for _ in range(2))
+    """Twice, on one thread and on two with the second process (the whole catalogue,
+    its Stribeck and load friction candidates stepped in Python): the same diagnosis."""
+    a, b = (dg.diagnose(one_push_with_gain(), nthread=n).to_json() for n in (1, 2))
     assert a["effects"][0]["name"] in ("actuator_offset", "actuator_gain")
     assert json.dumps(untimed(a), sort_keys=True) == json.dumps(untimed(b), sort_keys=True)
 

@@ -92,7 +92,9 @@ def diagnose(measurements: Sequence, *, base: Params = PAPER, cands: Sequence[Ca
         margin: ΔBIC margin.
         fit_dt_max: largest fit timestep [s].
         max_effects: most effects to add (0: none is tried).
-        nthread: rollout threads.
+        nthread: rollout threads (default: the CPU count; with two or more, a second
+            process shares the batches stepped in Python, :class:`.rollouts.Simulator`;
+            1: one thread, one process). The results do not depend on it.
         progress: called with a line of text per step.
         time_budget: seconds the work may take (None, the default, here and on the
             command line: unbounded, so that the same inputs give the same diagnosis

@@ -203,7 +203,7 @@ class Workflow:
         margin: ΔBIC a candidate must beat, and the ambiguity window.
         fit_dt_max: largest fit timestep [s].
         max_effects: most effects forward selection adds.
-        nthread: rollout threads.
+        nthread: rollout threads (:class:`.rollouts.Simulator`).
         progress: called with one line of text per step (or None).
         budget: the time budget the selection checks between fits (default: unbounded).
     """
