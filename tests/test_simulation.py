@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -46,6 +47,22 @@ def test_chunked_run_equals_one_rollout(mj_model):
     assert len(chunked.t) == len(whole.t)
     # Equal up to the solver's warm start, which each rollout call begins afresh.
     np.testing.assert_allclose(chunked.theta, whole.theta, rtol=0, atol=1e-13)
+
+
+def test_a_stopped_batch_is_abandoned_between_two_calls(mj_model):
+    """Another thread's stop (diagnose's rollout threads on an error or an interrupt):
+    the batch raises before its next call, never returns part of a run."""
+    import threading
+
+    states0 = simulation.initial_state(mj_model, math.radians(-13))[None]
+    ctrl = np.zeros((1, 50, mj_model.nu))
+    stop = threading.Event()
+    data = mujoco.MjData(mj_model)
+    runs, _ = simulation.rollout_runs(mj_model, states0, ctrl, data, chunk=10, stop=stop)
+    assert len(runs[0].t) == 50
+    stop.set()
+    with pytest.raises(simulation.Abandoned):
+        simulation.rollout_runs(mj_model, states0, ctrl, data, chunk=10, stop=stop)
 
 
 def test_same_run_twice_is_identical(mj_model):

@@ -4,15 +4,16 @@ The stepping loop holds the GIL, so in one process the trajectories that need it
 one core however many the machine has. A :class:`Stepper` hands batches of them to a
 child process that runs the same :func:`platform_sim.simulation.rollout_runs` on the same
 models (pickled), so the trajectories are the same to the bit whichever process stepped
-them (tests/test_diagnose_internals.py); only the time changes. Diagnose's rollout
-threads use it (:meth:`platform_sim.diagnose.rollouts.Simulator.true_theta`).
+them (tests/test_stepper_process.py); only the time changes. Diagnose's rollout threads
+use it (:meth:`platform_sim.diagnose.rollouts.Simulator.true_theta`).
 
 One child serves the whole process (:func:`shared`; its start costs about as much as
-importing MuJoCo, once). It is started on first use, in its own session (a Ctrl-C at the terminal reaches
-the parent only, which stops it), with its standard error discarded and MuJoCo's warnings
-dropped (never a MUJOCO_LOG.TXT in the working folder: the parent's divergence check
-catches the runs they announce). It exits when its input closes, so also when the parent
-dies. Run as ``python -m platform_sim.stepper_process`` it is that child.
+importing MuJoCo, once). It is started on first use, in its own session (a Ctrl-C at the
+terminal reaches the parent only, which stops it), with its standard error discarded and
+MuJoCo's warnings dropped (never a MUJOCO_LOG.TXT in the working folder: the parent's
+divergence check catches the runs they announce). It exits when its input closes, so
+also when the parent dies. Run as ``python -m platform_sim.stepper_process`` it is that
+child.
 """
 
 from __future__ import annotations
@@ -25,6 +26,11 @@ import subprocess
 import sys
 import threading
 from pathlib import Path
+
+import mujoco
+from mujoco import rollout
+
+from . import simulation
 
 
 class StepperFailed(RuntimeError):
@@ -46,10 +52,6 @@ def step(batch: bytes, datas: dict, pool):
     work, and the fallback where there is no child). ``datas``: MjData by
     :func:`~platform_sim.simulation.data_signature`, filled as needed; ``pool``: a
     ``mujoco.rollout.Rollout`` of no threads."""
-    import mujoco
-
-    from . import simulation
-
     models, states0, ctrl = pickle.loads(batch)
     key = simulation.data_signature(models[0])
     data = datas.get(key)
@@ -134,9 +136,6 @@ def shared() -> Stepper:
 def main() -> None:
     """The child: steps each batch read from standard input, answers on standard output."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    import mujoco
-    from mujoco import rollout
-
     mujoco.set_mju_user_warning(lambda msg: None)
     inp, out = sys.stdin.buffer, sys.stdout.buffer
     datas: dict = {}

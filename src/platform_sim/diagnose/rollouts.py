@@ -181,9 +181,8 @@ class Simulator:
         self._scratch: dict = {}
         self._pool = mj_rollout.Rollout(nthread=self.nthread if self.nthread > 1 else 0)
         self._executor: ThreadPoolExecutor | None = None
-        self._thread_data: dict = {}
+        self._thread_data: dict = {}  # thread → {data signature: MjData}
         self._thread_pools: dict = {}
-        self._fallback_datas: dict = {}
         # A second process for the Python-stepped batches, where there is a second core.
         self._stepper = stepper_process.shared() if self.nthread > 1 else None
         self.n_rollouts = 0
@@ -340,12 +339,21 @@ class Simulator:
             self._executor = ThreadPoolExecutor(max_workers=self.nthread - 1, thread_name_prefix="diagnose-rollout")
         return self._executor
 
+    def _own(self, w: int, sig: tuple, model: mujoco.MjModel) -> tuple[mujoco.MjData, mj_rollout.Rollout]:
+        """Thread ``w``'s own MjData for models of signature ``sig``, and its rollout of no
+        threads (it steps in the calling thread)."""
+        datas = self._thread_data.setdefault(w, {})
+        if sig not in datas:
+            datas[sig] = mujoco.MjData(model)
+        if w not in self._thread_pools:
+            self._thread_pools[w] = mj_rollout.Rollout(nthread=0)
+        return datas[sig], self._thread_pools[w]
+
     def _piece(self, piece: _Piece, w: int, stop: threading.Event) -> list[np.ndarray]:
         """θ of one piece, stepped by thread ``w``: a batch stepped in Python by this
         thread (``w`` 0, its stretches in C on the pool's threads) or by the second process
         (any other); any other batch in thread ``w``, on its own MjData."""
         model0 = piece.batch[0].model
-        ctrl = controls(piece.grids, model0.nu)
         if w > 0 and piece.stepped:
             try:
                 runs = self._stepper.rollout_runs(piece.request)
@@ -355,7 +363,8 @@ class Simulator:
                 # No second process (it could not start, or died): stepped here, on
                 # copies of the models (thread 0 may be stepping them), the same
                 # trajectories, only slower (the two threads share the GIL).
-                runs = stepper_process.step(piece.request, self._fallback_datas, mj_rollout.Rollout(nthread=0))
+                _, pool = self._own(w, piece.sig, model0)
+                runs = stepper_process.step(piece.request, self._thread_data[w], pool)
             return [sampled(run, g) for run, g in zip(runs, piece.grids)]
         if piece.stepped:
             datas = self._datas.get(piece.sig)
@@ -363,13 +372,9 @@ class Simulator:
                 datas = self._datas[piece.sig] = [mujoco.MjData(model0) for _ in range(self.nthread)]
             data, pool = (datas if self.nthread > 1 else datas[0]), self._pool
         else:
-            data = self._thread_data.get((piece.sig, w))
-            if data is None:
-                data = self._thread_data[(piece.sig, w)] = mujoco.MjData(model0)
-            pool = self._thread_pools.get(w)
-            if pool is None:  # steps in the calling thread
-                pool = self._thread_pools[w] = mj_rollout.Rollout(nthread=0)
-        runs, _ = simulation.rollout_runs([b.model for b in piece.batch], piece.states0, ctrl, data, pool,
+            data, pool = self._own(w, piece.sig, model0)
+        runs, _ = simulation.rollout_runs([b.model for b in piece.batch], piece.states0,
+                                          controls(piece.grids, model0.nu), data, pool,
                                           chunk=max(1, CHUNK_WORK // len(piece.batch)), stop=stop)
         return [sampled(run, g) for run, g in zip(runs, piece.grids)]
 
