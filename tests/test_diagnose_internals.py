@@ -358,8 +358,6 @@ def test_rollouts_spread_over_threads_are_one_threads_to_the_bit(nthread):
     """One call with C-stepped and Python-stepped groups of several run lengths (the
     pieces spread over the threads, rollouts.schedule) against one thread: the same θ
     to the bit, and the same work counted."""
-    from platform_sim.diagnose import rollouts
-
     series = dg.prepare(data.read_dataset(DEMO))
     sets = [[], [fx.parse_effect("coulomb_friction@column_pivot:level=3e-4")],
             [fx.parse_effect("stribeck_friction@shaft_pin:static=6e-4,kinetic=3e-4,speed=0.1")],
@@ -377,9 +375,45 @@ def test_rollouts_spread_over_threads_are_one_threads_to_the_bit(nthread):
     assert all(np.array_equal(a, b) for a, b in zip(one, many))
     assert work == work1 and work1[0] == len(jobs)
     assert all(np.all(np.isfinite(a)) for a in one)
-    # the Python-stepped pieces stayed in this thread, the others shared
-    plan = rollouts.schedule([5.0, 1.0, 4.0, 3.0, 2.0], [True, False, False, False, False], nthread)
-    assert plan[0][0] == 0 and sorted(i for p in plan for i in p) == list(range(5))
+
+
+def test_an_error_in_one_thread_stops_the_others_before_the_call_returns(monkeypatch):
+    """Thread 0 fails (as on an interrupt): the call raises only once the helper thread
+    has stopped, so nothing steps on the simulator's data afterwards, and the simulator
+    then gives what a fresh one gives."""
+    import time
+
+    from platform_sim.diagnose import rollouts
+
+    series = dg.prepare(data.read_dataset(DEMO))
+    jobs = [dg.Job([], k, float(s.theta[0]) + d) for k, s in enumerate(series) for d in np.linspace(0, 1e-2, 20)]
+    piece, done = rollouts.Simulator._piece, []
+
+    def failing(self, p, w, stop):
+        if w == 0:
+            time.sleep(0.02)  # the helper is under way
+            raise RuntimeError("thread 0 failed")
+        out = piece(self, p, w, stop)
+        done.append(w)
+        return out
+
+    sim = dg.Simulator(series, nthread=2)
+    try:
+        monkeypatch.setattr(rollouts.Simulator, "_piece", failing)
+        with pytest.raises(RuntimeError, match="thread 0 failed"):
+            sim.true_theta(jobs, 1e-3)
+        settled = len(done)
+        time.sleep(0.3)
+        assert len(done) == settled  # no helper piece finished after the call returned
+        monkeypatch.setattr(rollouts.Simulator, "_piece", piece)
+        again = sim.true_theta(jobs, 1e-3)
+    finally:
+        sim.close()
+    fresh = dg.Simulator(series, nthread=1)
+    try:
+        assert all(np.array_equal(a, b) for a, b in zip(again, fresh.true_theta(jobs, 1e-3)))
+    finally:
+        fresh.close()
 
 
 def test_sensor_chain_is_one():

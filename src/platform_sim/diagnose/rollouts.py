@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import os
 import threading
+from concurrent import futures
 from concurrent.futures import ThreadPoolExecutor
 from functools import lru_cache
 from typing import NamedTuple, Sequence
@@ -323,11 +324,13 @@ class Simulator:
                 for h in helpers:
                     h.result()
             except BaseException:
-                # An error or an interrupt: the helpers stop at their next chunk, the
-                # second process at once.
+                # An error or an interrupt: the helpers stop at their next chunk (waited
+                # for, so that no thread still steps on this simulator's data when it is
+                # used again), the second process at once.
                 stop.set()
                 if self._stepper is not None:
                     self._stepper.kill()
+                futures.wait(helpers)
                 raise
         out: list[list[np.ndarray]] = [[] for _ in groups]
         for p, thetas in zip(pieces, results):
