@@ -92,6 +92,9 @@ class Stepper:
                 proc.stdin.flush()
                 status, payload = pickle.load(proc.stdout)
             except (OSError, EOFError, pickle.UnpicklingError) as exc:
+                # Reaped here: its pipe can close a moment before it can be waited for,
+                # and the next batch must not find it "still running".
+                self._discard()
                 raise StepperFailed(f"the stepping process died ({type(exc).__name__})") from None
         if status != "ok":
             raise StepperFailed(f"the stepping process failed: {payload}")
@@ -106,12 +109,15 @@ class Stepper:
 
     def close(self) -> None:
         """Ends the child (its input closed; killed if it does not exit in 5 s)."""
+        self._discard(timeout=5)
+
+    def _discard(self, timeout: float = 0) -> None:
         proc, self._proc = self._proc, None
         if proc is None:
             return
         try:
             proc.stdin.close()
-            proc.wait(timeout=5)
+            proc.wait(timeout=timeout)
         except (OSError, subprocess.TimeoutExpired):
             proc.kill()
             proc.wait()
@@ -137,7 +143,12 @@ def main() -> None:
     """The child: steps each batch read from standard input, answers on standard output."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     mujoco.set_mju_user_warning(lambda msg: None)
-    inp, out = sys.stdin.buffer, sys.stdout.buffer
+    # The answers go through a copy of the standard output; the standard output itself
+    # is pointed at /dev/null, so that nothing printed here can break the protocol.
+    inp, out = sys.stdin.buffer, os.fdopen(os.dup(1), "wb")
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    sys.stdout = open(os.devnull, "w")
     datas: dict = {}
     pool = rollout.Rollout(nthread=0)
     while True:
