@@ -9,9 +9,10 @@ use it (:meth:`platform_sim.diagnose.rollouts.Simulator.true_theta`).
 
 One child serves the whole process (:func:`shared`; its start costs about as much as
 importing MuJoCo, once). It is started on first use, in its own session (a Ctrl-C at the
-terminal reaches the parent only, which stops it), with its standard error discarded and
-MuJoCo's warnings dropped (never a MUJOCO_LOG.TXT in the working folder: the parent's
-divergence check catches the runs they announce). It exits when its input closes, so
+terminal reaches the parent only, which stops it), with its standard error and anything
+printed discarded (it answers through a copy of its standard output) and MuJoCo's
+warnings dropped (never a MUJOCO_LOG.TXT in the working folder: the parent's divergence
+check catches the runs they announce). It exits when its input closes, so
 also when the parent dies. Run as ``python -m platform_sim.stepper_process`` it is that
 child.
 """
