@@ -163,8 +163,9 @@ def _excess(j: _Joint, v: float) -> float:
 
 def needs_stepping(model: mujoco.MjModel) -> bool:
     """The model carries a Stribeck effect whose static level exceeds its kinetic one
-    (by more than ``NEGLIGIBLE``), or a ``load_friction``."""
-    return bool(_plan(model))
+    (by more than ``NEGLIGIBLE``), or a ``load_friction`` (read from its numerics alone:
+    this is asked of every batch, and :func:`_plan` also resolves each pin's reader)."""
+    return bool(_effects(model))
 
 
 def _load_levels(m: mujoco.MjModel, data: mujoco.MjData, plan: Sequence[_Joint], loads: list[float],
