@@ -49,11 +49,14 @@ def request(models, states0, ctrl) -> bytes:
 
 
 def step(batch: bytes, datas: dict, pool):
-    """Steps a :func:`request` here, on copies of its models: its runs (the child's
-    work, and the fallback where there is no child). ``datas``: MjData by
+    """Steps a :func:`request` here, on copies of its models: its runs (the fallback
+    where there is no child). ``datas``: MjData by
     :func:`~platform_sim.simulation.data_signature`, filled as needed; ``pool``: a
     ``mujoco.rollout.Rollout`` of no threads."""
-    models, states0, ctrl = pickle.loads(batch)
+    return _step(*pickle.loads(batch), datas, pool)
+
+
+def _step(models, states0, ctrl, datas: dict, pool):
     key = simulation.data_signature(models[0])
     data = datas.get(key)
     if data is None:
@@ -89,7 +92,7 @@ class Stepper:
                 if self._proc is None or self._proc.poll() is not None:
                     self._proc = self._start()
                 proc = self._proc
-                pickle.dump(batch, proc.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+                proc.stdin.write(batch)  # one pickle: the child reads it as it comes
                 proc.stdin.flush()
                 status, payload = pickle.load(proc.stdout)
             except (OSError, EOFError, pickle.UnpicklingError) as exc:
@@ -149,16 +152,16 @@ def main() -> None:
     inp, out = sys.stdin.buffer, os.fdopen(os.dup(1), "wb")
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, 1)
-    sys.stdout = open(os.devnull, "w")
+    os.close(devnull)
     datas: dict = {}
     pool = rollout.Rollout(nthread=0)
     while True:
         try:
-            batch = pickle.load(inp)
+            models, states0, ctrl = pickle.load(inp)
         except EOFError:
             return
         try:
-            reply = ("ok", step(batch, datas, pool))
+            reply = ("ok", _step(models, states0, ctrl, datas, pool))
         except Exception as exc:  # noqa: BLE001 - reported to the parent, which raises
             reply = ("error", f"{type(exc).__name__}: {exc}")
         pickle.dump(reply, out, protocol=pickle.HIGHEST_PROTOCOL)
